@@ -1,0 +1,204 @@
+//! SAH kd-tree over triangles: built by the Wald–Havran event sweep ([`build`]), traversed front
+//! to back with a stack ([`traverse`]), checked by [`KdTree::validate`].
+
+mod build;
+mod clip;
+mod node;
+mod traverse;
+
+use crate::geometry::Aabb;
+use glam::Vec3;
+use node::KdNode;
+
+pub use traverse::RayHit;
+
+/// Deepest tree the traversal stack can hold.
+pub const MAX_TREE_DEPTH: u32 = 60;
+
+/// Cost model and limits of the build. Defaults are Wald and Havran's constants.
+#[derive(Clone, Debug, PartialEq)]
+pub struct KdTreeParams {
+    /// Cost of one traversal step, relative to `intersection_cost`. Default 15 (Wald–Havran).
+    pub traversal_cost: f32,
+    /// Cost of one ray–triangle test. Default 20 (Wald–Havran).
+    pub intersection_cost: f32,
+    /// Factor (< 1) on the cost of a split that cuts off empty space. Default 0.8.
+    pub empty_bonus: f32,
+    /// Depth limit; `None` = 8 + 1.3·log2(N) (pbrt's rule), never above [`MAX_TREE_DEPTH`].
+    pub max_depth: Option<u32>,
+    /// Expected triangles per leaf, only to size allocations. Default 2.
+    pub max_leaf_hint: usize,
+}
+
+impl Default for KdTreeParams {
+    fn default() -> Self {
+        Self { traversal_cost: 15.0, intersection_cost: 20.0, empty_bonus: 0.8, max_depth: None, max_leaf_hint: 2 }
+    }
+}
+
+impl KdTreeParams {
+    pub fn validate(&self) -> Result<(), String> {
+        if !(self.traversal_cost > 0.0 && self.traversal_cost.is_finite()) {
+            return Err(format!("kd-tree traversal_cost must be > 0, got {}", self.traversal_cost));
+        }
+        if !(self.intersection_cost > 0.0 && self.intersection_cost.is_finite()) {
+            return Err(format!("kd-tree intersection_cost must be > 0, got {}", self.intersection_cost));
+        }
+        if !(self.empty_bonus > 0.0 && self.empty_bonus <= 1.0) {
+            return Err(format!("kd-tree empty_bonus must be in (0, 1], got {}", self.empty_bonus));
+        }
+        if let Some(d) = self.max_depth {
+            if d > MAX_TREE_DEPTH {
+                return Err(format!("kd-tree max_depth must be <= {MAX_TREE_DEPTH}, got {d}"));
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Figures of a built tree.
+#[derive(Clone, Debug, Default, PartialEq)]
+pub struct KdTreeStats {
+    pub nodes: usize,
+    pub leaves: usize,
+    pub empty_leaves: usize,
+    /// Triangle references in leaves (a straddling triangle is referenced more than once).
+    pub references: usize,
+    pub max_depth: u32,
+    /// Bytes held by nodes, references and triangle vertices.
+    pub bytes: usize,
+}
+
+/// A kd-tree over a triangle soup. Triangle `i` of the input is reported as `prim = i`.
+pub struct KdTree {
+    nodes: Vec<KdNode>,
+    prims: Vec<u32>,
+    tris: Vec<[Vec3; 3]>,
+    /// The vertices of `tris[prims[i]]` at index `i`: leaves read their triangles from
+    /// consecutive memory instead of chasing an index per triangle.
+    leaf_tris: Vec<[Vec3; 3]>,
+    bounds: Aabb,
+    max_depth: u32,
+}
+
+impl KdTree {
+    /// Builds the tree. Triangles with non-finite vertices must be removed by the caller
+    /// (scene validation does); zero-area triangles are harmless but never hit.
+    pub fn build(tris: Vec<[Vec3; 3]>, params: &KdTreeParams) -> KdTree {
+        let mut bounds = Aabb::EMPTY;
+        for t in &tris {
+            for v in t {
+                bounds.grow(*v);
+            }
+        }
+        if tris.is_empty() {
+            return KdTree { nodes: vec![KdNode::leaf(0, 0)], prims: vec![], tris, leaf_tris: vec![], bounds, max_depth: 0 };
+        }
+        let built = build::build(&tris, &bounds, params);
+        let leaf_tris = built.prims.iter().map(|&p| tris[p as usize]).collect();
+        KdTree { nodes: built.nodes, prims: built.prims, tris, leaf_tris, bounds, max_depth: built.max_depth_reached }
+    }
+
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    pub fn triangle(&self, prim: u32) -> &[Vec3; 3] {
+        &self.tris[prim as usize]
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.tris.len()
+    }
+
+    pub fn stats(&self) -> KdTreeStats {
+        let leaves = self.nodes.iter().filter(|n| n.is_leaf()).count();
+        let empty = self.nodes.iter().filter(|n| n.is_leaf() && n.prim_count() == 0).count();
+        KdTreeStats {
+            nodes: self.nodes.len(),
+            leaves,
+            empty_leaves: empty,
+            references: self.prims.len(),
+            max_depth: self.max_depth,
+            bytes: self.nodes.len() * std::mem::size_of::<KdNode>()
+                + self.prims.len() * 4
+                + (self.tris.len() + self.leaf_tris.len()) * std::mem::size_of::<[Vec3; 3]>(),
+        }
+    }
+
+    /// Checks the structure: child and primitive indices in range, split planes inside their
+    /// node, every referenced triangle overlapping its leaf, and every triangle referenced by
+    /// every leaf its clipped part overlaps with positive area (so no ray can miss it).
+    pub fn validate(&self) -> Result<(), String> {
+        let mut seen = vec![false; self.tris.len()];
+        let mut leaf_regions: Vec<(Aabb, u32, u32)> = Vec::new();
+        let mut stack = vec![(0u32, self.bounds, 0u32)];
+        let mut visited = 0usize;
+        while let Some((i, b, depth)) = stack.pop() {
+            visited += 1;
+            let node = self.nodes.get(i as usize).ok_or(format!("node index {i} out of range"))?;
+            if depth > MAX_TREE_DEPTH {
+                return Err(format!("depth {depth} exceeds the traversal stack"));
+            }
+            if node.is_leaf() {
+                let (f, c) = (node.first_prim(), node.prim_count());
+                if (f + c) as usize > self.prims.len() {
+                    return Err(format!("leaf {i} references prims {f}..{} of {}", f + c, self.prims.len()));
+                }
+                for &p in &self.prims[f as usize..(f + c) as usize] {
+                    let t = self.tris.get(p as usize).ok_or(format!("leaf {i} references triangle {p}"))?;
+                    if clip::clipped_triangle_bounds(t, &b).is_empty() {
+                        return Err(format!("leaf {i} references triangle {p}, which does not overlap it"));
+                    }
+                    seen[p as usize] = true;
+                }
+                leaf_regions.push((b, f, c));
+            } else {
+                let (axis, split) = (node.axis(), node.split());
+                if !(split >= b.min[axis] && split <= b.max[axis]) {
+                    return Err(format!("node {i}: split {split} outside [{}, {}]", b.min[axis], b.max[axis]));
+                }
+                let c = node.children();
+                if c as usize + 1 >= self.nodes.len() || c <= i {
+                    return Err(format!("node {i}: bad children index {c}"));
+                }
+                let mut lb = b;
+                lb.max[axis] = split;
+                let mut rb = b;
+                rb.min[axis] = split;
+                stack.push((c, lb, depth + 1));
+                stack.push((c + 1, rb, depth + 1));
+            }
+        }
+        // The padding node after the root is never reached.
+        if visited + 1 != self.nodes.len() && !(self.nodes.len() == 1 && visited == 1) {
+            return Err(format!("{} nodes reachable of {}", visited, self.nodes.len()));
+        }
+        // Completeness: a triangle must be in every leaf it overlaps in more than the leaf's
+        // boundary (touching along a face is the neighbour's business).
+        for (b, f, c) in &leaf_regions {
+            let members = &self.prims[*f as usize..(*f + *c) as usize];
+            for (ti, t) in self.tris.iter().enumerate() {
+                let cb = clip::clipped_triangle_bounds(t, b);
+                if cb.is_empty() {
+                    continue;
+                }
+                let required = (0..3).all(|k| cb.min[k] < cb.max[k] || (cb.min[k] > b.min[k] && cb.min[k] < b.max[k]));
+                if required && !members.contains(&(ti as u32)) {
+                    return Err(format!("triangle {ti} overlaps the leaf at {b:?} but is not in it"));
+                }
+            }
+        }
+        if let Some(missing) = seen.iter().enumerate().find(|(i, s)| !**s && {
+            let t = &self.tris[*i];
+            let e = Aabb::from_points(t.iter()).extent();
+            e.x + e.y + e.z > 0.0
+        }) {
+            return Err(format!("triangle {} is in no leaf", missing.0));
+        }
+        Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests;

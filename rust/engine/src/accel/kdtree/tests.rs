@@ -1,0 +1,171 @@
+use super::*;
+use crate::geometry::{intersect_triangle, Ray, RayPrecomp};
+use crate::sampling::{uniform_sphere, Rng};
+
+fn brute_force(tris: &[[Vec3; 3]], ray: &Ray) -> Option<(f32, u32)> {
+    let pre = RayPrecomp::new(ray.dir);
+    let mut best: Option<(f32, u32)> = None;
+    for (i, t) in tris.iter().enumerate() {
+        let limit = best.map_or(ray.t_max, |b| b.0);
+        if let Some(h) = intersect_triangle(ray.origin, &pre, limit, t[0], t[1], t[2]) {
+            best = Some((h.t, i as u32));
+        }
+    }
+    best
+}
+
+fn random_soup(seed: u64, n: usize) -> Vec<[Vec3; 3]> {
+    let mut r = Rng::new(seed, 0);
+    (0..n)
+        .map(|_| {
+            let c = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 10.0 - 5.0;
+            let s = 0.05 + r.next_f32() * 1.5;
+            [0, 1, 2].map(|_| c + uniform_sphere(r.next_2d()) * s)
+        })
+        .collect()
+}
+
+/// A closed cube of `2·k²·6` triangles with axis-aligned faces.
+fn closed_box(center: Vec3, half: f32, k: usize) -> Vec<[Vec3; 3]> {
+    let mut out = Vec::new();
+    for axis in 0..3 {
+        for sign in [-1.0f32, 1.0] {
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            for i in 0..k {
+                for j in 0..k {
+                    let corner = |di: usize, dj: usize| {
+                        let mut p = Vec3::ZERO;
+                        p[axis] = sign * half;
+                        p[a] = -half + 2.0 * half * (i + di) as f32 / k as f32;
+                        p[b] = -half + 2.0 * half * (j + dj) as f32 / k as f32;
+                        center + p
+                    };
+                    out.push([corner(0, 0), corner(1, 0), corner(1, 1)]);
+                    out.push([corner(0, 0), corner(1, 1), corner(0, 1)]);
+                }
+            }
+        }
+    }
+    out
+}
+
+fn check_against_brute_force(tris: Vec<[Vec3; 3]>, rays: &[Ray]) {
+    let tree = KdTree::build(tris.clone(), &KdTreeParams::default());
+    tree.validate().unwrap();
+    for (i, ray) in rays.iter().enumerate() {
+        let expect = brute_force(&tris, ray);
+        let got = tree.intersect(ray);
+        match (expect, got) {
+            (None, None) => {}
+            (Some((t, _)), Some(h)) => {
+                // Distinct triangles can tie at a shared edge; the distance must agree.
+                assert!((t - h.t).abs() <= 1e-5 * t.max(1.0), "ray {i}: brute {t} tree {}", h.t);
+            }
+            (e, g) => panic!("ray {i} {ray:?}: brute force {e:?}, tree {g:?}"),
+        }
+        assert_eq!(expect.is_some(), tree.occluded(ray), "occlusion of ray {i}");
+    }
+}
+
+#[test]
+fn random_soups_match_brute_force() {
+    for seed in 0..4 {
+        let tris = random_soup(seed, 300 + 200 * seed as usize);
+        let mut r = Rng::new(seed, 1);
+        let mut rays = Vec::new();
+        for _ in 0..2000 {
+            let o = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 14.0 - 7.0;
+            rays.push(Ray::new(o, uniform_sphere(r.next_2d())));
+        }
+        // Axis-aligned rays, both signs, and short segments.
+        for k in 0..3 {
+            for s in [-1.0f32, 1.0] {
+                for _ in 0..100 {
+                    let o = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 14.0 - 7.0;
+                    let mut d = Vec3::ZERO;
+                    d[k] = s;
+                    rays.push(Ray::new(o, d));
+                    rays.push(Ray::segment(o, d, r.next_f32() * 4.0));
+                }
+            }
+        }
+        check_against_brute_force(tris, &rays);
+    }
+}
+
+#[test]
+fn rays_through_edges_and_vertices_of_a_closed_mesh_never_escape() {
+    let tris = closed_box(Vec3::new(0.3, -0.2, 0.1), 1.0, 4);
+    let tree = KdTree::build(tris.clone(), &KdTreeParams::default());
+    tree.validate().unwrap();
+    let mut r = Rng::new(5, 5);
+    let mut rays = Vec::new();
+    for t in &tris {
+        // From inside: through each vertex and each edge midpoint; the box is closed, so every
+        // one must hit.
+        for target in [t[0], t[1], t[2], (t[0] + t[1]) * 0.5, (t[1] + t[2]) * 0.5, (t[2] + t[0]) * 0.5] {
+            let o = Vec3::new(0.3, -0.2, 0.1) + (Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) - 0.5) * 1.5;
+            let d = (target - o).normalize();
+            let ray = Ray::new(o, d);
+            assert!(tree.intersect(&ray).is_some(), "escaped through {target:?} from {o:?}");
+            rays.push(ray);
+        }
+    }
+    // From inside along the axes, which walk exactly along split planes of the grid.
+    for k in 0..3 {
+        for s in [-1.0f32, 1.0] {
+            let mut d = Vec3::ZERO;
+            d[k] = s;
+            for o in [Vec3::new(0.3, -0.2, 0.1), Vec3::new(0.8, 0.3, 0.6), Vec3::new(0.3, 0.3, 0.1)] {
+                let ray = Ray::new(o, d);
+                assert!(tree.intersect(&ray).is_some(), "axis ray {o:?} {d:?} escaped");
+                rays.push(ray);
+            }
+        }
+    }
+    check_against_brute_force(tris, &rays);
+}
+
+#[test]
+fn degenerate_inputs_build_valid_trees() {
+    // Empty, one triangle, many coplanar (planar events), all identical, and a zero-area one.
+    let flat: Vec<[Vec3; 3]> = (0..200)
+        .map(|i| {
+            let x = (i % 20) as f32 * 0.1;
+            let z = (i / 20) as f32 * 0.1;
+            [Vec3::new(x, 0.0, z), Vec3::new(x + 0.1, 0.0, z), Vec3::new(x, 0.0, z + 0.1)]
+        })
+        .collect();
+    let same = vec![[Vec3::ZERO, Vec3::X, Vec3::Y]; 50];
+    let zero_area = vec![[Vec3::ZERO, Vec3::X, Vec3::Y], [Vec3::ONE, Vec3::ONE, Vec3::ONE]];
+    for tris in [vec![], vec![[Vec3::ZERO, Vec3::X, Vec3::Z]], flat, same, zero_area] {
+        let tree = KdTree::build(tris.clone(), &KdTreeParams::default());
+        tree.validate().unwrap();
+        let mut r = Rng::new(9, 9);
+        let rays: Vec<Ray> = (0..500)
+            .map(|_| {
+                let o = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 4.0 - 2.0;
+                Ray::new(o, uniform_sphere(r.next_2d()))
+            })
+            .collect();
+        check_against_brute_force(tris, &rays);
+    }
+}
+
+#[test]
+fn sah_tree_is_much_cheaper_than_brute_force() {
+    let tris = closed_box(Vec3::ZERO, 1.0, 40);
+    let tree = KdTree::build(tris, &KdTreeParams::default());
+    let s = tree.stats();
+    assert!(s.leaves > 1000, "{s:?}");
+    assert!(s.references < 6 * tree.triangle_count(), "{s:?}");
+}
+
+#[test]
+fn params_validate_rejects_nonsense() {
+    assert!(KdTreeParams::default().validate().is_ok());
+    let bad = KdTreeParams { empty_bonus: 1.5, ..Default::default() };
+    assert!(bad.validate().unwrap_err().contains("empty_bonus"));
+    let bad = KdTreeParams { intersection_cost: f32::NAN, ..Default::default() };
+    assert!(bad.validate().is_err());
+}

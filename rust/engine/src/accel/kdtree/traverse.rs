@@ -1,0 +1,226 @@
+//! Front-to-back traversal with an explicit stack: the near child is visited first, the far
+//! one is pushed with its parametric interval, and the walk stops as soon as the closest hit
+//! lies before the next interval. [`KdTree::intersect_stream`] advances several walks in turn.
+
+use super::node::KdNode;
+use super::{KdTree, MAX_TREE_DEPTH};
+use crate::geometry::{intersect_triangle, intersect_triangle_kz, Ray, RayPrecomp};
+use glam::Vec3;
+use std::mem::MaybeUninit;
+
+/// Closest hit along a ray: distance, barycentrics of vertices 1 and 2, and the triangle.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct RayHit {
+    pub t: f32,
+    pub u: f32,
+    pub v: f32,
+    pub prim: u32,
+}
+
+#[derive(Clone, Copy)]
+struct StackEntry {
+    node: u32,
+    t_min: f32,
+    t_max: f32,
+}
+
+const STACK: usize = MAX_TREE_DEPTH as usize + 4;
+type Stack = [MaybeUninit<StackEntry>; STACK];
+
+/// Relative slack on parametric intervals. A plane crossing computed a few ulps past an
+/// interval's end must still visit both sides: a ray through a vertex on a split plane may be
+/// hit only by the triangle on the far side.
+const SLACK_UP: f32 = 1.0 + 16.0 * f32::EPSILON;
+const SLACK_DOWN: f32 = 1.0 - 16.0 * f32::EPSILON;
+
+/// The state of one ray's walk.
+#[derive(Clone, Copy)]
+struct Walk {
+    o: [f32; 3],
+    /// 1/dir, with ±f32::MAX for a zero component: a ray lying in a split plane then gets
+    /// t = 0 there (both sides are visited) instead of 0·∞ = NaN.
+    inv: [f32; 3],
+    /// 1 where the direction is negative: the near child of a pair is `children + neg`.
+    neg: [u32; 3],
+    node: u32,
+    t_min: f32,
+    t_max: f32,
+    best_t: f32,
+    sp: usize,
+}
+
+impl Walk {
+    #[inline(always)]
+    fn start(tree: &KdTree, ray: &Ray) -> Option<Walk> {
+        let d = ray.dir.to_array();
+        let inv = d.map(|x| if x == 0.0 { f32::MAX.copysign(x) } else { 1.0 / x });
+        let (t_min, t_max) = tree.bounds.clip_ray_conservative(ray.origin, Vec3::from_array(inv), ray.t_max)?;
+        Some(Walk {
+            o: ray.origin.to_array(),
+            inv,
+            neg: d.map(|x| x.is_sign_negative() as u32),
+            node: 0,
+            t_min,
+            t_max,
+            best_t: ray.t_max,
+            sp: 0,
+        })
+    }
+
+    /// One step down through an interior node. Branch-free: for incoherent rays the three
+    /// cases (near only, far only, both) are a coin toss, so they are selected, not branched
+    /// on. The far child is always written to the stack and kept only when both sides are
+    /// crossed; the stack never holds more entries than the tree is deep.
+    #[inline(always)]
+    fn step(&mut self, node: KdNode, stack: &mut Stack) {
+        let axis = node.axis();
+        let t_plane = (node.split() - self.o[axis]) * self.inv[axis];
+        let near = node.children() + self.neg[axis];
+        let far = node.children() + 1 - self.neg[axis];
+        // A plane behind the origin (t_plane <= 0 < t_min, or just t_plane < t_min) leaves
+        // only the far side; one beyond the interval only the near side.
+        let far_only = t_plane < self.t_min * SLACK_DOWN;
+        let near_only = t_plane > self.t_max * SLACK_UP;
+        let both = !(far_only | near_only);
+        stack[self.sp] = MaybeUninit::new(StackEntry { node: far, t_min: t_plane, t_max: self.t_max });
+        self.sp += both as usize;
+        self.node = if far_only { far } else { near };
+        self.t_max = if both { t_plane } else { self.t_max };
+    }
+
+    /// After a leaf: `false` when the walk is over (the hit lies in this leaf's interval, or
+    /// nothing is left), otherwise resumes at the nearest pushed subtree that can still hold a
+    /// closer hit.
+    #[inline(always)]
+    fn pop(&mut self, stack: &Stack) -> bool {
+        if self.best_t <= self.t_max * SLACK_UP {
+            return false;
+        }
+        while self.sp > 0 {
+            self.sp -= 1;
+            // SAFETY: entries 0..sp were written before `sp` was advanced past them.
+            let e = unsafe { stack[self.sp].assume_init() };
+            if e.t_min * SLACK_DOWN <= self.best_t {
+                self.node = e.node;
+                self.t_min = e.t_min;
+                self.t_max = e.t_max;
+                return true;
+            }
+        }
+        false
+    }
+}
+
+impl KdTree {
+    /// The closest hit with `0 < t < ray.t_max`, front or back face.
+    pub fn intersect(&self, ray: &Ray) -> Option<RayHit> {
+        let pre = RayPrecomp::new(ray.dir);
+        match pre.kz {
+            0 => self.walk::<false, 0>(ray, &pre),
+            1 => self.walk::<false, 1>(ray, &pre),
+            _ => self.walk::<false, 2>(ray, &pre),
+        }
+    }
+
+    /// Whether anything lies on the ray with `0 < t < ray.t_max` (shadow rays: stops at the
+    /// first hit found).
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        let pre = RayPrecomp::new(ray.dir);
+        match pre.kz {
+            0 => self.walk::<true, 0>(ray, &pre),
+            1 => self.walk::<true, 1>(ray, &pre),
+            _ => self.walk::<true, 2>(ray, &pre),
+        }
+        .is_some()
+    }
+
+    #[inline(always)]
+    fn walk<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp) -> Option<RayHit> {
+        let mut w = Walk::start(self, ray)?;
+        let mut stack: Stack = [MaybeUninit::uninit(); STACK];
+        let mut best: Option<RayHit> = None;
+        let nodes = &self.nodes[..];
+        loop {
+            let mut node = nodes[w.node as usize];
+            while !node.is_leaf() {
+                w.step(node, &mut stack);
+                node = nodes[w.node as usize];
+            }
+            let (first, count) = (node.first_prim() as usize, node.prim_count() as usize);
+            for (tri, &p) in self.leaf_tris[first..first + count].iter().zip(&self.prims[first..first + count]) {
+                if let Some(h) = intersect_triangle_kz::<KZ>(ray.origin, pre, w.best_t, tri[0], tri[1], tri[2]) {
+                    w.best_t = h.t;
+                    best = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: p });
+                    if ANY {
+                        return best;
+                    }
+                }
+            }
+            if !w.pop(&stack) {
+                return best;
+            }
+        }
+    }
+}
+
+/// Rays traced side by side by [`KdTree::intersect_stream`]. A single walk is one long chain
+/// of dependent loads and compares; advancing several independent walks in turn lets the CPU
+/// overlap them.
+pub const STREAM_LANES: usize = 4;
+
+#[derive(Clone, Copy)]
+struct Lane {
+    walk: Walk,
+    origin: Vec3,
+    pre: RayPrecomp,
+    ray: usize,
+}
+
+impl KdTree {
+    /// Closest hits of many rays: `hits[i]` = `self.intersect(&rays[i])`, or with `any` some
+    /// hit as [`KdTree::occluded`] finds it. Traced [`STREAM_LANES`] at a time.
+    pub fn intersect_stream(&self, rays: &[Ray], hits: &mut [Option<RayHit>], any: bool) {
+        assert_eq!(rays.len(), hits.len());
+        let mut lanes: [Option<Lane>; STREAM_LANES] = [None; STREAM_LANES];
+        let mut stacks: [Stack; STREAM_LANES] = [[MaybeUninit::uninit(); STACK]; STREAM_LANES];
+        let mut next = 0usize;
+        let nodes = &self.nodes[..];
+        loop {
+            let mut active = 0;
+            for (slot, stack) in lanes.iter_mut().zip(stacks.iter_mut()) {
+                while slot.is_none() && next < rays.len() {
+                    hits[next] = None;
+                    if let Some(walk) = Walk::start(self, &rays[next]) {
+                        *slot = Some(Lane { walk, origin: rays[next].origin, pre: RayPrecomp::new(rays[next].dir), ray: next });
+                    }
+                    next += 1;
+                }
+                let Some(lane) = slot.as_mut() else { continue };
+                active += 1;
+                let node = nodes[lane.walk.node as usize];
+                if !node.is_leaf() {
+                    lane.walk.step(node, stack);
+                    continue;
+                }
+                let (first, count) = (node.first_prim() as usize, node.prim_count() as usize);
+                let mut found_any = false;
+                for (tri, &p) in self.leaf_tris[first..first + count].iter().zip(&self.prims[first..first + count]) {
+                    if let Some(h) = intersect_triangle(lane.origin, &lane.pre, lane.walk.best_t, tri[0], tri[1], tri[2]) {
+                        lane.walk.best_t = h.t;
+                        hits[lane.ray] = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: p });
+                        if any {
+                            found_any = true;
+                            break;
+                        }
+                    }
+                }
+                if found_any || !lane.walk.pop(stack) {
+                    *slot = None;
+                }
+            }
+            if active == 0 && next >= rays.len() {
+                break;
+            }
+        }
+    }
+}

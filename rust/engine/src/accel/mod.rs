@@ -1,0 +1,5 @@
+//! Ray-casting acceleration structures.
+
+pub mod kdtree;
+
+pub use kdtree::{KdTree, KdTreeParams, RayHit};

@@ -1,0 +1,16 @@
+//! photonbake: photon-mapped lightmaps and caustic maps for glTF and Blender scenes.
+//!
+//! The stages, in the order a bake runs them: [`scene`] (model, validation, glTF import),
+//! [`accel`] (the SAH kd-tree for rays), [`photon`] (tracing and photon maps), [`lightmap`]
+//! (texels to surface samples), [`gather`] (direct light, final gather, irradiance cache),
+//! [`output`] (EXR, report, preview). [`bake`] runs them; [`settings`] holds the parameters.
+
+pub mod accel;
+pub mod geometry;
+pub mod sampling;
+#[doc(hidden)]
+pub mod testing;
+pub mod error;
+pub mod scene;
+
+pub use error::{Error, Result};

@@ -1,0 +1,356 @@
+//! glTF 2.0 import (`.gltf` or `.glb`): every node with a mesh becomes a [`Mesh`] object with
+//! its world transform applied (in double precision, then re-centred), lights come from
+//! `KHR_lights_punctual` converted back to Blender units, materials from the PBR
+//! metallic-roughness model with the transmission, IOR, specular and emissive-strength
+//! extensions.
+
+use super::units::{punctual_watts, spot_from_cones, sun_irradiance};
+use super::{Light, LightKind, Material, Mesh, Scene, Texture, DEFAULT_RESOLUTION};
+use crate::error::{Error, Result};
+use glam::{DMat3, DMat4, DVec3, Vec2, Vec3};
+use std::path::Path;
+
+/// What the importer could not represent, as warnings naming the object.
+#[derive(Debug, Default)]
+pub struct ImportReport {
+    pub warnings: Vec<String>,
+}
+
+/// Reads a glTF file. Any problem (unreadable file, invalid JSON, accessors out of range) is
+/// an error naming the file.
+pub fn load(path: &Path) -> Result<(Scene, ImportReport)> {
+    let bytes = std::fs::read(path).map_err(|e| Error::file(path, format!("cannot read: {e}")))?;
+    let base = path.parent().map(|p| p.to_path_buf());
+    load_bytes(&bytes, base.as_deref(), &path.display().to_string())
+}
+
+/// Parses glTF/GLB bytes; `base` resolves external buffers and images of a `.gltf`.
+pub fn load_bytes(bytes: &[u8], base: Option<&Path>, source: &str) -> Result<(Scene, ImportReport)> {
+    // The gltf crate validates the document; a panic inside it on hostile input is turned into
+    // an error, never a crash.
+    let parsed = std::panic::catch_unwind(|| -> std::result::Result<_, String> {
+        let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| format!("not a valid glTF file: {e}"))?;
+        let buffers = gltf::import_buffers(&gltf.document, base, gltf.blob.clone())
+            .map_err(|e| format!("cannot load buffers: {e}"))?;
+        let images = gltf::import_images(&gltf.document, base, &buffers);
+        Ok((gltf.document, buffers, images))
+    });
+    let (doc, buffers, images) = match parsed {
+        Ok(Ok(x)) => x,
+        Ok(Err(m)) => return Err(Error::file(source, m)),
+        Err(_) => return Err(Error::file(source, "malformed glTF (the parser failed)")),
+    };
+    let converted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| convert(&doc, &buffers, images, source)));
+    match converted {
+        Ok(r) => r,
+        Err(_) => Err(Error::file(source, "malformed glTF (accessor data out of range)")),
+    }
+}
+
+struct Pending {
+    mesh: Mesh,
+    world: Vec<DVec3>,
+}
+
+fn srgb_to_linear(c: f32) -> f32 {
+    if c <= 0.04045 {
+        c / 12.92
+    } else {
+        ((c + 0.055) / 1.055).powf(2.4)
+    }
+}
+
+fn decode_image(name: &str, img: &gltf::image::Data) -> Option<Texture> {
+    use gltf::image::Format;
+    let (w, h) = (img.width, img.height);
+    let n = (w as usize) * (h as usize);
+    let px = &img.pixels;
+    let lut: Vec<f32> = (0..256).map(|i| srgb_to_linear(i as f32 / 255.0)).collect();
+    let texels: Vec<Vec3> = match img.format {
+        Format::R8G8B8 if px.len() >= 3 * n => px.chunks_exact(3).take(n).map(|c| Vec3::new(lut[c[0] as usize], lut[c[1] as usize], lut[c[2] as usize])).collect(),
+        Format::R8G8B8A8 if px.len() >= 4 * n => px.chunks_exact(4).take(n).map(|c| Vec3::new(lut[c[0] as usize], lut[c[1] as usize], lut[c[2] as usize])).collect(),
+        Format::R8 if px.len() >= n => px.iter().take(n).map(|&c| Vec3::splat(lut[c as usize])).collect(),
+        Format::R8G8 if px.len() >= 2 * n => px.chunks_exact(2).take(n).map(|c| Vec3::splat(lut[c[0] as usize])).collect(),
+        _ => return None,
+    };
+    Some(Texture { name: name.to_string(), width: w, height: h, texels })
+}
+
+fn convert(
+    doc: &gltf::Document,
+    buffers: &[gltf::buffer::Data],
+    images: std::result::Result<Vec<gltf::image::Data>, gltf::Error>,
+    source: &str,
+) -> Result<(Scene, ImportReport)> {
+    let mut report = ImportReport::default();
+    let mut scene = Scene::new(source);
+
+    // Materials, with the textures they use decoded to linear RGB.
+    let images = match images {
+        Ok(i) => i,
+        Err(e) => {
+            report.warnings.push(format!("{source}: images could not be decoded ({e}); base colour textures are ignored"));
+            Vec::new()
+        }
+    };
+    let mut texture_of_image: Vec<Option<usize>> = vec![None; images.len()];
+    for m in doc.materials() {
+        let name = m.name().map(str::to_string).unwrap_or_else(|| format!("material_{}", m.index().unwrap_or(0)));
+        let pbr = m.pbr_metallic_roughness();
+        let bc = pbr.base_color_factor();
+        let mut base_color_texture = None;
+        if let Some(info) = pbr.base_color_texture() {
+            if info.tex_coord() != 0 {
+                report.warnings.push(format!("material '{name}': base colour texture uses TEXCOORD_{}; read with TEXCOORD_0", info.tex_coord()));
+            }
+            let img = info.texture().source().index();
+            match (texture_of_image.get(img).copied().flatten(), images.get(img)) {
+                (Some(t), _) => base_color_texture = Some(t),
+                (None, Some(data)) => match decode_image(&name, data) {
+                    Some(t) => {
+                        scene.textures.push(t);
+                        texture_of_image[img] = Some(scene.textures.len() - 1);
+                        base_color_texture = Some(scene.textures.len() - 1);
+                    }
+                    None => report.warnings.push(format!("material '{name}': unsupported base colour image format; using the factor only")),
+                },
+                (None, None) => report.warnings.push(format!("material '{name}': base colour image {img} missing; using the factor only")),
+            }
+        }
+        if m.emissive_texture().is_some() {
+            report.warnings.push(format!("material '{name}': emissive textures are not supported; using the emissive factor"));
+        }
+        let strength = m.emissive_strength().unwrap_or(1.0);
+        let e = m.emissive_factor();
+        scene.materials.push(Material {
+            name,
+            base_color: Vec3::new(bc[0], bc[1], bc[2]),
+            base_color_texture,
+            metallic: pbr.metallic_factor(),
+            roughness: pbr.roughness_factor(),
+            transmission: m.transmission().map(|t| t.transmission_factor()).unwrap_or(0.0),
+            ior: m.ior().unwrap_or(1.5),
+            specular: m.specular().map(|s| s.specular_factor()).unwrap_or(1.0),
+            emission: Vec3::new(e[0], e[1], e[2]) * strength,
+        });
+    }
+    // glTF's default material is white; a primitive without a material gets a white diffuse.
+    let mut default_material: Option<u32> = None;
+
+    let gscene = doc.default_scene().or_else(|| doc.scenes().next());
+    let Some(gscene) = gscene else {
+        return Err(Error::file(source, "the file has no scene"));
+    };
+    let mut pending: Vec<Pending> = Vec::new();
+    let mut stack: Vec<(gltf::Node, DMat4)> = gscene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
+    stack.reverse();
+    let mut visited = 0usize;
+    while let Some((node, parent)) = stack.pop() {
+        visited += 1;
+        if visited > 1_000_000 {
+            return Err(Error::file(source, "node hierarchy is cyclic or too large"));
+        }
+        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(|x| x as f64)));
+        let world = parent * local;
+        let node_name = node.name().map(str::to_string);
+        if let Some(light) = node.light() {
+            let name = node_name.clone().or_else(|| light.name().map(str::to_string)).unwrap_or_else(|| format!("light_{}", node.index()));
+            let position = world.transform_point3(DVec3::ZERO);
+            let direction = world.transform_vector3(DVec3::NEG_Z).normalize_or_zero();
+            let c = light.color();
+            let color = Vec3::new(c[0], c[1], c[2]);
+            let (kind, power) = match light.kind() {
+                gltf::khr_lights_punctual::Kind::Point => {
+                    (LightKind::Point { position: position.as_vec3(), radius: 0.0 }, punctual_watts(light.intensity()))
+                }
+                gltf::khr_lights_punctual::Kind::Spot { inner_cone_angle, outer_cone_angle } => {
+                    let (spot_size, spot_blend) = spot_from_cones(inner_cone_angle, outer_cone_angle);
+                    (
+                        LightKind::Spot { position: position.as_vec3(), direction: direction.as_vec3(), spot_size, spot_blend, radius: 0.0 },
+                        punctual_watts(light.intensity()),
+                    )
+                }
+                gltf::khr_lights_punctual::Kind::Directional => {
+                    (LightKind::Sun { direction: direction.as_vec3(), angle: 0.0 }, sun_irradiance(light.intensity()))
+                }
+            };
+            scene.lights.push(Light { name, kind, color, power });
+        }
+        if let Some(gmesh) = node.mesh() {
+            let name = node_name.clone().or_else(|| gmesh.name().map(str::to_string)).unwrap_or_else(|| format!("node_{}", node.index()));
+            let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
+            let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
+            let mut p = Pending { mesh: Mesh { name: name.clone(), resolution: DEFAULT_RESOLUTION, bake: true, ..Default::default() }, world: Vec::new() };
+            let mut normals: Vec<Vec3> = Vec::new();
+            let mut uvs: Vec<Vec2> = Vec::new();
+            let mut lm: Vec<Vec2> = Vec::new();
+            let (mut all_normals, mut all_uvs, mut all_lm) = (true, true, true);
+            for prim in gmesh.primitives() {
+                if prim.mode() != gltf::mesh::Mode::Triangles {
+                    report.warnings.push(format!("mesh '{name}': a primitive in mode {:?} is skipped (only triangles are baked)", prim.mode()));
+                    continue;
+                }
+                let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+                let Some(pos) = reader.read_positions() else {
+                    report.warnings.push(format!("mesh '{name}': a primitive without POSITION is skipped"));
+                    continue;
+                };
+                let base = p.world.len() as u32;
+                let local_pos: Vec<[f32; 3]> = pos.collect();
+                let n = local_pos.len();
+                p.world.extend(local_pos.iter().map(|q| world.transform_point3(DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64))));
+                match reader.read_normals() {
+                    Some(it) => {
+                        let v: Vec<Vec3> = it
+                            .map(|q| (normal_matrix * DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).normalize_or_zero().as_vec3())
+                            .collect();
+                        if v.len() != n {
+                            return Err(Error::file(source, format!("mesh '{name}': NORMAL count {} differs from POSITION count {n}", v.len())));
+                        }
+                        normals.extend(v);
+                    }
+                    None => {
+                        all_normals = false;
+                        normals.extend(std::iter::repeat(Vec3::ZERO).take(n));
+                    }
+                }
+                for (set, out, all) in [(0u32, &mut uvs, &mut all_uvs), (1, &mut lm, &mut all_lm)] {
+                    match reader.read_tex_coords(set) {
+                        Some(it) => {
+                            let v: Vec<Vec2> = it.into_f32().map(Vec2::from).collect();
+                            if v.len() != n {
+                                return Err(Error::file(source, format!("mesh '{name}': TEXCOORD_{set} count {} differs from POSITION count {n}", v.len())));
+                            }
+                            out.extend(v);
+                        }
+                        None => {
+                            *all = false;
+                            out.extend(std::iter::repeat(Vec2::ZERO).take(n));
+                        }
+                    }
+                }
+                let idx: Vec<u32> = match reader.read_indices() {
+                    Some(i) => i.into_u32().collect(),
+                    None => (0..n as u32).collect(),
+                };
+                if idx.len() % 3 != 0 {
+                    report.warnings.push(format!("mesh '{name}': index count {} is not a multiple of 3; the rest is dropped", idx.len()));
+                }
+                let mat = match prim.material().index() {
+                    Some(i) => i as u32,
+                    None => *default_material.get_or_insert_with(|| {
+                        scene.materials.push(Material { name: "glTF default".into(), base_color: Vec3::ONE, ..Default::default() });
+                        (scene.materials.len() - 1) as u32
+                    }),
+                };
+                for t in idx.chunks_exact(3) {
+                    if t.iter().any(|&i| i as usize >= n) {
+                        return Err(Error::file(source, format!("mesh '{name}': index {:?} out of range for {n} vertices", t)));
+                    }
+                    let tri = if mirrored { [base + t[0], base + t[2], base + t[1]] } else { [base + t[0], base + t[1], base + t[2]] };
+                    p.mesh.indices.push(tri);
+                    p.mesh.material_indices.push(mat);
+                }
+            }
+            if p.mesh.indices.is_empty() {
+                continue;
+            }
+            if all_normals {
+                p.mesh.normals = Some(normals);
+            } else if normals.iter().any(|n| *n != Vec3::ZERO) {
+                report.warnings.push(format!("mesh '{name}': some primitives lack normals; flat shading is used for all"));
+            }
+            if all_uvs {
+                p.mesh.uvs = Some(uvs);
+            }
+            if all_lm {
+                p.mesh.lightmap_uvs = Some(lm);
+            }
+            pending.push(p);
+        }
+        for child in node.children().collect::<Vec<_>>().into_iter().rev() {
+            stack.push((child, world));
+        }
+    }
+
+    // Re-centre in double precision before rounding to f32.
+    let mut lo = DVec3::splat(f64::INFINITY);
+    let mut hi = DVec3::splat(f64::NEG_INFINITY);
+    for p in &pending {
+        for q in &p.world {
+            if q.is_finite() {
+                lo = lo.min(*q);
+                hi = hi.max(*q);
+            }
+        }
+    }
+    let center = if lo.x <= hi.x { (lo + hi) * 0.5 } else { DVec3::ZERO };
+    scene.origin = center;
+    for mut p in pending {
+        p.mesh.positions = p.world.iter().map(|q| (*q - center).as_vec3()).collect();
+        scene.meshes.push(p.mesh);
+    }
+    for l in &mut scene.lights {
+        match &mut l.kind {
+            LightKind::Point { position, .. } | LightKind::Spot { position, .. } | LightKind::Area { position, .. } => {
+                *position = (position.as_dvec3() - center).as_vec3();
+            }
+            LightKind::Sun { .. } => {}
+        }
+    }
+    Ok((scene, report))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn reference(name: &str) -> std::path::PathBuf {
+        std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference").join(name)
+    }
+
+    #[test]
+    fn imports_the_cornell_mesh_reference() {
+        let (scene, report) = load(&reference("cornell_mesh/cornell_mesh.glb")).unwrap();
+        let names: Vec<&str> = scene.meshes.iter().map(|m| m.name.as_str()).collect();
+        assert_eq!(names, ["Room", "ShortBox", "TallBox", "LightQuad"]);
+        assert!(report.warnings.is_empty(), "{:?}", report.warnings);
+        let room = &scene.meshes[0];
+        assert_eq!(room.indices.len(), 12);
+        assert!(room.lightmap_uvs.is_some() && room.normals.is_some());
+        let emitter = scene.materials.iter().find(|m| m.name == "emitter").unwrap();
+        assert_eq!(emitter.emission, Vec3::splat(25.0));
+        let grey = scene.materials.iter().find(|m| m.name == "grey").unwrap();
+        assert_eq!(grey.specular, 0.0);
+        // The box spans y in [0, 2] in glTF's y-up frame; the origin is its centre.
+        assert!((scene.origin.y - 1.0).abs() < 1e-6, "{:?}", scene.origin);
+    }
+
+    #[test]
+    fn imports_punctual_lights_in_blender_units() {
+        let (scene, _) = load(&reference("point_plane/point_plane.glb")).unwrap();
+        let l = &scene.lights[0];
+        assert!((l.power - 100.0).abs() < 1e-3, "{}", l.power);
+        match l.kind {
+            LightKind::Point { position, .. } => {
+                let world = position.as_dvec3() + scene.origin;
+                assert!((world - DVec3::new(0.0, 1.0, 0.0)).length() < 1e-6, "{world:?}");
+            }
+            _ => panic!("not a point light"),
+        }
+        let (scene, _) = load(&reference("outdoor/outdoor.glb")).unwrap();
+        let sun = &scene.lights[0];
+        assert!((sun.power - 4.0).abs() < 1e-5);
+        let LightKind::Sun { direction, .. } = sun.kind else { panic!() };
+        // Blender: 35° from the zenith; glTF is y-up, so the sun travels down at cos 35°.
+        assert!((direction.y + 35f32.to_radians().cos()).abs() < 1e-4, "{direction:?}");
+    }
+
+    #[test]
+    fn bad_files_are_errors_naming_the_file() {
+        let e = load_bytes(b"not gltf at all", None, "junk.glb").unwrap_err().to_string();
+        assert!(e.starts_with("junk.glb:"), "{e}");
+        let e = load(Path::new("/nonexistent/x.glb")).unwrap_err().to_string();
+        assert!(e.contains("/nonexistent/x.glb") && e.contains("cannot read"), "{e}");
+    }
+}

@@ -1,0 +1,215 @@
+//! The scene model: meshes, materials, textures, lights and the world, in Blender/Cycles units
+//! (metres, watts). Every importer (glTF, the Python binding) fills one of these; [`validate`]
+//! checks it before a bake.
+
+pub mod gltf_import;
+pub mod units;
+mod validate;
+
+pub use validate::{ValidationReport, DEFAULT_RESOLUTION, MAX_RESOLUTION};
+
+use glam::{DVec3, Vec2, Vec3};
+
+/// A mesh object: one lightmap per object.
+#[derive(Clone, Debug, Default)]
+pub struct Mesh {
+    /// Object name (glTF node name, or mesh name when the node has none). Unique names are not
+    /// required; output files are named safely from them.
+    pub name: String,
+    /// World-space positions in metres, relative to [`Scene::origin`].
+    pub positions: Vec<Vec3>,
+    /// Per-vertex shading normals (unit); `None` = flat shading from the geometric normals.
+    pub normals: Option<Vec<Vec3>>,
+    /// Material texture coordinates (glTF `TEXCOORD_0`), image convention: v = 0 is the top row.
+    pub uvs: Option<Vec<Vec2>>,
+    /// Lightmap coordinates per vertex (glTF `TEXCOORD_1`), image convention like `uvs`.
+    pub lightmap_uvs: Option<Vec<Vec2>>,
+    pub indices: Vec<[u32; 3]>,
+    /// Per triangle, an index into [`Scene::materials`].
+    pub material_indices: Vec<u32>,
+    /// Lightmap width and height in texels.
+    pub resolution: u32,
+    /// Whether this object gets a lightmap at all (it lights others either way).
+    pub bake: bool,
+}
+
+/// A base-colour texture in linear RGB, row 0 at the top.
+#[derive(Clone, Debug)]
+pub struct Texture {
+    pub name: String,
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<Vec3>,
+}
+
+impl Texture {
+    /// Bilinear lookup with repeat wrapping at image-convention `uv`.
+    pub fn sample(&self, uv: Vec2) -> Vec3 {
+        let (w, h) = (self.width as i64, self.height as i64);
+        let x = uv.x * self.width as f32 - 0.5;
+        let y = uv.y * self.height as f32 - 0.5;
+        if !(x.is_finite() && y.is_finite()) {
+            return Vec3::ZERO;
+        }
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let at = |xi: i64, yi: i64| self.texels[(yi.rem_euclid(h) * w + xi.rem_euclid(w)) as usize];
+        let (xi, yi) = (x0 as i64, y0 as i64);
+        let top = at(xi, yi).lerp(at(xi + 1, yi), fx);
+        let bottom = at(xi, yi + 1).lerp(at(xi + 1, yi + 1), fx);
+        top.lerp(bottom, fy)
+    }
+}
+
+/// Principled-BSDF-like material parameters (the glTF PBR subset photonbake models).
+#[derive(Clone, Debug)]
+pub struct Material {
+    pub name: String,
+    /// Linear base colour, multiplied by the texture when there is one.
+    pub base_color: Vec3,
+    /// Index into [`Scene::textures`], sampled with the mesh's `uvs`.
+    pub base_color_texture: Option<usize>,
+    pub metallic: f32,
+    pub roughness: f32,
+    /// Weight of the glass (transmission) lobe, `KHR_materials_transmission`.
+    pub transmission: f32,
+    pub ior: f32,
+    /// Weight of the dielectric specular layer (`KHR_materials_specular`; Blender's Specular
+    /// IOR Level × 2). 0 = no specular reflection on the dielectric base.
+    pub specular: f32,
+    /// Emitted radiance in W/(m²·sr): emission colour × strength. Emits from both faces.
+    pub emission: Vec3,
+}
+
+impl Default for Material {
+    fn default() -> Self {
+        Self {
+            name: "default".into(),
+            base_color: Vec3::splat(0.8),
+            base_color_texture: None,
+            metallic: 0.0,
+            roughness: 1.0,
+            transmission: 0.0,
+            ior: 1.45,
+            specular: 0.0,
+            emission: Vec3::ZERO,
+        }
+    }
+}
+
+/// Shape of an area light.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum AreaShape {
+    Square,
+    Rectangle,
+    Disk,
+    Ellipse,
+}
+
+impl AreaShape {
+    pub fn parse(s: &str) -> Option<AreaShape> {
+        match s.to_ascii_uppercase().as_str() {
+            "SQUARE" => Some(AreaShape::Square),
+            "RECTANGLE" => Some(AreaShape::Rectangle),
+            "DISK" => Some(AreaShape::Disk),
+            "ELLIPSE" => Some(AreaShape::Ellipse),
+            _ => None,
+        }
+    }
+}
+
+/// An analytic light, in Blender's conventions (DESIGN.md "Units").
+#[derive(Clone, Debug, PartialEq)]
+pub enum LightKind {
+    /// Radiant intensity `power/(4π)` W/sr in every direction. A radius > 0 makes it a disk of
+    /// that radius facing the lit point (Blender's soft falloff): soft shadows.
+    Point { position: Vec3, radius: f32 },
+    /// A point light masked to a cone: `spot_size` is the full cone angle in radians,
+    /// `spot_blend` in [0, 1] the smooth edge. Power is not concentrated into the cone.
+    Spot { position: Vec3, direction: Vec3, spot_size: f32, spot_blend: f32, radius: f32 },
+    /// Distant light travelling along `direction`; `power` is the irradiance in W/m² on a
+    /// surface facing it; `angle` the angular diameter in radians.
+    Sun { direction: Vec3, angle: f32 },
+    /// One-sided emitter of total `power` W emitting along `-local z`: `axis_x`, `axis_y` are
+    /// unit vectors of its plane, `size_x`, `size_y` its extent in metres (diameters for disks
+    /// and ellipses; `size_y` is ignored for squares and disks).
+    Area { position: Vec3, axis_x: Vec3, axis_y: Vec3, shape: AreaShape, size_x: f32, size_y: f32 },
+}
+
+#[derive(Clone, Debug, PartialEq)]
+pub struct Light {
+    pub name: String,
+    pub kind: LightKind,
+    /// Linear colour, multiplied with `power`.
+    pub color: Vec3,
+    /// Watts (point, spot, area) or W/m² (sun).
+    pub power: f32,
+}
+
+/// A uniform environment of radiance `color` (Blender's world Background colour × strength).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct World {
+    pub color: Vec3,
+}
+
+/// A whole scene, ready to validate and bake.
+#[derive(Clone, Debug, Default)]
+pub struct Scene {
+    pub meshes: Vec<Mesh>,
+    pub materials: Vec<Material>,
+    pub textures: Vec<Texture>,
+    pub lights: Vec<Light>,
+    pub world: Option<World>,
+    /// World-space position (metres, double precision) that every position is relative to.
+    /// Importers re-centre scenes on their bounds so that single-precision geometry keeps its
+    /// precision however far the scene is from the origin.
+    pub origin: DVec3,
+    /// Where the scene came from (a file name), for messages.
+    pub source: String,
+}
+
+impl Scene {
+    pub fn new(source: impl Into<String>) -> Self {
+        Self { source: source.into(), ..Default::default() }
+    }
+
+    pub fn triangle_count(&self) -> usize {
+        self.meshes.iter().map(|m| m.indices.len()).sum()
+    }
+
+    /// Moves [`Scene::origin`] to the centre of the geometry's bounds, shifting positions and
+    /// lights so that nothing moves in the world.
+    pub fn recenter(&mut self) {
+        let mut lo = Vec3::splat(f32::INFINITY);
+        let mut hi = Vec3::splat(f32::NEG_INFINITY);
+        for m in &self.meshes {
+            for p in &m.positions {
+                if p.is_finite() {
+                    lo = lo.min(*p);
+                    hi = hi.max(*p);
+                }
+            }
+        }
+        if !(lo.x <= hi.x) {
+            return;
+        }
+        let c = (lo + hi) * 0.5;
+        if c == Vec3::ZERO {
+            return;
+        }
+        for m in &mut self.meshes {
+            for p in &mut m.positions {
+                *p -= c;
+            }
+        }
+        for l in &mut self.lights {
+            match &mut l.kind {
+                LightKind::Point { position, .. } | LightKind::Spot { position, .. } | LightKind::Area { position, .. } => {
+                    *position -= c
+                }
+                LightKind::Sun { .. } => {}
+            }
+        }
+        self.origin += c.as_dvec3();
+    }
+}

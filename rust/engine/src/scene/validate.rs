@@ -1,0 +1,284 @@
+//! Scene validation: every problem that would make a bake wrong or crash is an error naming the
+//! object; what can be repaired (degenerate triangles) is repaired with a warning.
+
+use super::{LightKind, Scene};
+use crate::error::{Error, Result};
+use glam::Vec3;
+
+/// Lightmap resolution when nothing else is said.
+pub const DEFAULT_RESOLUTION: u32 = 128;
+/// Largest lightmap side accepted (texels).
+pub const MAX_RESOLUTION: u32 = 16384;
+
+/// What validation repaired or wants the user to know.
+#[derive(Clone, Debug, Default)]
+pub struct ValidationReport {
+    pub warnings: Vec<String>,
+    pub dropped_triangles: usize,
+}
+
+fn finite3(v: Vec3) -> bool {
+    v.is_finite()
+}
+
+impl Scene {
+    /// Checks the scene and drops degenerate triangles. Errors name the object and the problem.
+    pub fn validate(&mut self) -> Result<ValidationReport> {
+        let mut report = ValidationReport::default();
+        let src = if self.source.is_empty() { "scene".to_string() } else { self.source.clone() };
+        if self.meshes.is_empty() {
+            return Err(Error::Scene(format!("{src}: the scene has no meshes, so there is nothing to bake")));
+        }
+        for (i, m) in self.materials.iter().enumerate() {
+            let name = if m.name.is_empty() { format!("#{i}") } else { m.name.clone() };
+            let values = [m.metallic, m.roughness, m.transmission, m.ior, m.specular];
+            if !finite3(m.base_color) || !finite3(m.emission) || values.iter().any(|v| !v.is_finite()) {
+                return Err(Error::Scene(format!("material '{name}': a parameter is NaN or infinite")));
+            }
+            if m.base_color.min_element() < 0.0 || m.emission.min_element() < 0.0 {
+                return Err(Error::Scene(format!("material '{name}': negative colour or emission")));
+            }
+            if m.ior <= 0.0 {
+                return Err(Error::Scene(format!("material '{name}': IOR must be > 0, got {}", m.ior)));
+            }
+            if let Some(t) = m.base_color_texture {
+                if t >= self.textures.len() {
+                    return Err(Error::Scene(format!("material '{name}': texture index {t} out of range")));
+                }
+            }
+        }
+        for (i, m) in self.meshes.iter_mut().enumerate() {
+            if m.name.is_empty() {
+                m.name = format!("mesh_{i}");
+            }
+            let name = m.name.clone();
+            let n = m.positions.len();
+            if let Some(v) = m.positions.iter().position(|p| !p.is_finite()) {
+                return Err(Error::Scene(format!("mesh '{name}': vertex {v} has a non-finite position {:?}", m.positions[v])));
+            }
+            for (what, len) in [
+                ("normals", m.normals.as_ref().map(|v| v.len())),
+                ("uvs", m.uvs.as_ref().map(|v| v.len())),
+                ("lightmap_uvs", m.lightmap_uvs.as_ref().map(|v| v.len())),
+            ] {
+                if let Some(len) = len {
+                    if len != n {
+                        return Err(Error::Scene(format!("mesh '{name}': {len} {what} for {n} vertices")));
+                    }
+                }
+            }
+            if let Some(normals) = &m.normals {
+                if let Some(v) = normals.iter().position(|p| !p.is_finite()) {
+                    return Err(Error::Scene(format!("mesh '{name}': normal {v} is not finite")));
+                }
+            }
+            for (what, uvs) in [("uv", &m.uvs), ("lightmap uv", &m.lightmap_uvs)] {
+                if let Some(uvs) = uvs {
+                    if let Some(v) = uvs.iter().position(|p| !p.is_finite()) {
+                        return Err(Error::Scene(format!("mesh '{name}': {what} of vertex {v} is not finite")));
+                    }
+                }
+            }
+            if let Some(t) = m.indices.iter().position(|t| t.iter().any(|&i| i as usize >= n)) {
+                return Err(Error::Scene(format!(
+                    "mesh '{name}': triangle {t} has index {:?} but the mesh has {n} vertices",
+                    m.indices[t]
+                )));
+            }
+            if m.material_indices.len() != m.indices.len() {
+                return Err(Error::Scene(format!(
+                    "mesh '{name}': {} material indices for {} triangles",
+                    m.material_indices.len(),
+                    m.indices.len()
+                )));
+            }
+            if let Some(t) = m.material_indices.iter().position(|&k| k as usize >= self.materials.len()) {
+                return Err(Error::Scene(format!(
+                    "mesh '{name}': triangle {t} uses material {} but the scene has {}",
+                    m.material_indices[t],
+                    self.materials.len()
+                )));
+            }
+            if m.resolution == 0 || m.resolution > MAX_RESOLUTION {
+                return Err(Error::Scene(format!(
+                    "mesh '{name}': lightmap resolution {} is outside 1..={MAX_RESOLUTION}",
+                    m.resolution
+                )));
+            }
+            // Degenerate triangles (repeated vertices, zero or non-finite area) are dropped.
+            let before = m.indices.len();
+            let pos = &m.positions;
+            let keep: Vec<bool> = m
+                .indices
+                .iter()
+                .map(|t| {
+                    let (a, b, c) = (pos[t[0] as usize], pos[t[1] as usize], pos[t[2] as usize]);
+                    let area2 = (b - a).cross(c - a).length();
+                    area2.is_finite() && area2 > 0.0
+                })
+                .collect();
+            let mut k = keep.iter();
+            m.indices.retain(|_| *k.next().unwrap());
+            let mut k = keep.iter();
+            m.material_indices.retain(|_| *k.next().unwrap());
+            let dropped = before - m.indices.len();
+            if dropped > 0 {
+                report.dropped_triangles += dropped;
+                report.warnings.push(format!("mesh '{name}': dropped {dropped} degenerate triangle(s) of {before}"));
+            }
+            if m.indices.is_empty() {
+                report.warnings.push(format!("mesh '{name}': no triangles left; it gets no lightmap"));
+                m.bake = false;
+            }
+        }
+        for l in &self.lights {
+            let name = &l.name;
+            if !l.power.is_finite() || l.power < 0.0 {
+                return Err(Error::Scene(format!("light '{name}': power must be finite and >= 0, got {}", l.power)));
+            }
+            if !finite3(l.color) || l.color.min_element() < 0.0 {
+                return Err(Error::Scene(format!("light '{name}': colour must be finite and >= 0, got {:?}", l.color)));
+            }
+            let bad_vec = |v: Vec3| !v.is_finite() || v.length_squared() == 0.0;
+            match &l.kind {
+                LightKind::Point { position, radius } => {
+                    if !position.is_finite() || !radius.is_finite() || *radius < 0.0 {
+                        return Err(Error::Scene(format!("light '{name}': position or radius is invalid")));
+                    }
+                }
+                LightKind::Spot { position, direction, spot_size, spot_blend, radius } => {
+                    if !position.is_finite() || bad_vec(*direction) || !radius.is_finite() || *radius < 0.0 {
+                        return Err(Error::Scene(format!("light '{name}': position, direction or radius is invalid")));
+                    }
+                    if !(*spot_size > 0.0 && *spot_size <= std::f32::consts::PI) {
+                        return Err(Error::Scene(format!("light '{name}': spot_size must be in (0, π], got {spot_size}")));
+                    }
+                    if !(0.0..=1.0).contains(spot_blend) {
+                        return Err(Error::Scene(format!("light '{name}': spot_blend must be in [0, 1], got {spot_blend}")));
+                    }
+                }
+                LightKind::Sun { direction, angle } => {
+                    if bad_vec(*direction) {
+                        return Err(Error::Scene(format!("light '{name}': direction is zero or not finite")));
+                    }
+                    if !(*angle >= 0.0 && *angle < std::f32::consts::PI) {
+                        return Err(Error::Scene(format!("light '{name}': sun angle must be in [0, π), got {angle}")));
+                    }
+                }
+                LightKind::Area { position, axis_x, axis_y, size_x, size_y, .. } => {
+                    if !position.is_finite() || bad_vec(*axis_x) || bad_vec(*axis_y) || bad_vec(axis_x.cross(*axis_y)) {
+                        return Err(Error::Scene(format!("light '{name}': position or axes are invalid")));
+                    }
+                    if !(size_x.is_finite() && *size_x > 0.0 && size_y.is_finite() && *size_y >= 0.0) {
+                        return Err(Error::Scene(format!("light '{name}': size must be > 0, got {size_x} x {size_y}")));
+                    }
+                }
+            }
+        }
+        if let Some(w) = &self.world {
+            if !finite3(w.color) || w.color.min_element() < 0.0 {
+                return Err(Error::Scene(format!("{src}: world colour must be finite and >= 0, got {:?}", w.color)));
+            }
+        }
+        let emissive = self.materials.iter().any(|m| m.emission.max_element() > 0.0);
+        let lit = self.lights.iter().any(|l| l.power > 0.0 && l.color.max_element() > 0.0)
+            || emissive
+            || self.world.is_some_and(|w| w.color.max_element() > 0.0);
+        if !lit {
+            report.warnings.push(format!("{src}: the scene has no lights; every lightmap will be black"));
+        }
+        Ok(report)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::*;
+    use glam::{Vec2, Vec3};
+
+    fn quad() -> Scene {
+        let mut s = Scene::new("test.glb");
+        s.materials.push(Material::default());
+        s.meshes.push(Mesh {
+            name: "Floor".into(),
+            positions: vec![Vec3::ZERO, Vec3::X, Vec3::new(1.0, 0.0, 1.0), Vec3::Z],
+            lightmap_uvs: Some(vec![Vec2::ZERO, Vec2::X, Vec2::ONE, Vec2::Y]),
+            indices: vec![[0, 1, 2], [0, 2, 3]],
+            material_indices: vec![0, 0],
+            resolution: 16,
+            bake: true,
+            ..Default::default()
+        });
+        s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Point { position: Vec3::Y, radius: 0.0 }, color: Vec3::ONE, power: 10.0 });
+        s
+    }
+
+    #[test]
+    fn a_valid_scene_passes_without_warnings() {
+        let r = quad().validate().unwrap();
+        assert!(r.warnings.is_empty(), "{:?}", r.warnings);
+    }
+
+    #[test]
+    fn errors_name_the_object_and_the_problem() {
+        let mut s = quad();
+        s.meshes[0].positions[2].x = f32::NAN;
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("Floor") && e.contains("vertex 2") && e.contains("non-finite"), "{e}");
+
+        let mut s = quad();
+        s.meshes[0].indices[1] = [0, 2, 9];
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("Floor") && e.contains("triangle 1") && e.contains("4 vertices"), "{e}");
+
+        let mut s = quad();
+        s.meshes[0].resolution = 0;
+        assert!(s.validate().unwrap_err().to_string().contains("resolution 0"));
+
+        let mut s = quad();
+        s.lights[0].power = -1.0;
+        let e = s.validate().unwrap_err().to_string();
+        assert!(e.contains("Lamp") && e.contains("power"), "{e}");
+
+        let mut s = quad();
+        s.materials[0].base_color.y = f32::INFINITY;
+        assert!(s.validate().unwrap_err().to_string().contains("material 'default'"));
+
+        let mut s = quad();
+        s.meshes.clear();
+        assert!(s.validate().unwrap_err().to_string().contains("no meshes"));
+    }
+
+    #[test]
+    fn degenerate_triangles_are_dropped_with_a_warning() {
+        let mut s = quad();
+        s.meshes[0].indices.push([1, 1, 2]);
+        s.meshes[0].positions.push(Vec3::new(2.0, 0.0, 0.0));
+        s.meshes[0].lightmap_uvs.as_mut().unwrap().push(Vec2::ZERO);
+        s.meshes[0].indices.push([0, 1, 4]); // collinear
+        s.meshes[0].material_indices.extend([0, 0]);
+        let r = s.validate().unwrap();
+        assert_eq!(r.dropped_triangles, 2);
+        assert_eq!(s.meshes[0].indices.len(), 2);
+        assert!(r.warnings[0].contains("Floor") && r.warnings[0].contains("dropped 2"));
+    }
+
+    #[test]
+    fn no_lights_is_a_warning() {
+        let mut s = quad();
+        s.lights.clear();
+        let r = s.validate().unwrap();
+        assert!(r.warnings.iter().any(|w| w.contains("no lights")));
+    }
+
+    #[test]
+    fn recentering_keeps_world_positions() {
+        let mut s = quad();
+        for p in &mut s.meshes[0].positions {
+            *p += Vec3::splat(100.0);
+        }
+        s.recenter();
+        assert!((s.origin - glam::DVec3::new(100.5, 100.0, 100.5)).length() < 1e-6);
+        assert!((s.meshes[0].positions[0] - Vec3::new(-0.5, 0.0, -0.5)).length() < 1e-6);
+    }
+}

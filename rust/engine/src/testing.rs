@@ -1,0 +1,91 @@
+//! Procedural geometry for tests and benchmarks (not part of a bake).
+
+use crate::sampling::Rng;
+use glam::Vec3;
+use std::f32::consts::{PI, TAU};
+
+/// A closed lumpy blob: a UV sphere with `2·rings·segments` triangles whose radius is modulated
+/// by a few seeded sine waves, so that its triangles vary in size and orientation as a scanned
+/// model's do.
+pub fn lumpy_sphere(center: Vec3, radius: f32, rings: usize, segments: usize, seed: u64) -> Vec<[Vec3; 3]> {
+    let mut rng = Rng::new(seed, 0);
+    let waves: Vec<(f32, f32, f32, f32)> =
+        (0..4).map(|_| (1.0 + 6.0 * rng.next_f32(), 1.0 + 6.0 * rng.next_f32(), TAU * rng.next_f32(), 0.05 + 0.1 * rng.next_f32())).collect();
+    let point = |i: usize, j: usize| {
+        let theta = PI * i as f32 / rings as f32;
+        let phi = TAU * (j % segments) as f32 / segments as f32;
+        let mut r = 1.0;
+        for &(a, b, p, amp) in &waves {
+            r += amp * (a * theta + p).sin() * (b * phi).cos();
+        }
+        center + Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()) * radius * r
+    };
+    let mut out = Vec::with_capacity(2 * rings * segments);
+    for i in 0..rings {
+        for j in 0..segments {
+            let (a, b, c, d) = (point(i, j), point(i + 1, j), point(i + 1, j + 1), point(i, j + 1));
+            if i > 0 {
+                out.push([a, b, d]);
+            }
+            if i + 1 < rings {
+                out.push([b, c, d]);
+            }
+        }
+    }
+    out
+}
+
+/// An axis-aligned closed box with inward-facing triangles, each face split into `k × k` quads.
+pub fn closed_box(min: Vec3, max: Vec3, k: usize) -> Vec<[Vec3; 3]> {
+    let mut out = Vec::new();
+    for axis in 0..3 {
+        for side in [0usize, 1] {
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            for i in 0..k {
+                for j in 0..k {
+                    let corner = |di: usize, dj: usize| {
+                        let mut p = Vec3::ZERO;
+                        p[axis] = if side == 0 { min[axis] } else { max[axis] };
+                        p[a] = min[a] + (max[a] - min[a]) * (i + di) as f32 / k as f32;
+                        p[b] = min[b] + (max[b] - min[b]) * (j + dj) as f32 / k as f32;
+                        p
+                    };
+                    if side == 0 {
+                        out.push([corner(0, 0), corner(1, 0), corner(1, 1)]);
+                        out.push([corner(0, 0), corner(1, 1), corner(0, 1)]);
+                    } else {
+                        out.push([corner(0, 0), corner(1, 1), corner(1, 0)]);
+                        out.push([corner(0, 0), corner(0, 1), corner(1, 1)]);
+                    }
+                }
+            }
+        }
+    }
+    out
+}
+
+/// A closed 8 × 4 × 6 m room holding `blobs` lumpy spheres: about `triangles` triangles in all.
+pub fn furnished_room(triangles: usize, blobs: usize, seed: u64) -> Vec<[Vec3; 3]> {
+    let (min, max) = (Vec3::new(-4.0, 0.0, -3.0), Vec3::new(4.0, 4.0, 3.0));
+    let mut tris = closed_box(min, max, 8);
+    let per_blob = (triangles.saturating_sub(tris.len()) / blobs.max(1)).max(8);
+    let rings = ((per_blob as f32 / 4.0).sqrt() as usize).max(2);
+    let segments = (per_blob / (2 * rings)).max(3);
+    let mut rng = Rng::new(seed, 1);
+    for b in 0..blobs {
+        let c = Vec3::new(-3.0 + 6.0 * rng.next_f32(), 0.8 + 2.4 * rng.next_f32(), -2.0 + 4.0 * rng.next_f32());
+        tris.extend(lumpy_sphere(c, 0.4 + 0.4 * rng.next_f32(), rings, segments, seed + b as u64));
+    }
+    tris
+}
+
+/// Incoherent rays: origins uniform in `[min, max]`, directions uniform on the sphere.
+pub fn random_rays(min: Vec3, max: Vec3, n: usize, seed: u64) -> Vec<(Vec3, Vec3)> {
+    let mut rng = Rng::new(seed, 2);
+    (0..n)
+        .map(|_| {
+            let o = min + (max - min) * Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            (o, crate::sampling::uniform_sphere(rng.next_2d()))
+        })
+        .collect()
+}
