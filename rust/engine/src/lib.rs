@@ -14,3 +14,8 @@ pub mod error;
 pub mod scene;
 
 pub use error::{Error, Result};
+pub mod material;
+pub mod render_scene;
+pub mod lights;
+#[cfg(test)]
+mod chi2;

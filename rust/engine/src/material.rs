@@ -1,0 +1,224 @@
+//! What a surface does with light, modelling only what the scene needs: a Lambertian diffuse
+//! lobe, a perfect mirror (smooth metal, or the Fresnel reflection of a smooth dielectric's
+//! specular layer) and smooth glass (Fresnel reflection and refraction). A Principled-style
+//! material is split into these by its weights: metal `m`, glass `(1−m)·t`, dielectric base
+//! `(1−m)·(1−t)`.
+
+use crate::scene::{Material, Scene};
+use glam::{Vec2, Vec3};
+
+/// Roughness up to which a specular lobe is treated as a perfect mirror.
+pub const SMOOTH_ROUGHNESS: f32 = 0.1;
+
+/// A material reduced to the lobes photonbake models.
+#[derive(Clone, Debug)]
+pub struct MaterialModel {
+    pub name: String,
+    /// Base colour before the texture.
+    pub base_color: Vec3,
+    pub texture: Option<usize>,
+    /// Weight of the metal lobe (a mirror with Schlick reflectance `base_color` when smooth,
+    /// folded into the diffuse lobe when rough).
+    pub metal: f32,
+    /// Weight of the glass lobe.
+    pub glass: f32,
+    /// Weight of the dielectric base (diffuse + optional specular layer).
+    pub base: f32,
+    pub ior: f32,
+    /// Weight of the smooth specular layer over the dielectric base (0 when rough or off).
+    pub coat: f32,
+    pub smooth_metal: bool,
+    /// Emitted radiance, W/(m²·sr), both faces.
+    pub emission: Vec3,
+}
+
+/// Reflectance split of a surface point for one incident direction.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Lobes {
+    /// Lambertian albedo.
+    pub diffuse: Vec3,
+    /// Mirror reflectance.
+    pub mirror: Vec3,
+    /// Refraction transmittance.
+    pub transmit: Vec3,
+}
+
+/// Unpolarised Fresnel reflectance of a dielectric; `cos_i` > 0 on the side the light comes
+/// from, `eta` = n_outside / n_inside when entering. Returns 1 at total internal reflection.
+pub fn fresnel_dielectric(cos_i: f32, eta: f32) -> f32 {
+    let cos_i = cos_i.clamp(0.0, 1.0);
+    let sin_t2 = eta * eta * (1.0 - cos_i * cos_i);
+    if sin_t2 >= 1.0 {
+        return 1.0;
+    }
+    let cos_t = (1.0 - sin_t2).sqrt();
+    let rs = (eta * cos_i - cos_t) / (eta * cos_i + cos_t);
+    let rp = (cos_i - eta * cos_t) / (cos_i + eta * cos_t);
+    0.5 * (rs * rs + rp * rp)
+}
+
+/// Schlick's approximation with a colour `f0`, the metal Fresnel of Blender's Principled BSDF
+/// with a white specular tint.
+pub fn fresnel_schlick(f0: Vec3, cos_i: f32) -> Vec3 {
+    let m = (1.0 - cos_i.clamp(0.0, 1.0)).powi(5);
+    f0 + (Vec3::ONE - f0) * m
+}
+
+/// Refracts `wi` (pointing away from the surface, on the side of `n`) through a surface with
+/// relative index `eta` = n_i / n_t; `None` at total internal reflection.
+pub fn refract(wi: Vec3, n: Vec3, eta: f32) -> Option<Vec3> {
+    let cos_i = wi.dot(n);
+    let sin_t2 = eta * eta * (1.0 - cos_i * cos_i).max(0.0);
+    if sin_t2 >= 1.0 {
+        return None;
+    }
+    let cos_t = (1.0 - sin_t2).sqrt();
+    Some((-wi * eta + n * (eta * cos_i - cos_t)).normalize())
+}
+
+pub fn reflect(wi: Vec3, n: Vec3) -> Vec3 {
+    n * (2.0 * wi.dot(n)) - wi
+}
+
+impl MaterialModel {
+    /// Reduces `m`; approximations made are reported as warnings naming the material.
+    pub fn from_material(m: &Material, warnings: &mut Vec<String>) -> Self {
+        let metallic = m.metallic.clamp(0.0, 1.0);
+        let transmission = m.transmission.clamp(0.0, 1.0);
+        let smooth = m.roughness <= SMOOTH_ROUGHNESS;
+        let metal = metallic;
+        let glass = (1.0 - metallic) * transmission;
+        let base = (1.0 - metallic) * (1.0 - transmission);
+        if metal > 0.0 && !smooth {
+            warnings.push(format!(
+                "material '{}': rough metal (roughness {:.2}) is approximated as diffuse",
+                m.name, m.roughness
+            ));
+        }
+        if glass > 0.0 && !smooth {
+            warnings.push(format!(
+                "material '{}': rough glass (roughness {:.2}) is approximated as smooth glass",
+                m.name, m.roughness
+            ));
+        }
+        let coat = if smooth && base > 0.0 { m.specular.clamp(0.0, 1.0) } else { 0.0 };
+        if base.max(0.0) > 0.0 && m.specular > 0.0 && !smooth && m.roughness < 0.9 {
+            warnings.push(format!(
+                "material '{}': the glossy specular layer (roughness {:.2}) is not modelled; only its diffuse base",
+                m.name, m.roughness
+            ));
+        }
+        Self {
+            name: m.name.clone(),
+            base_color: m.base_color.min(Vec3::ONE),
+            texture: m.base_color_texture,
+            metal,
+            glass,
+            base,
+            ior: m.ior.max(1.0 + 1e-4),
+            coat,
+            smooth_metal: smooth,
+            emission: m.emission,
+        }
+    }
+
+    pub fn color(&self, scene_textures: &[crate::scene::Texture], uv: Vec2) -> Vec3 {
+        match self.texture {
+            Some(t) => self.base_color * scene_textures[t].sample(uv),
+            None => self.base_color,
+        }
+    }
+
+    /// Whether any lobe is a perfect mirror or glass: the scene then needs a caustic map.
+    pub fn is_specular(&self) -> bool {
+        (self.metal > 0.0 && self.smooth_metal && self.base_color.max_element() > 0.0)
+            || self.glass > 0.0
+            || self.coat > 0.0
+    }
+
+    /// Whether a surface of this material has anything diffuse to light (else: no lightmap).
+    pub fn is_diffuse(&self) -> bool {
+        let diffuse_weight = self.base + if self.smooth_metal { 0.0 } else { self.metal };
+        diffuse_weight > 0.0 && self.base_color.max_element() > 0.0
+    }
+
+    pub fn is_emissive(&self) -> bool {
+        self.emission.max_element() > 0.0
+    }
+
+    /// The reflectances for light arriving at angle `cos_i` (> 0) on the outside (`entering`)
+    /// or inside of the surface, with `color` the (textured) base colour.
+    pub fn lobes(&self, color: Vec3, cos_i: f32, entering: bool) -> Lobes {
+        let mut l = Lobes::default();
+        if self.metal > 0.0 {
+            if self.smooth_metal {
+                l.mirror += fresnel_schlick(color, cos_i) * self.metal;
+            } else {
+                l.diffuse += color * self.metal;
+            }
+        }
+        if self.glass > 0.0 {
+            let eta = if entering { 1.0 / self.ior } else { self.ior };
+            let f = fresnel_dielectric(cos_i, eta);
+            l.mirror += Vec3::splat(f * self.glass);
+            l.transmit += color * ((1.0 - f) * self.glass);
+        }
+        if self.base > 0.0 {
+            let f = if self.coat > 0.0 { self.coat * fresnel_dielectric(cos_i, 1.0 / self.ior) } else { 0.0 };
+            l.mirror += Vec3::splat(f * self.base);
+            l.diffuse += color * ((1.0 - f) * self.base);
+        }
+        l
+    }
+}
+
+/// The scene's materials reduced, with the warnings of the reduction.
+pub fn reduce_materials(scene: &Scene, warnings: &mut Vec<String>) -> Vec<MaterialModel> {
+    scene.materials.iter().map(|m| MaterialModel::from_material(m, warnings)).collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn fresnel_limits() {
+        // Normal incidence: ((n-1)/(n+1))^2.
+        let f0 = fresnel_dielectric(1.0, 1.0 / 1.5);
+        assert!((f0 - 0.04).abs() < 1e-6);
+        assert!((fresnel_dielectric(0.0, 1.0 / 1.5) - 1.0).abs() < 1e-6);
+        // Total internal reflection from inside past the critical angle.
+        assert_eq!(fresnel_dielectric(0.3, 1.5), 1.0);
+        assert!((fresnel_schlick(Vec3::splat(0.9), 1.0) - Vec3::splat(0.9)).length() < 1e-6);
+    }
+
+    #[test]
+    fn refraction_obeys_snell() {
+        let n = Vec3::Z;
+        let wi = Vec3::new(0.6, 0.0, 0.8);
+        let t = refract(wi, n, 1.0 / 1.5).unwrap();
+        let sin_i = 0.6;
+        let sin_t = (t.x * t.x + t.y * t.y).sqrt();
+        assert!((sin_i - 1.5 * sin_t).abs() < 1e-5);
+        assert!(t.z < 0.0);
+        assert!(refract(Vec3::new(0.9, 0.0, 0.4359), n, 1.5).is_none());
+    }
+
+    #[test]
+    fn lobes_conserve_energy_and_split_by_weight() {
+        let m = Material { name: "m".into(), base_color: Vec3::splat(0.8), metallic: 0.3, transmission: 0.5, roughness: 0.0, specular: 0.5, ior: 1.5, ..Default::default() };
+        let model = MaterialModel::from_material(&m, &mut vec![]);
+        for cos in [0.05f32, 0.3, 0.7, 1.0] {
+            for entering in [true, false] {
+                let l = model.lobes(Vec3::ONE, cos, entering);
+                let total = l.diffuse + l.mirror + l.transmit;
+                assert!(total.max_element() <= 1.0 + 1e-5, "{cos} {entering} {total:?}");
+            }
+        }
+        assert!(model.is_specular() && model.is_diffuse());
+        let diffuse = MaterialModel::from_material(&Material::default(), &mut vec![]);
+        assert!(!diffuse.is_specular() && diffuse.is_diffuse());
+        let black = MaterialModel::from_material(&Material { base_color: Vec3::ZERO, ..Default::default() }, &mut vec![]);
+        assert!(!black.is_diffuse());
+    }
+}

@@ -1,0 +1,181 @@
+//! The scene as the bake sees it: one triangle soup in a kd-tree, with per-triangle attributes
+//! (object, material, normals, texture and lightmap coordinates) and the surface-hit and
+//! spawn-ray helpers that every stage shares.
+
+use crate::accel::{KdTree, KdTreeParams, RayHit};
+use crate::geometry::{offset_ray_origin, offset_scale, Aabb, Ray};
+use crate::material::{reduce_materials, MaterialModel};
+use crate::scene::{Scene, Texture};
+use glam::{Vec2, Vec3};
+
+/// Per-triangle attributes, indexed by the kd-tree's `prim`.
+#[derive(Clone, Debug)]
+pub struct TriangleAttributes {
+    /// Object (index into `Scene::meshes`).
+    pub mesh: u32,
+    /// Triangle index inside its object.
+    pub local: u32,
+    pub material: u32,
+    /// Unit geometric normal, oriented to agree with the shading normals.
+    pub ng: Vec3,
+    /// Self-intersection offset for points on this triangle, metres.
+    pub offset: f32,
+    pub area: f32,
+    pub normals: [Vec3; 3],
+    pub uv: [Vec2; 3],
+    /// Lightmap coordinates in the image convention, texel units are `uv · resolution`.
+    pub lightmap_uv: [Vec2; 3],
+}
+
+/// Where a ray hit and what is there.
+#[derive(Clone, Copy, Debug)]
+pub struct SurfaceHit {
+    pub p: Vec3,
+    /// Geometric and shading normals, both flipped to face the incoming ray.
+    pub ng: Vec3,
+    pub ns: Vec3,
+    pub uv: Vec2,
+    pub prim: u32,
+    pub material: u32,
+    pub offset: f32,
+    /// The ray arrived from the side opposite the triangle's own normal.
+    pub backface: bool,
+    pub t: f32,
+}
+
+/// Immutable, shared by all stages of a bake.
+pub struct RenderScene {
+    pub tree: KdTree,
+    pub tris: Vec<TriangleAttributes>,
+    pub materials: Vec<MaterialModel>,
+    pub textures: Vec<Texture>,
+    pub bounds: Aabb,
+    /// Bounding sphere (centre, radius in metres) of all geometry.
+    pub sphere_center: Vec3,
+    pub sphere_radius: f32,
+    /// Total surface area, m².
+    pub surface_area: f64,
+    /// Whether any material has a mirror or glass lobe (then caustics are traced).
+    pub has_specular: bool,
+}
+
+impl RenderScene {
+    /// Flattens a validated scene. Warnings from the material reduction are appended.
+    pub fn build(scene: &Scene, params: &KdTreeParams, warnings: &mut Vec<String>) -> RenderScene {
+        let materials = reduce_materials(scene, warnings);
+        let n: usize = scene.triangle_count();
+        let mut verts = Vec::with_capacity(n);
+        let mut tris = Vec::with_capacity(n);
+        let mut surface_area = 0.0f64;
+        for (mi, m) in scene.meshes.iter().enumerate() {
+            for (ti, t) in m.indices.iter().enumerate() {
+                let p = t.map(|i| m.positions[i as usize]);
+                let cross = (p[1] - p[0]).cross(p[2] - p[0]);
+                let area = 0.5 * cross.length();
+                let mut ng = cross.normalize_or_zero();
+                let normals = match &m.normals {
+                    Some(ns) => {
+                        let v = t.map(|i| ns[i as usize]);
+                        // Vertex normals of zero length fall back to the face normal.
+                        v.map(|x| if x.length_squared() > 0.0 { x.normalize() } else { ng })
+                    }
+                    None => [ng; 3],
+                };
+                let avg = normals[0] + normals[1] + normals[2];
+                if avg.dot(ng) < 0.0 {
+                    ng = -ng;
+                }
+                let uv = m.uvs.as_ref().map_or([Vec2::ZERO; 3], |u| t.map(|i| u[i as usize]));
+                let lightmap_uv = m.lightmap_uvs.as_ref().map_or([Vec2::ZERO; 3], |u| t.map(|i| u[i as usize]));
+                let max_abs = p.iter().fold(0.0f32, |a, v| a.max(v.abs().max_element()));
+                surface_area += area as f64;
+                verts.push(p);
+                tris.push(TriangleAttributes {
+                    mesh: mi as u32,
+                    local: ti as u32,
+                    material: m.material_indices[ti],
+                    ng,
+                    offset: offset_scale(max_abs),
+                    area,
+                    normals,
+                    uv,
+                    lightmap_uv,
+                });
+            }
+        }
+        let tree = KdTree::build(verts, params);
+        let bounds = tree.bounds();
+        let sphere_center = bounds.center();
+        let sphere_radius = (bounds.diagonal() * 0.5).max(1e-6);
+        let has_specular = tris.iter().any(|t| materials[t.material as usize].is_specular());
+        RenderScene {
+            tree,
+            tris,
+            materials,
+            textures: scene.textures.clone(),
+            bounds,
+            sphere_center,
+            sphere_radius,
+            surface_area,
+            has_specular,
+        }
+    }
+
+    pub fn material(&self, hit: &SurfaceHit) -> &MaterialModel {
+        &self.materials[hit.material as usize]
+    }
+
+    /// Base colour at a hit (texture applied).
+    pub fn color(&self, hit: &SurfaceHit) -> Vec3 {
+        self.material(hit).color(&self.textures, hit.uv)
+    }
+
+    /// Surface data at a hit point, normals facing the ray's origin.
+    pub fn surface(&self, ray: &Ray, hit: &RayHit) -> SurfaceHit {
+        let a = &self.tris[hit.prim as usize];
+        let v = self.tree.triangle(hit.prim);
+        let w = 1.0 - hit.u - hit.v;
+        let p = v[0] * w + v[1] * hit.u + v[2] * hit.v;
+        let mut ns = (a.normals[0] * w + a.normals[1] * hit.u + a.normals[2] * hit.v).normalize_or_zero();
+        if ns == Vec3::ZERO {
+            ns = a.ng;
+        }
+        let uv = a.uv[0] * w + a.uv[1] * hit.u + a.uv[2] * hit.v;
+        let backface = a.ng.dot(ray.dir) > 0.0;
+        let (ng, ns) = if backface { (-a.ng, -ns) } else { (a.ng, ns) };
+        SurfaceHit { p, ng, ns, uv, prim: hit.prim, material: a.material, offset: a.offset, backface, t: hit.t }
+    }
+
+    /// Closest hit along `ray` with its surface data.
+    pub fn trace(&self, ray: &Ray) -> Option<SurfaceHit> {
+        self.tree.intersect(ray).map(|h| self.surface(ray, &h))
+    }
+
+    /// A ray leaving the surface at `p` (geometric normal `ng`, offset `offset`) along `dir`.
+    #[inline]
+    pub fn spawn(p: Vec3, ng: Vec3, offset: f32, dir: Vec3) -> Ray {
+        Ray::new(offset_ray_origin(p, ng, offset, dir), dir)
+    }
+
+    /// Whether the segment from a surface point towards `target` is blocked. `target_offset`
+    /// keeps the far end off the surface it lies on (0 for points in free space).
+    pub fn occluded_segment(&self, p: Vec3, ng: Vec3, offset: f32, target: Vec3, target_offset: f32) -> bool {
+        let d = target - p;
+        let dist = d.length();
+        if !(dist > 0.0) {
+            return false;
+        }
+        let dir = d / dist;
+        let o = offset_ray_origin(p, ng, offset, dir);
+        let t_max = (target - o).length() - target_offset.max(offset);
+        if t_max <= 0.0 {
+            return false;
+        }
+        self.tree.occluded(&Ray::segment(o, dir, t_max))
+    }
+
+    /// Whether a ray from a surface point towards infinity along `dir` is blocked.
+    pub fn occluded_direction(&self, p: Vec3, ng: Vec3, offset: f32, dir: Vec3) -> bool {
+        self.tree.occluded(&Self::spawn(p, ng, offset, dir))
+    }
+}
