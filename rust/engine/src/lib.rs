@@ -19,3 +19,5 @@ pub mod render_scene;
 pub mod lights;
 #[cfg(test)]
 mod chi2;
+pub mod photon;
+pub mod progress;

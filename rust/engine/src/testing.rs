@@ -35,6 +35,53 @@ pub fn lumpy_sphere(center: Vec3, radius: f32, rings: usize, segments: usize, se
     out
 }
 
+/// A closed UV sphere of `2·rings·segments` triangles, wound so that its normals point
+/// inwards when `inward`.
+pub fn uv_sphere(center: Vec3, radius: f32, rings: usize, segments: usize, inward: bool) -> Vec<[Vec3; 3]> {
+    let point = |i: usize, j: usize| {
+        let theta = PI * i as f32 / rings as f32;
+        let phi = TAU * (j % segments) as f32 / segments as f32;
+        center + Vec3::new(theta.sin() * phi.cos(), theta.cos(), theta.sin() * phi.sin()) * radius
+    };
+    let mut out = Vec::with_capacity(2 * rings * segments);
+    for i in 0..rings {
+        for j in 0..segments {
+            let (a, b, c, d) = (point(i, j), point(i + 1, j), point(i + 1, j + 1), point(i, j + 1));
+            let mut push = |t: [Vec3; 3]| out.push(if inward { [t[0], t[2], t[1]] } else { t });
+            if i > 0 {
+                push([a, d, b]);
+            }
+            if i + 1 < rings {
+                push([b, d, c]);
+            }
+        }
+    }
+    out
+}
+
+/// A scene of one mesh from a triangle soup, with one material; positions are per corner.
+pub fn soup_scene(name: &str, tris: &[[Vec3; 3]], material: crate::scene::Material, resolution: u32) -> crate::scene::Scene {
+    let mut s = crate::scene::Scene::new(name);
+    s.materials.push(material);
+    s.meshes.push(soup_mesh(name, tris, 0, resolution));
+    s
+}
+
+/// A mesh from a triangle soup (three vertices per triangle), flat normals, all `material`.
+pub fn soup_mesh(name: &str, tris: &[[Vec3; 3]], material: u32, resolution: u32) -> crate::scene::Mesh {
+    let positions: Vec<Vec3> = tris.iter().flat_map(|t| t.iter().copied()).collect();
+    let indices: Vec<[u32; 3]> = (0..tris.len() as u32).map(|i| [3 * i, 3 * i + 1, 3 * i + 2]).collect();
+    crate::scene::Mesh {
+        name: name.into(),
+        positions,
+        material_indices: vec![material; indices.len()],
+        indices,
+        resolution,
+        bake: true,
+        ..Default::default()
+    }
+}
+
 /// An axis-aligned closed box with inward-facing triangles, each face split into `k × k` quads.
 pub fn closed_box(min: Vec3, max: Vec3, k: usize) -> Vec<[Vec3; 3]> {
     let mut out = Vec::new();

@@ -1,0 +1,293 @@
+//! The photon map: an implicit, left-to-right balanced kd-tree over the photons themselves
+//! (no pointers, no extra arrays). A range `[lo, hi)` of more than [`LEAF_SIZE`] photons is
+//! split at its median `m = (lo + hi) / 2` along the axis of largest extent, stored in photon
+//! `m`; the two halves are the subtrees. Small ranges are scanned as buckets. k-nearest queries
+//! keep a bounded max-heap as in Jensen's photon map, limited to a maximum radius.
+
+use super::photon::Photon;
+use crate::geometry::Aabb;
+use glam::Vec3;
+
+/// Ranges this small are scanned linearly.
+pub const LEAF_SIZE: usize = 12;
+
+/// A bounded max-heap of `(squared distance, photon index)`: the `k` nearest so far, the
+/// farthest on top, as in Jensen's `locate_photons`.
+#[derive(Clone, Debug, Default)]
+pub struct NearestHeap {
+    items: Vec<(f32, u32)>,
+    k: usize,
+    /// Squared search radius: `max_dist²` until the heap is full, then the top's distance.
+    pub radius2: f32,
+}
+
+impl NearestHeap {
+    pub fn new() -> Self {
+        Self::default()
+    }
+
+    pub fn reset(&mut self, k: usize, max_dist2: f32) {
+        self.items.clear();
+        self.k = k.max(1);
+        self.radius2 = max_dist2;
+    }
+
+    pub fn len(&self) -> usize {
+        self.items.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.items.is_empty()
+    }
+
+    pub fn is_full(&self) -> bool {
+        self.items.len() >= self.k
+    }
+
+    /// The found photons, in no particular order.
+    pub fn items(&self) -> &[(f32, u32)] {
+        &self.items
+    }
+
+    #[inline]
+    fn push(&mut self, d2: f32, i: u32) {
+        if self.items.len() < self.k {
+            self.items.push((d2, i));
+            if self.items.len() == self.k {
+                // Heapify once when full; from then on replace the top.
+                let n = self.items.len();
+                for j in (0..n / 2).rev() {
+                    self.sift_down(j);
+                }
+                self.radius2 = self.items[0].0;
+            }
+        } else if d2 < self.items[0].0 {
+            self.items[0] = (d2, i);
+            self.sift_down(0);
+            self.radius2 = self.items[0].0;
+        }
+    }
+
+    fn sift_down(&mut self, mut j: usize) {
+        let n = self.items.len();
+        loop {
+            let l = 2 * j + 1;
+            if l >= n {
+                break;
+            }
+            let r = l + 1;
+            let c = if r < n && self.items[r].0 > self.items[l].0 { r } else { l };
+            if self.items[c].0 <= self.items[j].0 {
+                break;
+            }
+            self.items.swap(c, j);
+            j = c;
+        }
+    }
+}
+
+pub struct PhotonMap {
+    photons: Vec<Photon>,
+    bounds: Aabb,
+}
+
+impl PhotonMap {
+    /// Balances the photons into the implicit tree (in parallel for large maps; the result does
+    /// not depend on the thread count).
+    pub fn build(mut photons: Vec<Photon>) -> PhotonMap {
+        let mut bounds = Aabb::EMPTY;
+        for p in &photons {
+            bounds.grow(p.position());
+        }
+        balance(&mut photons);
+        PhotonMap { photons, bounds }
+    }
+
+    pub fn len(&self) -> usize {
+        self.photons.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.photons.is_empty()
+    }
+
+    pub fn photons(&self) -> &[Photon] {
+        &self.photons
+    }
+
+    pub fn bounds(&self) -> Aabb {
+        self.bounds
+    }
+
+    /// Bytes per stored photon, the tree included (there is no tree beyond the photons).
+    pub fn bytes_per_photon(&self) -> usize {
+        std::mem::size_of::<Photon>()
+    }
+
+    /// The `k` nearest photons to `q` within `max_dist`, for which `metric` returns a squared
+    /// distance (`None` rejects a photon). The metric must be at least the Euclidean squared
+    /// distance, which the tree prunes with.
+    pub fn knn<F>(&self, q: Vec3, k: usize, max_dist: f32, heap: &mut NearestHeap, metric: F)
+    where
+        F: Fn(&Photon, Vec3) -> Option<f32>,
+    {
+        heap.reset(k, max_dist * max_dist);
+        if self.photons.is_empty() {
+            return;
+        }
+        let qa = q.to_array();
+        // Explicit stack of ranges still to visit with the squared distance to their splitting
+        // plane, re-checked when popped because the radius shrinks meanwhile.
+        let mut stack: [(u32, u32, f32); 64] = [(0, 0, 0.0); 64];
+        let mut sp = 1;
+        stack[0] = (0, self.photons.len() as u32, 0.0);
+        let photons = &self.photons[..];
+        while sp > 0 {
+            sp -= 1;
+            let (lo, hi, plane2) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2);
+            if plane2 >= heap.radius2 {
+                continue;
+            }
+            if hi - lo <= LEAF_SIZE {
+                for (i, p) in photons[lo..hi].iter().enumerate() {
+                    let d = Vec3::from_array(p.pos) - q;
+                    if d.length_squared() < heap.radius2 {
+                        if let Some(d2) = metric(p, d) {
+                            if d2 < heap.radius2 {
+                                heap.push(d2, (lo + i) as u32);
+                            }
+                        }
+                    }
+                }
+                continue;
+            }
+            let m = (lo + hi) / 2;
+            let p = &photons[m];
+            let axis = p.axis();
+            let delta = qa[axis] - p.pos[axis];
+            let d = Vec3::from_array(p.pos) - q;
+            if d.length_squared() < heap.radius2 {
+                if let Some(d2) = metric(p, d) {
+                    if d2 < heap.radius2 {
+                        heap.push(d2, m as u32);
+                    }
+                }
+            }
+            // Push the far side first so the near side is popped next.
+            let (near, far) = if delta < 0.0 { ((lo, m), (m + 1, hi)) } else { ((m + 1, hi), (lo, m)) };
+            if delta * delta < heap.radius2 && far.1 > far.0 {
+                stack[sp] = (far.0 as u32, far.1 as u32, delta * delta);
+                sp += 1;
+            }
+            if near.1 > near.0 {
+                stack[sp] = (near.0 as u32, near.1 as u32, 0.0);
+                sp += 1;
+            }
+        }
+    }
+
+    /// Plain Euclidean k-nearest (the benchmark and the oracle tests).
+    pub fn knn_euclidean(&self, q: Vec3, k: usize, max_dist: f32, heap: &mut NearestHeap) {
+        self.knn(q, k, max_dist, heap, |_, d| Some(d.length_squared()))
+    }
+}
+
+/// Recursively median-partitions `photons` in place; the axis of each split is written into
+/// the median photon.
+fn balance(photons: &mut [Photon]) {
+    let n = photons.len();
+    if n <= LEAF_SIZE {
+        return;
+    }
+    let mut b = Aabb::EMPTY;
+    for p in photons.iter() {
+        b.grow(Vec3::from_array(p.pos));
+    }
+    let axis = b.max_axis();
+    let m = n / 2;
+    photons.select_nth_unstable_by(m, |a, c| a.pos[axis].total_cmp(&c.pos[axis]));
+    photons[m].set_axis(axis);
+    let (left, rest) = photons.split_at_mut(m);
+    let right = &mut rest[1..];
+    if n > 100_000 {
+        rayon::join(|| balance(left), || balance(right));
+    } else {
+        balance(left);
+        balance(right);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::photon::PathKind;
+    use super::*;
+    use crate::sampling::Rng;
+
+    fn random_map(n: usize, seed: u64) -> (PhotonMap, Vec<Vec3>) {
+        let mut r = Rng::new(seed, 0);
+        let pts: Vec<Vec3> = (0..n)
+            .map(|i| {
+                // Mostly on planes (as photons are), some in clusters and duplicates.
+                match i % 4 {
+                    0 => Vec3::new(r.next_f32(), 0.0, r.next_f32()),
+                    1 => Vec3::new(0.0, r.next_f32(), r.next_f32()),
+                    2 => Vec3::new(0.5, 0.5, 0.5) + (Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) - 0.5) * 0.01,
+                    _ => Vec3::new(0.25, 0.25, 0.25),
+                }
+            })
+            .collect();
+        let photons = pts.iter().map(|p| Photon::new(*p, Vec3::ONE, Vec3::Y, PathKind::Indirect, 0)).collect();
+        (PhotonMap::build(photons), pts)
+    }
+
+    #[test]
+    fn knn_matches_brute_force() {
+        for (n, seed) in [(0usize, 1u64), (5, 2), (13, 3), (1000, 4), (20_000, 5)] {
+            let (map, _) = random_map(n, seed);
+            let all: Vec<Vec3> = map.photons().iter().map(|p| p.position()).collect();
+            let mut r = Rng::new(seed, 9);
+            let mut heap = NearestHeap::new();
+            for qi in 0..300 {
+                let q = if qi % 3 == 0 && !all.is_empty() { all[qi % all.len()] } else { Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) };
+                for (k, max_dist) in [(1usize, 10.0f32), (8, 0.05), (50, 0.2), (200, 1.0)] {
+                    map.knn_euclidean(q, k, max_dist, &mut heap);
+                    let mut got: Vec<f32> = heap.items().iter().map(|x| x.0).collect();
+                    got.sort_by(f32::total_cmp);
+                    let mut want: Vec<f32> = all.iter().map(|p| (*p - q).length_squared()).filter(|d| *d < max_dist * max_dist).collect();
+                    want.sort_by(f32::total_cmp);
+                    want.truncate(k);
+                    assert_eq!(got, want, "n={n} q={q:?} k={k} r={max_dist}");
+                    for &(d2, i) in heap.items() {
+                        assert_eq!((all[i as usize] - q).length_squared(), d2);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn balancing_keeps_every_photon_and_orders_the_tree() {
+        let (map, pts) = random_map(5000, 7);
+        let mut a: Vec<[u32; 3]> = pts.iter().map(|p| p.to_array().map(f32::to_bits)).collect();
+        let mut b: Vec<[u32; 3]> = map.photons().iter().map(|p| p.pos.map(f32::to_bits)).collect();
+        a.sort();
+        b.sort();
+        assert_eq!(a, b);
+        // Every median splits its range.
+        fn check(ph: &[Photon]) {
+            if ph.len() <= LEAF_SIZE {
+                return;
+            }
+            let m = ph.len() / 2;
+            let axis = ph[m].axis();
+            assert!(axis < 3);
+            let s = ph[m].pos[axis];
+            assert!(ph[..m].iter().all(|p| p.pos[axis] <= s));
+            assert!(ph[m + 1..].iter().all(|p| p.pos[axis] >= s));
+            check(&ph[..m]);
+            check(&ph[m + 1..]);
+        }
+        check(map.photons());
+        assert_eq!(map.bytes_per_photon(), 20);
+    }
+}

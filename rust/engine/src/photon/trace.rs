@@ -1,0 +1,292 @@
+//! Photon tracing. Photons are traced in fixed batches, each with its own random stream
+//! (seeded by the batch index), in parallel; batches are concatenated in index order, so the
+//! maps are the same bytes on any number of threads. Each photon's power is divided by the
+//! number of photons its light emitted once tracing ends (photons remember their light).
+
+use super::map::PhotonMap;
+use super::photon::{oct_decode, oct_encode, PathKind, Photon};
+use crate::geometry::offset_ray_origin;
+use crate::lights::{LightSet, PhotonRay, Target};
+use crate::material::{reflect, refract};
+use crate::progress::Progress;
+use crate::render_scene::RenderScene;
+use crate::sampling::{cosine_hemisphere, sample_prefix_sum, Rng};
+use crate::{error::Result, geometry::Frame, geometry::Ray};
+use glam::{Vec2, Vec3};
+use rayon::prelude::*;
+
+/// Light paths per batch (the unit of parallel work and of determinism).
+pub const BATCH_PATHS: usize = 2048;
+/// Batches of the first round, which measures how many photons a path stores.
+const PILOT_BATCHES: usize = 8;
+/// Tracing gives up after this many emitted paths per wanted photon (lights that light nothing).
+const MAX_PATHS_PER_PHOTON: usize = 200;
+
+/// What to trace.
+#[derive(Clone, Debug)]
+pub struct TraceParams {
+    /// Photons to store in the global map.
+    pub photons: usize,
+    /// Photons to store in the caustic map (0: no caustic map).
+    pub caustic_photons: usize,
+    /// Bounces per path.
+    pub max_depth: u32,
+    pub seed: u64,
+}
+
+/// A photon while tracing: full-precision power (scaled once tracing ends) and the surface
+/// normal (for irradiance precomputation).
+#[derive(Clone, Copy, Debug)]
+pub struct TracedPhoton {
+    pub pos: Vec3,
+    pub power: Vec3,
+    dir: [i16; 2],
+    normal: [i16; 2],
+    pub light: u16,
+    pub kind: PathKind,
+}
+
+fn pack_oct(d: Vec3) -> [i16; 2] {
+    let o = oct_encode(d);
+    [(o.x * 32767.0).round() as i16, (o.y * 32767.0).round() as i16]
+}
+
+fn unpack_oct(o: [i16; 2]) -> Vec3 {
+    oct_decode(Vec2::new(o[0] as f32 / 32767.0, o[1] as f32 / 32767.0))
+}
+
+impl TracedPhoton {
+    pub fn dir(&self) -> Vec3 {
+        unpack_oct(self.dir)
+    }
+    pub fn normal(&self) -> Vec3 {
+        unpack_oct(self.normal)
+    }
+    pub fn to_photon(&self) -> Photon {
+        Photon::new(self.pos, self.power, self.dir(), self.kind, self.light as usize)
+    }
+}
+
+/// Figures of a tracing pass.
+#[derive(Clone, Debug, Default)]
+pub struct PassStats {
+    pub emitted: u64,
+    pub stored: u64,
+    pub emitted_per_light: Vec<u64>,
+}
+
+/// The maps and how they were made.
+pub struct PhotonMaps {
+    pub global: PhotonMap,
+    /// Traced global photons (scaled power, with normals), kept for irradiance precomputation.
+    pub global_traced: Vec<TracedPhoton>,
+    pub caustic: Option<PhotonMap>,
+    pub global_stats: PassStats,
+    pub caustic_stats: PassStats,
+    pub warnings: Vec<String>,
+}
+
+#[derive(Clone, Copy, PartialEq, Eq)]
+enum Pass {
+    Global,
+    Caustic,
+}
+
+struct Batch {
+    photons: Vec<TracedPhoton>,
+    emitted: Vec<u64>,
+}
+
+/// The specular objects caustic photons are aimed at: one bounding sphere per object with
+/// specular triangles, weighted by projected area.
+pub fn caustic_targets(rs: &RenderScene) -> Vec<Target> {
+    let mut per_mesh: std::collections::BTreeMap<u32, crate::geometry::Aabb> = Default::default();
+    for (i, t) in rs.tris.iter().enumerate() {
+        if rs.materials[t.material as usize].is_specular() {
+            let b = per_mesh.entry(t.mesh).or_default();
+            for v in rs.tree.triangle(i as u32) {
+                b.grow(*v);
+            }
+        }
+    }
+    let mut targets: Vec<Target> = per_mesh
+        .values()
+        .map(|b| Target { center: b.center(), radius: (b.diagonal() * 0.5).max(1e-6), weight: 0.0 })
+        .collect();
+    let total: f32 = targets.iter().map(|t| t.radius * t.radius).sum();
+    for t in &mut targets {
+        t.weight = t.radius * t.radius / total;
+    }
+    targets
+}
+
+/// Traces both maps.
+pub fn trace_photons(rs: &RenderScene, lights: &LightSet, params: &TraceParams, progress: &Progress) -> Result<PhotonMaps> {
+    let mut warnings = Vec::new();
+    let (global, global_stats) = run_pass(rs, lights, params, Pass::Global, params.photons, &[], progress, &mut warnings)?;
+    let targets = caustic_targets(rs);
+    let (caustic, caustic_stats) = if params.caustic_photons > 0 && rs.has_specular && !targets.is_empty() {
+        let (c, s) = run_pass(rs, lights, params, Pass::Caustic, params.caustic_photons, &targets, progress, &mut warnings)?;
+        (Some(c), s)
+    } else {
+        (None, PassStats::default())
+    };
+    let global_map = PhotonMap::build(global.iter().map(TracedPhoton::to_photon).collect());
+    let caustic_map = caustic.map(|c| PhotonMap::build(c.iter().map(TracedPhoton::to_photon).collect()));
+    Ok(PhotonMaps { global: global_map, global_traced: global, caustic: caustic_map, global_stats, caustic_stats, warnings })
+}
+
+#[allow(clippy::too_many_arguments)]
+fn run_pass(
+    rs: &RenderScene,
+    lights: &LightSet,
+    params: &TraceParams,
+    pass: Pass,
+    target: usize,
+    targets: &[Target],
+    progress: &Progress,
+    warnings: &mut Vec<String>,
+) -> Result<(Vec<TracedPhoton>, PassStats)> {
+    let n_lights = lights.emitters.len();
+    let mut stats = PassStats { emitted_per_light: vec![0; n_lights], ..Default::default() };
+    let mut out: Vec<TracedPhoton> = Vec::new();
+    if target == 0 || n_lights == 0 || lights.total_power() <= 0.0 {
+        return Ok((out, stats));
+    }
+    let phase = if pass == Pass::Global { "photons" } else { "caustic photons" };
+    let mut next_batch = 0usize;
+    let max_batches = (target * MAX_PATHS_PER_PHOTON).div_ceil(BATCH_PATHS).max(PILOT_BATCHES);
+    while out.len() < target && next_batch < max_batches {
+        // Round size from what the batches so far stored: deterministic, thread-independent.
+        let round = if next_batch == 0 {
+            PILOT_BATCHES
+        } else {
+            let per_batch = out.len() as f64 / next_batch as f64;
+            if per_batch <= 0.0 {
+                break;
+            }
+            let needed = ((target - out.len()) as f64 / per_batch * 1.02).ceil() as usize;
+            needed.clamp(1, 256).min(max_batches - next_batch)
+        };
+        let batches: Vec<Batch> = (next_batch..next_batch + round)
+            .into_par_iter()
+            .map(|b| trace_batch(rs, lights, params, pass, targets, b))
+            .collect();
+        for b in batches {
+            for (l, e) in b.emitted.iter().enumerate() {
+                stats.emitted_per_light[l] += e;
+            }
+            out.extend(b.photons);
+        }
+        next_batch += round;
+        progress.update(phase, (out.len() as f32 / target as f32).min(1.0))?;
+    }
+    stats.emitted = stats.emitted_per_light.iter().sum();
+    stats.stored = out.len() as u64;
+    if out.is_empty() {
+        if pass == Pass::Global {
+            warnings.push("no photon reached a diffuse surface: indirect light is zero".to_string());
+        }
+    } else if out.len() < target {
+        warnings.push(format!("{phase}: only {} of {target} photons stored after {} paths", out.len(), stats.emitted));
+    }
+    // Photons remember their light: divide by what that light emitted.
+    let scale: Vec<f32> = stats.emitted_per_light.iter().map(|&e| if e > 0 { 1.0 / e as f32 } else { 0.0 }).collect();
+    for p in &mut out {
+        p.power *= scale[p.light as usize];
+    }
+    Ok((out, stats))
+}
+
+fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: Pass, targets: &[Target], batch: usize) -> Batch {
+    let domain = if pass == Pass::Global { 0x9107 } else { 0xCA05 };
+    let mut rng = Rng::for_item(params.seed, domain, batch as u64);
+    let mut emitted = vec![0u64; lights.emitters.len()];
+    let mut photons = Vec::with_capacity(BATCH_PATHS * 2);
+    for j in 0..BATCH_PATHS {
+        // Lights by power, stratified over the batch.
+        let u = (j as f32 + rng.next_f32()) / BATCH_PATHS as f32;
+        let (li, _) = sample_prefix_sum(&lights.power_cdf, u.min(0.999_999_9));
+        emitted[li] += 1;
+        let e = &lights.emitters[li];
+        let ray = match pass {
+            Pass::Global => e.emit(rs, [rng.next_f32(), rng.next_f32(), rng.next_f32(), rng.next_f32(), rng.next_f32()]),
+            Pass::Caustic => e.emit_towards(rs, targets, [0; 6].map(|_| rng.next_f32())),
+        };
+        if let Some(ray) = ray {
+            trace_path(rs, params, pass, li as u16, ray, &mut rng, &mut photons);
+        }
+    }
+    Batch { photons, emitted }
+}
+
+fn avg(c: Vec3) -> f32 {
+    (c.x + c.y + c.z) / 3.0
+}
+
+fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, light: u16, start: PhotonRay, rng: &mut Rng, out: &mut Vec<TracedPhoton>) {
+    if !(start.power.max_element() > 0.0) || !start.power.is_finite() {
+        return;
+    }
+    let origin = match start.surface {
+        Some((n, off)) => offset_ray_origin(start.origin, n, off.max(crate::geometry::offset_scale(start.origin.abs().max_element())), start.dir),
+        None => start.origin,
+    };
+    let mut ray = Ray::new(origin, start.dir);
+    let mut power = start.power;
+    let mut specular_only = true;
+    for depth in 0..params.max_depth.max(1) {
+        let Some(hit) = rs.trace(&ray) else { break };
+        let mat = rs.material(&hit);
+        let color = rs.color(&hit);
+        let wo = -ray.dir;
+        let cos_i = wo.dot(hit.ns).max(1e-4);
+        let lobes = mat.lobes(color, cos_i, !hit.backface);
+        if lobes.diffuse.max_element() > 0.0 {
+            let kind = if !specular_only {
+                PathKind::Indirect
+            } else if depth == 0 {
+                PathKind::Direct
+            } else {
+                PathKind::Caustic
+            };
+            let keep = match pass {
+                Pass::Global => true,
+                Pass::Caustic => kind == PathKind::Caustic,
+            };
+            if keep {
+                out.push(TracedPhoton { pos: hit.p, power, dir: pack_oct(ray.dir), normal: pack_oct(hit.ns), light, kind });
+            }
+        }
+        // Russian roulette between the lobes and absorption.
+        let (pd, ps, pt) = (avg(lobes.diffuse), avg(lobes.mirror), avg(lobes.transmit));
+        let u = rng.next_f32();
+        let (dir, scale, transmits) = if u < pd {
+            if pass == Pass::Caustic {
+                break; // the caustic map only holds light → specular → diffuse
+            }
+            specular_only = false;
+            (Frame::from_normal(hit.ns).to_world(cosine_hemisphere(rng.next_2d())), lobes.diffuse / pd, false)
+        } else if u < pd + ps {
+            (reflect(wo, hit.ns), lobes.mirror / ps, false)
+        } else if u < pd + ps + pt {
+            let eta = if hit.backface { mat.ior } else { 1.0 / mat.ior };
+            match refract(wo, hit.ns, eta) {
+                Some(t) => (t, lobes.transmit / pt, true),
+                None => (reflect(wo, hit.ns), lobes.transmit / pt, false),
+            }
+        } else {
+            break;
+        };
+        // A shading normal can send a ray to the wrong side of the geometry: stop it there.
+        let side = dir.dot(hit.ng);
+        if (transmits && side >= 0.0) || (!transmits && side <= 0.0) {
+            break;
+        }
+        power *= scale;
+        ray = RenderScene::spawn(hit.p, hit.ng, hit.offset, dir);
+    }
+}
+
+#[cfg(test)]
+mod tests;

@@ -1,0 +1,84 @@
+use super::*;
+use crate::accel::KdTreeParams;
+use crate::photon::estimate::{irradiance, Estimate, KindMask};
+use crate::photon::NearestHeap;
+use crate::scene::{Light, LightKind, Material};
+use crate::testing::{soup_scene, uv_sphere};
+use std::f32::consts::PI;
+
+fn sphere_scene(albedo: f32) -> (crate::scene::Scene, RenderScene, LightSet) {
+    let tris = uv_sphere(Vec3::ZERO, 1.0, 48, 96, true);
+    let mut s = soup_scene("Sphere", &tris, Material { name: "grey".into(), base_color: Vec3::splat(albedo), ..Default::default() }, 16);
+    s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Point { position: Vec3::new(0.1, 0.05, -0.1), radius: 0.0 }, color: Vec3::ONE, power: 100.0 });
+    s.validate().unwrap();
+    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
+    let ls = LightSet::build(&s, &rs);
+    (s, rs, ls)
+}
+
+#[test]
+fn closed_sphere_irradiance_matches_the_thesis_formula() {
+    // A point light inside a closed diffuse sphere (the thesis' check): the interreflected
+    // irradiance is the same everywhere, ρ/(1−ρ)·Φ/(4πR²), because the form factor between any
+    // two points of a sphere is dA/(4πR²); with the direct part the mean is Φ/(4πR²)/(1−ρ).
+    let rho = 0.5;
+    let (_, rs, ls) = sphere_scene(rho);
+    let params = TraceParams { photons: 300_000, caustic_photons: 0, max_depth: 64, seed: 1 };
+    let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    assert!(maps.caustic.is_none(), "no specular surface, no caustic map");
+    let light = Vec3::new(0.1, 0.05, -0.1);
+    let intensity = 100.0 / (4.0 * PI);
+    let bounced = rho / (1.0 - rho) * 100.0 / (4.0 * PI);
+    let mut heap = NearestHeap::new();
+    let est = Estimate { k: 400, max_dist: 0.5, kinds: KindMask::ALL, cone_filter: false };
+    let indirect = Estimate { kinds: KindMask::INDIRECT, ..est };
+    let mut rng = Rng::new(2, 2);
+    let (mut worst, mut sum, mut sum_want, mut sum_ind) = (0.0f32, 0.0, 0.0, 0.0);
+    let n = 60;
+    for _ in 0..n {
+        let d = crate::sampling::uniform_sphere(rng.next_2d());
+        let p = d * 0.9999;
+        let to_l = light - p;
+        let want = intensity * (-d).dot(to_l.normalize()) / to_l.length_squared() + bounced;
+        let e = irradiance(&maps.global, p, -d, &est, &mut heap).x;
+        worst = worst.max((e / want - 1.0).abs());
+        sum += e;
+        sum_want += want;
+        sum_ind += irradiance(&maps.global, p, -d, &indirect, &mut heap).x;
+    }
+    assert!((sum / sum_want - 1.0).abs() < 0.02, "mean {} want {}", sum / n as f32, sum_want / n as f32);
+    assert!((sum_ind / n as f32 / bounced - 1.0).abs() < 0.03, "indirect {} want {bounced}", sum_ind / n as f32);
+    // k = 400 photons: about 5 % noise per estimate.
+    assert!(worst < 0.16, "worst relative error {worst}");
+}
+
+#[test]
+fn tracing_is_the_same_bytes_on_one_and_two_threads() {
+    let (_, rs, ls) = sphere_scene(0.7);
+    let params = TraceParams { photons: 50_000, caustic_photons: 0, max_depth: 20, seed: 9 };
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| trace_photons(&rs, &ls, &params, &Progress::none()).unwrap())
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.global.photons(), b.global.photons());
+    assert_eq!(a.global_stats.emitted, b.global_stats.emitted);
+    // Another seed gives another map.
+    let c = trace_photons(&rs, &ls, &TraceParams { seed: 10, ..params }, &Progress::none()).unwrap();
+    assert_ne!(a.global.photons(), c.global.photons());
+}
+
+#[test]
+fn a_light_that_reaches_nothing_stores_nothing() {
+    // A lamp outside a sphere whose normals point inwards still lights its outside; a lamp in an
+    // empty world (no geometry reachable) must stop quickly with a warning.
+    let mut s = soup_scene("Far", &uv_sphere(Vec3::new(100.0, 0.0, 0.0), 0.5, 8, 16, false), Material::default(), 8);
+    s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Spot { position: Vec3::ZERO, direction: Vec3::NEG_X, spot_size: 0.5, spot_blend: 0.0, radius: 0.0 }, color: Vec3::ONE, power: 10.0 });
+    s.validate().unwrap();
+    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
+    let ls = LightSet::build(&s, &rs);
+    let maps = trace_photons(&rs, &ls, &TraceParams { photons: 10_000, caustic_photons: 0, max_depth: 8, seed: 1 }, &Progress::none()).unwrap();
+    assert_eq!(maps.global.len(), 0);
+    assert!(maps.warnings.iter().any(|w| w.contains("no photon")), "{:?}", maps.warnings);
+    assert!(maps.global_stats.emitted <= (PILOT_BATCHES * BATCH_PATHS) as u64);
+}
