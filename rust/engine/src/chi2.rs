@@ -128,6 +128,10 @@ pub fn chi2_test(
             let (mut mean, lo, hi) = integrate(ix, iy, 6);
             if hi > lo * 1.5 || (lo == 0.0 && hi > 0.0) || (hi == 0.0 && observed[iy * rx + ix] > 0) {
                 mean = integrate(ix, iy, 96).0;
+                // A sliver of the domain thinner than the refined grid: look closer.
+                if mean == 0.0 && observed[iy * rx + ix] > 0 {
+                    mean = integrate(ix, iy, 768).0;
+                }
             }
             expected[iy * rx + ix] = mean / (rx * ry) as f64 * samples as f64;
         }

@@ -21,3 +21,11 @@ pub mod lights;
 mod chi2;
 pub mod photon;
 pub mod progress;
+pub mod lightmap;
+pub mod settings;
+pub mod bake;
+pub mod gather;
+
+pub use bake::{bake, BakeOutput, ObjectMaps, Report};
+pub use settings::BakeSettings;
+pub mod output;

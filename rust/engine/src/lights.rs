@@ -55,8 +55,9 @@ pub struct LightSample {
     pub wi: Vec3,
     /// Point on the light (for the shadow ray), or `None` for distant lights.
     pub target: Option<Vec3>,
-    /// Offset that keeps the shadow ray's end off an emitting surface.
-    pub target_offset: f32,
+    /// Normal and offset of the emitting surface at `target` when it is scene geometry (a mesh
+    /// light): the shadow ray must end just off it.
+    pub target_surface: Option<(Vec3, f32)>,
     /// Irradiance estimate `L · cos θ / pdf` without visibility, W/m².
     pub irradiance: Vec3,
 }
@@ -117,7 +118,7 @@ impl Emitter {
                     if c <= 0.0 {
                         return None;
                     }
-                    return Some(LightSample { wi: *to_light, target: None, target_offset: 0.0, irradiance: *irradiance * c });
+                    return Some(LightSample { wi: *to_light, target: None, target_surface: None, irradiance: *irradiance * c });
                 }
                 // Radiance of the disc: irradiance / (π sin² of its angular radius).
                 let sin2 = 1.0 - cos_half * cos_half;
@@ -127,7 +128,7 @@ impl Emitter {
                 if c <= 0.0 {
                     return None;
                 }
-                Some(LightSample { wi, target: None, target_offset: 0.0, irradiance: radiance * (c / uniform_cone_pdf(*cos_half)) })
+                Some(LightSample { wi, target: None, target_surface: None, irradiance: radiance * (c / uniform_cone_pdf(*cos_half)) })
             }
             EmitterKind::Area { center, axis_x, axis_y, normal, half, round, radiance, area } => {
                 let q = *center + area_point(*axis_x, *axis_y, *half, *round, u);
@@ -142,15 +143,37 @@ impl Emitter {
                 if cos_l <= 0.0 || cos_r <= 0.0 {
                     return None;
                 }
-                Some(LightSample { wi, target: Some(q), target_offset: 0.0, irradiance: *radiance * (cos_r * cos_l * area / dist2) })
+                Some(LightSample { wi, target: Some(q), target_surface: None, irradiance: *radiance * (cos_r * cos_l * area / dist2) })
             }
             EmitterKind::Mesh { tris, cdf, area, .. } => {
+                // The triangle by area (prefix sum), then a point of it: by solid angle when it
+                // subtends enough of the sphere (no 1/d² noise near the light), else by area.
                 let (k, rem) = sample_prefix_sum(cdf, u.x);
                 let t = tris[k] as usize;
                 let v = rs.tree.triangle(t as u32);
-                let b = uniform_triangle(Vec2::new(rem, u.y));
-                let q = v[0] * (1.0 - b.x - b.y) + v[1] * b.x + v[2] * b.y;
                 let a = &rs.tris[t];
+                let p_tri = a.area / area;
+                let radiance = rs.materials[a.material as usize].emission;
+                let uu = Vec2::new(rem, u.y);
+                if let Some((wi, solid_angle)) = spherical_triangle_sample(p, v, uu) {
+                    let cos_r = n.dot(wi);
+                    if cos_r <= 0.0 {
+                        return None;
+                    }
+                    // Where the direction meets the triangle's plane: the shadow ray's end.
+                    let denom = wi.dot(a.ng);
+                    if denom.abs() < 1e-12 {
+                        return None;
+                    }
+                    let dist = (v[0] - p).dot(a.ng) / denom;
+                    if !(dist > 0.0) {
+                        return None;
+                    }
+                    let q = p + wi * dist;
+                    return Some(LightSample { wi, target: Some(q), target_surface: Some((a.ng, a.offset)), irradiance: radiance * (cos_r * solid_angle / p_tri) });
+                }
+                let b = uniform_triangle(uu);
+                let q = v[0] * (1.0 - b.x - b.y) + v[1] * b.x + v[2] * b.y;
                 let d = q - p;
                 let dist2 = d.length_squared();
                 if dist2 <= 0.0 {
@@ -162,13 +185,12 @@ impl Emitter {
                 if cos_r <= 0.0 || cos_l <= 0.0 {
                     return None;
                 }
-                let radiance = rs.materials[a.material as usize].emission;
-                Some(LightSample { wi, target: Some(q), target_offset: a.offset, irradiance: radiance * (cos_r * cos_l * area / dist2) })
+                Some(LightSample { wi, target: Some(q), target_surface: Some((a.ng, a.offset)), irradiance: radiance * (cos_r * cos_l * area / dist2) })
             }
             EmitterKind::World { radiance } => {
                 // Cosine-weighted: L cos θ / (cos θ / π) = π L.
                 let wi = Frame::from_normal(n).to_world(cosine_hemisphere(u));
-                Some(LightSample { wi, target: None, target_offset: 0.0, irradiance: *radiance * PI })
+                Some(LightSample { wi, target: None, target_surface: None, irradiance: *radiance * PI })
             }
         }
     }
@@ -327,6 +349,62 @@ impl Emitter {
     }
 }
 
+/// Smallest solid angle (sr) sampled as a spherical triangle; below it Arvo's construction
+/// loses precision and area sampling is as good.
+pub const MIN_SPHERICAL_TRIANGLE: f32 = 1e-4;
+
+/// A direction uniformly distributed over the spherical triangle that `tri` subtends from `p`
+/// (Arvo 1995), with that solid angle; `None` when it is below [`MIN_SPHERICAL_TRIANGLE`].
+/// Computed in double precision: thin triangles seen at grazing angles lose everything to
+/// cancellation in single precision.
+pub fn spherical_triangle_sample(p: Vec3, tri: &[Vec3; 3], u: Vec2) -> Option<(Vec3, f32)> {
+    use glam::DVec3;
+    let pd = p.as_dvec3();
+    let a = (tri[0].as_dvec3() - pd).normalize_or_zero();
+    let b = (tri[1].as_dvec3() - pd).normalize_or_zero();
+    let c = (tri[2].as_dvec3() - pd).normalize_or_zero();
+    if a == DVec3::ZERO || b == DVec3::ZERO || c == DVec3::ZERO {
+        return None;
+    }
+    // Solid angle (Van Oosterom and Strackee), robust for small triangles.
+    let num = a.dot(b.cross(c)).abs();
+    let den = 1.0 + a.dot(b) + b.dot(c) + c.dot(a);
+    let mut omega = 2.0 * num.atan2(den);
+    if omega < 0.0 {
+        omega += 2.0 * std::f64::consts::PI;
+    }
+    if !(omega >= MIN_SPHERICAL_TRIANGLE as f64) {
+        return None;
+    }
+    // Interior angle at `a` from the normals of the great circles through its edges.
+    let nab = a.cross(b).normalize_or_zero();
+    let nca = c.cross(a).normalize_or_zero();
+    if nab == DVec3::ZERO || nca == DVec3::ZERO {
+        return None;
+    }
+    let alpha = (-nab.dot(nca)).clamp(-1.0, 1.0).acos();
+    let cos_c = a.dot(b);
+    let area_hat = u.x as f64 * omega;
+    let (s, t) = (area_hat - alpha).sin_cos();
+    let (sin_a, cos_a) = alpha.sin_cos();
+    let uu = t - cos_a;
+    let vv = s + sin_a * cos_c;
+    let q_den = (vv * s + uu * t) * sin_a;
+    if q_den == 0.0 {
+        return None;
+    }
+    let q = (((vv * t - uu * s) * cos_a - vv) / q_den).clamp(-1.0, 1.0);
+    let perp = (c - a * c.dot(a)).normalize_or_zero();
+    let c_hat = a * q + perp * (1.0 - q * q).max(0.0).sqrt();
+    let z = 1.0 - u.y as f64 * (1.0 - c_hat.dot(b));
+    let perp_b = (c_hat - b * c_hat.dot(b)).normalize_or_zero();
+    let dir = (b * z + perp_b * (1.0 - z * z).max(0.0).sqrt()).normalize_or_zero();
+    if dir == DVec3::ZERO || !dir.is_finite() {
+        return None;
+    }
+    Some((dir.as_vec3(), omega as f32))
+}
+
 /// Point light (or the disk of a soft one) seen from `p`.
 fn point_like(p: Vec3, n: Vec3, position: Vec3, intensity: Vec3, radius: f32, u: Vec2, att: f32) -> Option<LightSample> {
     let to_light = position - p;
@@ -340,7 +418,7 @@ fn point_like(p: Vec3, n: Vec3, position: Vec3, intensity: Vec3, radius: f32, u:
         if c <= 0.0 {
             return None;
         }
-        return Some(LightSample { wi, target: Some(position), target_offset: 0.0, irradiance: intensity * (att * c / dist2) });
+        return Some(LightSample { wi, target: Some(position), target_surface: None, irradiance: intensity * (att * c / dist2) });
     }
     // A disk of radius r facing p with radiance I / (π r²): on axis it gives I / (d² + r²),
     // Blender's soft falloff.
@@ -358,7 +436,7 @@ fn point_like(p: Vec3, n: Vec3, position: Vec3, intensity: Vec3, radius: f32, u:
     }
     let radiance = intensity / (PI * radius * radius);
     let area = PI * radius * radius;
-    Some(LightSample { wi, target: Some(q), target_offset: 0.0, irradiance: radiance * (att * cos_r * cos_l * area / l2) })
+    Some(LightSample { wi, target: Some(q), target_surface: None, irradiance: radiance * (att * cos_r * cos_l * area / l2) })
 }
 
 fn area_point(axis_x: Vec3, axis_y: Vec3, half: Vec2, round: bool, u: Vec2) -> Vec3 {

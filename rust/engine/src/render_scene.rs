@@ -47,6 +47,8 @@ pub struct SurfaceHit {
 pub struct RenderScene {
     pub tree: KdTree,
     pub tris: Vec<TriangleAttributes>,
+    /// First prim of each object: object `o`'s triangle `t` is prim `mesh_offsets[o] + t`.
+    pub mesh_offsets: Vec<u32>,
     pub materials: Vec<MaterialModel>,
     pub textures: Vec<Texture>,
     pub bounds: Aabb,
@@ -67,7 +69,9 @@ impl RenderScene {
         let mut verts = Vec::with_capacity(n);
         let mut tris = Vec::with_capacity(n);
         let mut surface_area = 0.0f64;
+        let mut mesh_offsets = Vec::with_capacity(scene.meshes.len());
         for (mi, m) in scene.meshes.iter().enumerate() {
+            mesh_offsets.push(tris.len() as u32);
             for (ti, t) in m.indices.iter().enumerate() {
                 let p = t.map(|i| m.positions[i as usize]);
                 let cross = (p[1] - p[0]).cross(p[2] - p[0]);
@@ -111,6 +115,7 @@ impl RenderScene {
         RenderScene {
             tree,
             tris,
+            mesh_offsets,
             materials,
             textures: scene.textures.clone(),
             bounds,
@@ -157,21 +162,22 @@ impl RenderScene {
         Ray::new(offset_ray_origin(p, ng, offset, dir), dir)
     }
 
-    /// Whether the segment from a surface point towards `target` is blocked. `target_offset`
-    /// keeps the far end off the surface it lies on (0 for points in free space).
-    pub fn occluded_segment(&self, p: Vec3, ng: Vec3, offset: f32, target: Vec3, target_offset: f32) -> bool {
-        let d = target - p;
+    /// Whether the segment from a surface point towards `target` is blocked. A target on scene
+    /// geometry (`target_surface` = its normal and offset) is first moved off that surface
+    /// towards `p`, and the ray is aimed from the moved origin at the moved target, so that
+    /// neither end can hit its own surface at any angle.
+    pub fn occluded_segment(&self, p: Vec3, ng: Vec3, offset: f32, target: Vec3, target_surface: Option<(Vec3, f32)>) -> bool {
+        let target = match target_surface {
+            Some((n, off)) => offset_ray_origin(target, n, off, p - target),
+            None => target,
+        };
+        let o = offset_ray_origin(p, ng, offset, target - p);
+        let d = target - o;
         let dist = d.length();
         if !(dist > 0.0) {
             return false;
         }
-        let dir = d / dist;
-        let o = offset_ray_origin(p, ng, offset, dir);
-        let t_max = (target - o).length() - target_offset.max(offset);
-        if t_max <= 0.0 {
-            return false;
-        }
-        self.tree.occluded(&Ray::segment(o, dir, t_max))
+        self.tree.occluded(&Ray::segment(o, d / dist, dist))
     }
 
     /// Whether a ray from a surface point towards infinity along `dir` is blocked.

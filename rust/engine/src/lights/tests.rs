@@ -56,13 +56,13 @@ fn polygon_irradiance(p: Vec3, n: Vec3, verts: &[Vec3], l: f32) -> f32 {
 
 fn mean_irradiance(e: &Emitter, rs: &RenderScene, p: Vec3, n: Vec3, samples: u32) -> Vec3 {
     let mut rng = Rng::new(5, 7);
-    let mut acc = Vec3::ZERO;
+    let mut acc = glam::DVec3::ZERO;
     for _ in 0..samples {
         if let Some(s) = e.sample(rs, p, n, rng.next_2d()) {
-            acc += s.irradiance;
+            acc += s.irradiance.as_dvec3();
         }
     }
-    acc / samples as f32
+    (acc / samples as f64).as_vec3()
 }
 
 fn assert_close(got: f32, want: f32, tol: f32, what: &str) {
@@ -168,17 +168,71 @@ fn chi2_mesh_light_triangles_by_area_and_uniform_inside() {
         (5, 10),
     )
     .unwrap();
-    // And the whole mesh-light sampler: points on the quad, uniform over its area.
+    // And the whole mesh-light sampler seen from below: points on the quad distributed by the
+    // solid angle of each triangle (Arvo), each triangle picked by its area.
     let (_, rs, ls) = scene_with(|_| {});
     let e = emitter(&ls, "Quad");
+    let tri_a = [Vec3::new(-0.25, 1.0, -0.25), Vec3::new(0.25, 1.0, -0.25), Vec3::new(0.25, 1.0, 0.25)];
+    let tri_b = [Vec3::new(-0.25, 1.0, -0.25), Vec3::new(0.25, 1.0, 0.25), Vec3::new(-0.25, 1.0, 0.25)];
+    let omega = |t: &[Vec3; 3]| spherical_triangle_sample(Vec3::ZERO, t, Vec2::splat(0.5)).unwrap().1;
+    let (oa, ob) = (omega(&tri_a), omega(&tri_b));
     chi2_test(
         "mesh light points",
         |r| e.sample(&rs, Vec3::ZERO, Vec3::Y, r.next_2d()).and_then(|s| s.target).map(|q| Vec2::new(q.x * 2.0 + 0.5, q.z * 2.0 + 0.5)),
-        |_| 1.0,
+        |uv| {
+            let q = Vec3::new((uv.x - 0.5) * 0.5, 1.0, (uv.y - 0.5) * 0.5);
+            // Below the diagonal x = z lies triangle a.
+            let o = if q.z <= q.x { oa } else { ob };
+            let d2 = q.length_squared();
+            let cos_l = 1.0 / d2.sqrt();
+            // pdf over the quad's [0,1]² domain: P(tri) / Ω · cos_l / d² · (0.5 m)².
+            (0.5 / o * cos_l / d2 * 0.25) as f64
+        },
         N,
         (40, 40),
     )
     .unwrap();
+}
+
+#[test]
+fn chi2_spherical_triangles_near_and_far() {
+    // Directions uniform over the solid angle a triangle subtends, from close and far.
+    let tri = [Vec3::new(-0.2, 0.0, 1.0), Vec3::new(0.5, 0.1, 1.0), Vec3::new(0.0, 0.6, 1.2)];
+    // Oblique (a sliver thinner than the histogram resolves would defeat the oracle; grazing
+    // views are covered by the irradiance integrals).
+    let grazing = tri[1] + (tri[1] - tri[0]).cross(tri[2] - tri[0]).normalize() * 0.15 + (tri[1] - tri[0]).normalize() * 0.3;
+    for p in [Vec3::new(0.0, 0.1, 0.9), Vec3::new(0.1, 0.2, 0.2), Vec3::new(0.3, -0.4, -1.5), grazing] {
+        let pre_omega = spherical_triangle_sample(p, &tri, Vec2::splat(0.5)).unwrap().1;
+        let inside = |d: Vec3| {
+            crate::geometry::intersect_triangle(p, &crate::geometry::RayPrecomp::new(d), f32::INFINITY, tri[0], tri[1], tri[2]).is_some()
+        };
+        // Frame around the triangle's centroid so the histogram resolves it.
+        let axis = ((tri[0] + tri[1] + tri[2]) / 3.0 - p).normalize();
+        let f = crate::geometry::Frame::from_normal(axis);
+        // The cone must hold the whole spherical triangle, whose edges (great-circle arcs) can
+        // bulge beyond its corners.
+        let edge_points = (0..3).flat_map(|i| (0..=256).map(move |k| tri[i].lerp(tri[(i + 1) % 3], k as f32 / 256.0)));
+        let cos_max = edge_points.map(|v| (v - p).normalize().dot(axis)).fold(1.0f32, f32::min) - 1e-4;
+        let to_unit = |d: Vec3| {
+            let l = f.to_local(d);
+            crate::sampling::uniform_cone_inverse(l, cos_max).clamp(Vec2::ZERO, Vec2::ONE)
+        };
+        let from_unit = |q: Vec2| {
+            let z = 1.0 - q.x * (1.0 - cos_max);
+            let r = (1.0 - z * z).max(0.0).sqrt();
+            let phi = q.y * std::f32::consts::TAU;
+            f.to_world(Vec3::new(r * phi.cos(), r * phi.sin(), z))
+        };
+        let cone = 2.0 * PI * (1.0 - cos_max);
+        chi2_test(
+            &format!("spherical triangle from {p:?}"),
+            |r| spherical_triangle_sample(p, &tri, r.next_2d()).map(|(d, _)| to_unit(d)),
+            |q| if inside(from_unit(q)) { (cone / pre_omega) as f64 } else { 0.0 },
+            N,
+            (60, 60),
+        )
+        .unwrap();
+    }
 }
 
 #[test]
@@ -231,6 +285,11 @@ fn direct_samples_integrate_to_the_analytic_irradiance() {
     let above = Vec3::new(0.1, 1.4, 0.0);
     let want = polygon_irradiance(above, Vec3::NEG_Y, &quad, 25.0);
     assert_close(mean_irradiance(emitter(&ls, "Quad"), &rs, above, Vec3::NEG_Y, 400_000).x, want, 3e-3, "mesh above");
+    // Close to the light (solid-angle sampling) and far from it (area sampling).
+    for q in [Vec3::new(0.05, 1.1, 0.02), Vec3::new(0.3, 1.02, -0.1), Vec3::new(3.0, 30.0, 0.0)] {
+        let want = polygon_irradiance(q, Vec3::NEG_Y, &quad, 25.0);
+        assert_close(mean_irradiance(emitter(&ls, "Quad"), &rs, q, Vec3::NEG_Y, 2_000_000).x, want, 1e-3, &format!("mesh at {q:?}"));
+    }
     // World: E = π L.
     let w = mean_irradiance(emitter(&ls, "World"), &rs, p, n, 10);
     assert_close(w.z, PI * 0.9 * 0.6, 1e-5, "world");

@@ -1,0 +1,286 @@
+//! The bake: validate → kd-tree → photons → texels → direct + indirect + caustics → images.
+//! Each stage is timed for the report.
+
+use crate::error::Result;
+use crate::gather::direct::{direct_irradiance, DirectScope};
+use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
+use crate::lights::LightSet;
+use crate::photon::estimate::{irradiance, Estimate, KindMask};
+use crate::photon::trace::{trace_photons, TraceParams};
+use crate::photon::NearestHeap;
+use crate::progress::Progress;
+use crate::render_scene::RenderScene;
+use crate::sampling::Rng;
+use crate::scene::Scene;
+use crate::settings::{BakeSettings, IndirectMethod};
+use glam::Vec3;
+use rayon::prelude::*;
+use serde::Serialize;
+use std::f32::consts::PI;
+use std::time::Instant;
+
+/// The baked maps of one object. Images are row-major, row 0 at the top, texel value E/π.
+#[derive(Clone, Debug)]
+pub struct ObjectMaps {
+    pub object: u32,
+    pub name: String,
+    pub resolution: u32,
+    pub lightmap: Vec<Vec3>,
+    /// Present when caustic paths reach this object.
+    pub caustics: Option<Vec<Vec3>>,
+    /// Texels with at least one sample point.
+    pub texels: usize,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PhotonReport {
+    pub emitted: u64,
+    pub global_stored: u64,
+    pub caustic_emitted: u64,
+    pub caustic_stored: u64,
+    pub bytes_per_photon: usize,
+    pub max_dist: f32,
+    pub caustic_max_dist: f32,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct CacheReport {
+    pub records: usize,
+    pub gathers: usize,
+    pub gather_rays: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ObjectReport {
+    pub texels: usize,
+    pub resolution: u32,
+    /// Output file name (set by the writer).
+    pub file: Option<String>,
+    pub caustics_file: Option<String>,
+}
+
+/// What `report.json` holds.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Report {
+    pub seconds_total: f64,
+    /// Phase name → seconds, in the order the phases ran.
+    pub phases: indexmap_like::OrderedMap<f64>,
+    pub photons: PhotonReport,
+    pub irradiance_cache: CacheReport,
+    pub objects: indexmap_like::OrderedMap<ObjectReport>,
+    pub warnings: Vec<String>,
+    pub settings: Option<BakeSettings>,
+    pub triangles: usize,
+    pub threads: usize,
+    pub texels: usize,
+    pub sample_points: usize,
+    pub leak_guard_moved: usize,
+}
+
+/// A small insertion-ordered string map that serialises as a JSON object.
+pub mod indexmap_like {
+    use serde::ser::{Serialize, SerializeMap, Serializer};
+
+    #[derive(Clone, Debug)]
+    pub struct OrderedMap<V>(pub Vec<(String, V)>);
+
+    impl<V> Default for OrderedMap<V> {
+        fn default() -> Self {
+            Self(Vec::new())
+        }
+    }
+
+    impl<V> OrderedMap<V> {
+        pub fn insert(&mut self, k: impl Into<String>, v: V) {
+            let k = k.into();
+            if let Some(e) = self.0.iter_mut().find(|e| e.0 == k) {
+                e.1 = v;
+            } else {
+                self.0.push((k, v));
+            }
+        }
+        pub fn get(&self, k: &str) -> Option<&V> {
+            self.0.iter().find(|e| e.0 == k).map(|e| &e.1)
+        }
+        pub fn get_mut(&mut self, k: &str) -> Option<&mut V> {
+            self.0.iter_mut().find(|e| e.0 == k).map(|e| &mut e.1)
+        }
+    }
+
+    impl<V: Serialize> Serialize for OrderedMap<V> {
+        fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            let mut m = s.serialize_map(Some(self.0.len()))?;
+            for (k, v) in &self.0 {
+                m.serialize_entry(k, v)?;
+            }
+            m.end()
+        }
+    }
+}
+
+pub struct BakeOutput {
+    pub maps: Vec<ObjectMaps>,
+    pub report: Report,
+}
+
+struct Timer {
+    start: Instant,
+    phase: Instant,
+}
+
+impl Timer {
+    fn lap(&mut self, report: &mut Report, name: &str) {
+        report.phases.insert(name, self.phase.elapsed().as_secs_f64());
+        self.phase = Instant::now();
+    }
+}
+
+const DOMAIN_DIRECT: u64 = 0xD1EC;
+
+/// Bakes `scene` with `settings`. The scene is validated (and repaired) first.
+pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> Result<BakeOutput> {
+    let mut timer = Timer { start: Instant::now(), phase: Instant::now() };
+    let mut report = Report { settings: Some(settings.clone()), threads: rayon::current_num_threads(), ..Default::default() };
+    settings.validate()?;
+    let v = scene.validate()?;
+    report.warnings.extend(v.warnings);
+    progress.update("prepare", 0.0)?;
+    let rs = RenderScene::build(scene, &Default::default(), &mut report.warnings);
+    report.triangles = rs.tris.len();
+    let lights = LightSet::build(scene, &rs);
+    timer.lap(&mut report, "kdtree");
+
+    let (max_dist, caustic_max_dist) = settings.resolve_radii(rs.surface_area, rs.bounds.diagonal());
+    let trace = TraceParams {
+        photons: settings.photons,
+        caustic_photons: if rs.has_specular { settings.caustic_photons } else { 0 },
+        max_depth: settings.max_depth,
+        seed: settings.seed,
+    };
+    let maps = trace_photons(&rs, &lights, &trace, progress)?;
+    report.warnings.extend(maps.warnings.iter().cloned());
+    report.photons = PhotonReport {
+        emitted: maps.global_stats.emitted,
+        global_stored: maps.global_stats.stored,
+        caustic_emitted: maps.caustic_stats.emitted,
+        caustic_stored: maps.caustic_stats.stored,
+        bytes_per_photon: maps.global.bytes_per_photon(),
+        max_dist,
+        caustic_max_dist,
+    };
+    timer.lap(&mut report, "photons");
+
+    let mut layout: LightmapLayout = raster::rasterize(scene, &rs, settings.supersampling, &mut report.warnings);
+    if settings.leak_guard {
+        report.leak_guard_moved = leak::guard(&rs, &mut layout.samples);
+    }
+    report.sample_points = layout.samples.len();
+    report.texels = layout.objects.iter().map(|o| o.texels.len()).sum();
+    timer.lap(&mut report, "texels");
+
+    // Direct light at every sample point.
+    let pts = settings.supersampling * settings.supersampling;
+    let per_point = (settings.direct_samples / pts).max(1);
+    let gather = settings.indirect == IndirectMethod::FinalGather;
+    let scope = DirectScope { mesh_lights: settings.sample_emitters || !gather, world: !gather };
+    let direct = for_samples(&layout, progress, "direct", |i, s| {
+        let mut rng = Rng::for_item(settings.seed, DOMAIN_DIRECT, i as u64);
+        direct_irradiance(&rs, &lights, s, per_point, scope, &mut rng)
+    })?;
+    timer.lap(&mut report, "direct");
+
+    // Indirect light.
+    let indirect: Vec<Vec3> = match settings.indirect {
+        IndirectMethod::PhotonDensity => {
+            let est = Estimate { k: settings.num_nearest, max_dist, kinds: KindMask::INDIRECT, cone_filter: false };
+            for_samples_heap(&layout, progress, "indirect", |s, heap| irradiance(&maps.global, s.p, s.ns, &est, heap))?
+        }
+        IndirectMethod::FinalGather => {
+            return Err(crate::Error::Settings("indirect=final_gather is not available in this build".into()));
+        }
+    };
+    timer.lap(&mut report, "indirect");
+
+    // Caustics straight from the caustic map.
+    let caustic: Option<Vec<Vec3>> = match &maps.caustic {
+        Some(cmap) if !cmap.is_empty() => {
+            let est = Estimate { k: settings.caustic_num_nearest, max_dist: caustic_max_dist, kinds: KindMask::CAUSTIC, cone_filter: true };
+            Some(for_samples_heap(&layout, progress, "caustics", |s, heap| irradiance(cmap, s.p, s.ns, &est, heap))?)
+        }
+        _ => None,
+    };
+    timer.lap(&mut report, "caustics");
+
+    // Texels: the mean of their sample points, E/π, then dilation into the gutter.
+    let mut out = Vec::with_capacity(layout.objects.len());
+    for obj in &layout.objects {
+        let n = obj.resolution as usize;
+        let mut light = vec![Vec3::ZERO; n * n];
+        let mut filled = vec![false; n * n];
+        let mut caus = caustic.as_ref().map(|_| vec![Vec3::ZERO; n * n]);
+        for t in &obj.texels {
+            let i = t.y as usize * n + t.x as usize;
+            let range = t.first as usize..(t.first + t.count) as usize;
+            let k = t.count.max(1) as f32;
+            let sum: Vec3 = range.clone().map(|j| direct[j] + indirect[j]).sum();
+            light[i] = sum / (k * PI);
+            if let (Some(c), Some(cs)) = (caus.as_mut(), caustic.as_ref()) {
+                c[i] = range.map(|j| cs[j]).sum::<Vec3>() / (k * PI);
+            }
+            filled[i] = true;
+        }
+        let mut cfilled = filled.clone();
+        dilate(&mut light, &mut filled, n, settings.dilation);
+        if let Some(c) = caus.as_mut() {
+            dilate(c, &mut cfilled, n, settings.dilation);
+        }
+        let caus = caus.filter(|c| c.iter().any(|v| v.max_element() > 0.0));
+        report.objects.insert(obj.name.clone(), ObjectReport { texels: obj.texels.len(), resolution: obj.resolution, file: None, caustics_file: None });
+        out.push(ObjectMaps { object: obj.object, name: obj.name.clone(), resolution: obj.resolution, lightmap: light, caustics: caus, texels: obj.texels.len() });
+    }
+    for (i, m) in out.iter().enumerate() {
+        if m.lightmap.iter().any(|v| !v.is_finite()) {
+            return Err(crate::Error::Scene(format!("object '{}': the bake produced non-finite texels (object {i})", m.name)));
+        }
+    }
+    timer.lap(&mut report, "images");
+    report.seconds_total = timer.start.elapsed().as_secs_f64();
+    progress.update("done", 1.0)?;
+    Ok(BakeOutput { maps: out, report })
+}
+
+/// Chunk of sample points between progress reports.
+const CHUNK: usize = 8192;
+
+fn for_samples<F>(layout: &LightmapLayout, progress: &Progress, phase: &str, f: F) -> Result<Vec<Vec3>>
+where
+    F: Fn(usize, &crate::lightmap::SamplePoint) -> Vec3 + Sync,
+{
+    let n = layout.samples.len();
+    let mut out = Vec::with_capacity(n);
+    for start in (0..n).step_by(CHUNK) {
+        let end = (start + CHUNK).min(n);
+        let part: Vec<Vec3> = (start..end).into_par_iter().map(|i| f(i, &layout.samples[i])).collect();
+        out.extend(part);
+        progress.update(phase, end as f32 / n.max(1) as f32)?;
+    }
+    Ok(out)
+}
+
+fn for_samples_heap<F>(layout: &LightmapLayout, progress: &Progress, phase: &str, f: F) -> Result<Vec<Vec3>>
+where
+    F: Fn(&crate::lightmap::SamplePoint, &mut NearestHeap) -> Vec3 + Sync,
+{
+    let n = layout.samples.len();
+    let mut out = Vec::with_capacity(n);
+    for start in (0..n).step_by(CHUNK) {
+        let end = (start + CHUNK).min(n);
+        let part: Vec<Vec3> = layout.samples[start..end]
+            .par_iter()
+            .map_init(NearestHeap::new, |heap, s| f(s, heap))
+            .collect();
+        out.extend(part);
+        progress.update(phase, end as f32 / n.max(1) as f32)?;
+    }
+    Ok(out)
+}

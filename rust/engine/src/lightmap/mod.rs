@@ -1,0 +1,8 @@
+//! Lightmap texels to surface sample points ([`raster`]), the leak guard that moves sample
+//! points out of nearby geometry ([`leak`]), and dilation into the gutter ([`dilate`]).
+
+pub mod dilate;
+pub mod leak;
+pub mod raster;
+
+pub use raster::{LightmapLayout, ObjectLayout, SamplePoint, Texel};

@@ -1,0 +1,246 @@
+//! Rasterises each object's lightmap UVs: every texel whose centre a triangle covers gets
+//! sample points spread over the central half of the texel (the footprint Cycles' bake
+//! averages, measured: a square ±¼ texel around the centre), each on the triangle under it;
+//! texels that triangles only partly cover (chart borders) get the sample points of a full-texel
+//! grid that land on a triangle, so bilinear filtering at chart edges reads light, not black.
+
+use crate::render_scene::RenderScene;
+use crate::scene::Scene;
+use glam::{Vec2, Vec3};
+
+/// A point on a surface where light is estimated.
+#[derive(Clone, Copy, Debug)]
+pub struct SamplePoint {
+    pub p: Vec3,
+    /// Shading normal (unit), the side the lightmap shows.
+    pub ns: Vec3,
+    /// Geometric normal oriented like `ns`.
+    pub ng: Vec3,
+    pub offset: f32,
+    pub prim: u32,
+    /// World-space length of one texel edge here, metres.
+    pub texel_world: f32,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct Texel {
+    pub x: u32,
+    pub y: u32,
+    /// Range of this texel's points in [`LightmapLayout::samples`].
+    pub first: u32,
+    pub count: u32,
+    /// Whether a triangle covers the texel's centre (a texel Cycles bakes too).
+    pub covered: bool,
+}
+
+/// The baked texels of one object.
+#[derive(Clone, Debug)]
+pub struct ObjectLayout {
+    /// Index into `Scene::meshes`.
+    pub object: u32,
+    pub name: String,
+    pub resolution: u32,
+    pub texels: Vec<Texel>,
+}
+
+#[derive(Clone, Debug, Default)]
+pub struct LightmapLayout {
+    pub objects: Vec<ObjectLayout>,
+    pub samples: Vec<SamplePoint>,
+}
+
+/// Barycentrics of `p` in the 2D triangle `(a, b, c)`; `None` for a degenerate triangle.
+fn barycentric(p: Vec2, a: Vec2, b: Vec2, c: Vec2) -> Option<Vec3> {
+    let v0 = b - a;
+    let v1 = c - a;
+    let den = v0.perp_dot(v1);
+    if den == 0.0 || !den.is_finite() {
+        return None;
+    }
+    let v2 = p - a;
+    let l1 = v2.perp_dot(v1) / den;
+    let l2 = v0.perp_dot(v2) / den;
+    Some(Vec3::new(1.0 - l1 - l2, l1, l2))
+}
+
+const INSIDE_EPS: f32 = -1e-6;
+
+fn inside(b: Vec3) -> bool {
+    b.x >= INSIDE_EPS && b.y >= INSIDE_EPS && b.z >= INSIDE_EPS
+}
+
+/// The closest point of the triangle in barycentric terms: clamp and renormalise.
+fn clamp_barycentric(b: Vec3) -> Vec3 {
+    let c = b.max(Vec3::ZERO);
+    let s = c.x + c.y + c.z;
+    if s > 0.0 {
+        c / s
+    } else {
+        Vec3::splat(1.0 / 3.0)
+    }
+}
+
+/// Whether triangle `(a, b, c)` overlaps the unit texel square at `(x, y)` (separating axes).
+fn overlaps_texel(a: Vec2, b: Vec2, c: Vec2, x: f32, y: f32) -> bool {
+    let (lo, hi) = (Vec2::new(x, y), Vec2::new(x + 1.0, y + 1.0));
+    if a.x.max(b.x).max(c.x) < lo.x || a.x.min(b.x).min(c.x) > hi.x || a.y.max(b.y).max(c.y) < lo.y || a.y.min(b.y).min(c.y) > hi.y {
+        return false;
+    }
+    let corners = [lo, Vec2::new(hi.x, lo.y), hi, Vec2::new(lo.x, hi.y)];
+    let tri = [a, b, c];
+    for i in 0..3 {
+        let e = tri[(i + 1) % 3] - tri[i];
+        let n = Vec2::new(-e.y, e.x);
+        let third = tri[(i + 2) % 3];
+        let side = n.dot(third - tri[i]);
+        // All square corners strictly on the far side of this edge: separated.
+        if corners.iter().all(|q| n.dot(*q - tri[i]) * side < 0.0) {
+            return false;
+        }
+    }
+    true
+}
+
+/// Whether object `o` gets a lightmap: wanted, has lightmap UVs, and something diffuse.
+pub fn wants_lightmap(scene: &Scene, rs: &RenderScene, o: usize) -> bool {
+    let m = &scene.meshes[o];
+    m.bake && m.lightmap_uvs.is_some() && !m.indices.is_empty() && m.material_indices.iter().any(|&k| rs.materials[k as usize].is_diffuse())
+}
+
+/// Builds the texels and sample points of every object that gets a lightmap. `supersampling`
+/// is the side of the per-texel grid of sample points (1 = the centre only).
+pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: &mut Vec<String>) -> LightmapLayout {
+    let mut layout = LightmapLayout::default();
+    let s = supersampling.max(1) as usize;
+    for o in 0..scene.meshes.len() {
+        if !wants_lightmap(scene, rs, o) {
+            continue;
+        }
+        let mesh = &scene.meshes[o];
+        let n = mesh.resolution as usize;
+        let first_prim = rs.mesh_offsets[o] as usize;
+        let tri_count = mesh.indices.len();
+        // Texel-space UVs of each triangle.
+        let uvs: Vec<[Vec2; 3]> = (0..tri_count).map(|t| rs.tris[first_prim + t].lightmap_uv.map(|q| q * n as f32)).collect();
+        // Candidate triangles per texel (CSR), and the owner of each texel centre.
+        let mut pairs: Vec<(u32, u32)> = Vec::new();
+        let mut degenerate = 0usize;
+        for (t, uv) in uvs.iter().enumerate() {
+            let [a, b, c] = *uv;
+            if (b - a).perp_dot(c - a) == 0.0 {
+                degenerate += 1;
+                continue;
+            }
+            let lo = a.min(b).min(c).floor().max(Vec2::ZERO);
+            let hi = a.max(b).max(c).ceil().min(Vec2::splat(n as f32));
+            for y in lo.y as usize..hi.y as usize {
+                for x in lo.x as usize..hi.x as usize {
+                    if overlaps_texel(a, b, c, x as f32, y as f32) {
+                        pairs.push(((y * n + x) as u32, t as u32));
+                    }
+                }
+            }
+        }
+        if degenerate > 0 {
+            warnings.push(format!("mesh '{}': {degenerate} triangle(s) have zero lightmap-UV area and get no texels", mesh.name));
+        }
+        pairs.sort_unstable();
+        let mut texels = Vec::new();
+        let mut i = 0;
+        while i < pairs.len() {
+            let texel = pairs[i].0;
+            let mut j = i;
+            while j < pairs.len() && pairs[j].0 == texel {
+                j += 1;
+            }
+            let candidates: Vec<u32> = pairs[i..j].iter().map(|p| p.1).collect();
+            i = j;
+            let (x, y) = (texel as usize % n, texel as usize / n);
+            let center = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+            let owner = candidates.iter().copied().find(|&t| {
+                let [a, b, c] = uvs[t as usize];
+                barycentric(center, a, b, c).is_some_and(inside)
+            });
+            let first = layout.samples.len() as u32;
+            let place = |t: u32, bary: Vec3, layout: &mut LightmapLayout| {
+                layout.samples.push(sample_point(rs, first_prim as u32 + t, bary, &uvs[t as usize]));
+            };
+            match owner {
+                Some(owner) => {
+                    // Grid over the central half-texel square, each point on the triangle under
+                    // it (the owner first), else clamped onto the owner.
+                    for sy in 0..s {
+                        for sx in 0..s {
+                            let off = Vec2::new((sx as f32 + 0.5) / s as f32 - 0.5, (sy as f32 + 0.5) / s as f32 - 0.5) * 0.5;
+                            let q = center + off;
+                            let found = std::iter::once(owner).chain(candidates.iter().copied()).find_map(|t| {
+                                let [a, b, c] = uvs[t as usize];
+                                barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
+                            });
+                            let (t, b) = found.unwrap_or_else(|| {
+                                let [a, b, c] = uvs[owner as usize];
+                                (owner, clamp_barycentric(barycentric(q, a, b, c).unwrap()))
+                            });
+                            place(t, clamp_barycentric(b), &mut layout);
+                        }
+                    }
+                }
+                None => {
+                    // Partly covered: the points of a full-texel grid that land on a triangle.
+                    let g = s.max(3);
+                    let mut placed = false;
+                    for sy in 0..g {
+                        for sx in 0..g {
+                            let q = Vec2::new(x as f32 + (sx as f32 + 0.5) / g as f32, y as f32 + (sy as f32 + 0.5) / g as f32);
+                            if let Some((t, b)) = candidates.iter().find_map(|&t| {
+                                let [a, b, c] = uvs[t as usize];
+                                barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
+                            }) {
+                                place(t, clamp_barycentric(b), &mut layout);
+                                placed = true;
+                            }
+                        }
+                    }
+                    if !placed {
+                        let t = candidates[0];
+                        let [a, b, c] = uvs[t as usize];
+                        place(t, clamp_barycentric(barycentric(center, a, b, c).unwrap()), &mut layout);
+                    }
+                }
+            }
+            let count = layout.samples.len() as u32 - first;
+            texels.push(Texel { x: x as u32, y: y as u32, first, count, covered: owner.is_some() });
+        }
+        layout.objects.push(ObjectLayout { object: o as u32, name: mesh.name.clone(), resolution: mesh.resolution, texels });
+    }
+    layout
+}
+
+fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SamplePoint {
+    let a = &rs.tris[prim as usize];
+    let v = rs.tree.triangle(prim);
+    let p = v[0] * b.x + v[1] * b.y + v[2] * b.z;
+    let mut ns = (a.normals[0] * b.x + a.normals[1] * b.y + a.normals[2] * b.z).normalize_or_zero();
+    if ns == Vec3::ZERO {
+        ns = a.ng;
+    }
+    let uv_area = 0.5 * (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs();
+    let texel_world = if uv_area > 0.0 { (a.area / uv_area).sqrt() } else { 0.0 };
+    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn texel_overlap_and_barycentrics() {
+        let (a, b, c) = (Vec2::new(0.0, 0.0), Vec2::new(4.0, 0.0), Vec2::new(0.0, 4.0));
+        assert!(overlaps_texel(a, b, c, 0.0, 0.0));
+        assert!(overlaps_texel(a, b, c, 1.0, 2.0)); // straddles the hypotenuse
+        assert!(!overlaps_texel(a, b, c, 3.0, 3.0));
+        let bc = barycentric(Vec2::new(1.0, 1.0), a, b, c).unwrap();
+        assert!((bc - Vec3::new(0.5, 0.25, 0.25)).length() < 1e-6);
+        assert!(barycentric(Vec2::ZERO, a, a, a).is_none());
+    }
+}
