@@ -178,14 +178,18 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
     report.texels = layout.objects.iter().map(|o| o.texels.len()).sum();
     timer.lap(&mut report, "texels");
 
-    // Direct light at every sample point.
-    let pts = settings.supersampling * settings.supersampling;
-    let per_point = (settings.direct_samples / pts).max(1);
+    // Direct light, per texel (its points share the strata).
     let gather = settings.indirect == IndirectMethod::FinalGather;
     let scope = DirectScope { mesh_lights: settings.sample_emitters || !gather, world: !gather };
-    let direct = for_samples(&layout, progress, "direct", |i, s| {
+    let texels: Vec<(usize, usize)> = layout
+        .objects
+        .iter()
+        .flat_map(|o| o.texels.iter().map(|t| (t.first as usize, t.count as usize)))
+        .collect();
+    let direct = for_items(texels.len(), progress, "direct", |i| {
+        let (first, count) = texels[i];
         let mut rng = Rng::for_item(settings.seed, DOMAIN_DIRECT, i as u64);
-        direct_irradiance(&rs, &lights, s, per_point, scope, &mut rng)
+        direct_irradiance(&rs, &lights, &layout.samples[first..first + count], settings.direct_samples, scope, &mut rng)
     })?;
     timer.lap(&mut report, "direct");
 
@@ -213,6 +217,7 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
 
     // Texels: the mean of their sample points, E/π, then dilation into the gutter.
     let mut out = Vec::with_capacity(layout.objects.len());
+    let mut texel_index = 0usize;
     for obj in &layout.objects {
         let n = obj.resolution as usize;
         let mut light = vec![Vec3::ZERO; n * n];
@@ -222,8 +227,9 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
             let i = t.y as usize * n + t.x as usize;
             let range = t.first as usize..(t.first + t.count) as usize;
             let k = t.count.max(1) as f32;
-            let sum: Vec3 = range.clone().map(|j| direct[j] + indirect[j]).sum();
-            light[i] = sum / (k * PI);
+            let sum: Vec3 = range.clone().map(|j| indirect[j]).sum();
+            light[i] = (direct[texel_index] + sum / k) / PI;
+            texel_index += 1;
             if let (Some(c), Some(cs)) = (caus.as_mut(), caustic.as_ref()) {
                 c[i] = range.map(|j| cs[j]).sum::<Vec3>() / (k * PI);
             }
@@ -252,15 +258,14 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
 /// Chunk of sample points between progress reports.
 const CHUNK: usize = 8192;
 
-fn for_samples<F>(layout: &LightmapLayout, progress: &Progress, phase: &str, f: F) -> Result<Vec<Vec3>>
+fn for_items<F>(n: usize, progress: &Progress, phase: &str, f: F) -> Result<Vec<Vec3>>
 where
-    F: Fn(usize, &crate::lightmap::SamplePoint) -> Vec3 + Sync,
+    F: Fn(usize) -> Vec3 + Sync,
 {
-    let n = layout.samples.len();
     let mut out = Vec::with_capacity(n);
     for start in (0..n).step_by(CHUNK) {
         let end = (start + CHUNK).min(n);
-        let part: Vec<Vec3> = (start..end).into_par_iter().map(|i| f(i, &layout.samples[i])).collect();
+        let part: Vec<Vec3> = (start..end).into_par_iter().map(&f).collect();
         out.extend(part);
         progress.update(phase, end as f32 / n.max(1) as f32)?;
     }

@@ -147,12 +147,12 @@ impl BakeSettings {
         Ok(match name.to_ascii_lowercase().as_str() {
             "draft" => base,
             "preview" => BakeSettings {
-                photons: 2_000_000,
-                num_nearest: 200,
+                photons: 4_000_000,
+                num_nearest: 300,
                 caustic_photons: 1_000_000,
                 caustic_num_nearest: 150,
                 supersampling: 2,
-                direct_samples: 16,
+                direct_samples: 64,
                 ..base
             },
             "production" => BakeSettings {

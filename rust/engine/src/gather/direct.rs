@@ -14,20 +14,34 @@ pub struct DirectScope {
     pub world: bool,
 }
 
-/// Irradiance (W/m²) from the lights at `s`, `samples` shadow rays per non-delta light.
-pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, s: &SamplePoint, samples: u32, scope: DirectScope, rng: &mut Rng) -> Vec3 {
+/// Mean irradiance (W/m²) from the lights over the sample points of one texel, with about
+/// `samples` shadow rays per non-delta light for the whole texel (at least one per point).
+///
+/// The strata of each light are shared by the texel's points in a shuffled order: the texel's
+/// mean is stratified as a whole (the mesh-light triangle chosen by the first coordinate
+/// included), however few samples each point gets.
+pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePoint], samples: u32, scope: DirectScope, rng: &mut Rng) -> Vec3 {
+    let k = points.len().max(1) as u32;
     let mut total = Vec3::ZERO;
+    let mut order: Vec<u32> = Vec::new();
     for e in &lights.emitters {
         match e.kind {
             EmitterKind::Mesh { .. } if !scope.mesh_lights => continue,
             EmitterKind::World { .. } if !scope.world => continue,
             _ => {}
         }
-        let n = if e.is_delta() { 1 } else { samples.max(1) };
+        let n = if e.is_delta() { k } else { samples.max(k).div_ceil(k) * k };
         let (nx, ny) = strata_dims(n);
+        order.clear();
+        order.extend(0..n);
+        for i in (1..order.len()).rev() {
+            let j = (rng.next_u32() as usize) % (i + 1);
+            order.swap(i, j);
+        }
         let mut sum = Vec3::ZERO;
-        for i in 0..n {
-            let u = stratified(i, nx, ny, rng.next_2d());
+        for (j, &stratum) in order.iter().enumerate() {
+            let s = &points[j % points.len()];
+            let u = stratified(stratum, nx, ny, rng.next_2d());
             let Some(ls) = e.sample(rs, s.p, s.ns, u) else { continue };
             // Light below the geometric surface cannot reach it.
             if ls.wi.dot(s.ng) <= 0.0 {

@@ -48,6 +48,13 @@ pub fn write_outputs(dir: &Path, result: &mut BakeOutput, exr_float: bool) -> Re
             caustics_file = Some(cpath.file_name().unwrap().to_string_lossy().to_string());
             written.push(cpath);
         }
+        if m.caustics.is_none() {
+            // A caustic map left by an earlier bake of this object would no longer match.
+            let stale = dir.join(format!("{safe}.caustics.exr"));
+            if stale.exists() {
+                std::fs::remove_file(&stale).map_err(|e| Error::io(&stale, e))?;
+            }
+        }
         if let Some(o) = result.report.objects.get_mut(&m.name) {
             o.file = Some(path.file_name().unwrap().to_string_lossy().to_string());
             o.caustics_file = caustics_file;
