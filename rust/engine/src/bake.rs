@@ -2,7 +2,11 @@
 //! Each stage is timed for the report.
 
 use crate::error::Result;
+use crate::gather::cache::CacheParams;
 use crate::gather::direct::{direct_irradiance, DirectScope};
+use crate::gather::final_gather::{GatherContext, GatherParams};
+use crate::gather::irradiance_points::IrradianceMap;
+use crate::gather::schedule::{indirect_cached, indirect_every_texel};
 use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
 use crate::lights::LightSet;
 use crate::photon::estimate::{irradiance, Estimate, KindMask};
@@ -172,7 +176,7 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
 
     let mut layout: LightmapLayout = raster::rasterize(scene, &rs, settings.supersampling, &mut report.warnings);
     if settings.leak_guard {
-        report.leak_guard_moved = leak::guard(&rs, &mut layout.samples);
+        report.leak_guard_moved = leak::guard(&rs, &mut layout);
     }
     report.sample_points = layout.samples.len();
     report.texels = layout.objects.iter().map(|o| o.texels.len()).sum();
@@ -200,7 +204,28 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
             for_samples_heap(&layout, progress, "indirect", |s, heap| irradiance(&maps.global, s.p, s.ns, &est, heap))?
         }
         IndirectMethod::FinalGather => {
-            return Err(crate::Error::Settings("indirect=final_gather is not available in this build".into()));
+            let irr = IrradianceMap::build(&maps.global, &maps.global_traced, settings.num_nearest, max_dist);
+            timer.lap(&mut report, "precompute");
+            let world = scene.world.map_or(Vec3::ZERO, |w| w.color);
+            let ctx = GatherContext {
+                rs: &rs,
+                irradiance: &irr,
+                global: &maps.global,
+                fallback: Estimate { k: settings.num_nearest, max_dist, kinds: KindMask::ALL, cone_filter: false },
+                world,
+                emission: !settings.sample_emitters,
+                through_specular: maps.caustic.is_none(),
+                max_depth: settings.max_depth,
+            };
+            let gp = GatherParams { rays_per_batch: settings.gather_rays, eps: settings.gather_eps, max_rays: settings.max_gather_rays };
+            let (e, stats) = if settings.irradiance_cache {
+                let cp = CacheParams { a: settings.max_cache_error, in_front_test: settings.in_front_test, gradients: true };
+                indirect_cached(&ctx, &layout, &gp, cp, settings.seed, progress)?
+            } else {
+                indirect_every_texel(&ctx, &layout, &gp, settings.seed, progress)?
+            };
+            report.irradiance_cache = CacheReport { records: stats.records, gathers: stats.gathers, gather_rays: stats.rays };
+            e
         }
     };
     timer.lap(&mut report, "indirect");

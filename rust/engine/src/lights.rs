@@ -100,6 +100,47 @@ impl Emitter {
         luminance(self.flux).max(0.0)
     }
 
+    /// The irradiance at `(p, n)` ignoring occlusion, computed exactly, for emitters where that
+    /// is cheap (area lights, mesh lights of few triangles); `None` for the others. Direct
+    /// lighting then estimates only the visible fraction by shadow rays (a ratio estimator):
+    /// exact where nothing is in the way, and no noise from the light's shape.
+    pub fn unoccluded_irradiance(&self, rs: &RenderScene, p: Vec3, n: Vec3) -> Option<Vec3> {
+        match &self.kind {
+            EmitterKind::Area { center, axis_x, axis_y, normal, half, round, radiance, .. } => {
+                // One-sided: nothing reaches a point behind the emitting face.
+                if (p - *center).dot(*normal) <= 0.0 {
+                    return Some(Vec3::ZERO);
+                }
+                let poly: Vec<Vec3> = if *round {
+                    let k = ROUND_SIDES as f32;
+                    // Radii scaled so that the polygon has the ellipse's area.
+                    let scale = (PI / (0.5 * k * (2.0 * PI / k).sin())).sqrt();
+                    (0..ROUND_SIDES)
+                        .map(|i| {
+                            let a = i as f32 / k * 2.0 * PI;
+                            *center + *axis_x * (a.cos() * half.x * scale) + *axis_y * (a.sin() * half.y * scale)
+                        })
+                        .collect()
+                } else {
+                    [(-1.0, -1.0), (1.0, -1.0), (1.0, 1.0), (-1.0, 1.0)]
+                        .iter()
+                        .map(|(sx, sy)| *center + *axis_x * (sx * half.x) + *axis_y * (sy * half.y))
+                        .collect()
+                };
+                Some(polygon_irradiance(p, n, &poly, *radiance))
+            }
+            EmitterKind::Mesh { tris, .. } if tris.len() <= MAX_ANALYTIC_TRIANGLES => {
+                let mut e = Vec3::ZERO;
+                for &t in tris {
+                    let v = rs.tree.triangle(t);
+                    e += polygon_irradiance(p, n, v, rs.materials[rs.tris[t as usize].material as usize].emission);
+                }
+                Some(e)
+            }
+            _ => None,
+        }
+    }
+
     /// A direct-lighting sample at point `p` with normal `n`, from `u ∈ [0,1)²`.
     pub fn sample(&self, rs: &RenderScene, p: Vec3, n: Vec3, u: Vec2) -> Option<LightSample> {
         match &self.kind {
@@ -403,6 +444,51 @@ pub fn spherical_triangle_sample(p: Vec3, tri: &[Vec3; 3], u: Vec2) -> Option<(V
         return None;
     }
     Some((dir.as_vec3(), omega as f32))
+}
+
+/// Mesh lights with at most this many triangles get their unoccluded irradiance exactly.
+pub const MAX_ANALYTIC_TRIANGLES: usize = 64;
+/// Disks and ellipses are integrated as polygons of this many sides (area-preserving).
+const ROUND_SIDES: usize = 48;
+
+/// Irradiance at `p` (normal `n`) from a polygon of uniform radiance `l` (Lambert's formula),
+/// clipped to the hemisphere above `p` first. Double precision: the formula sums angles of
+/// nearly parallel edges.
+pub fn polygon_irradiance(p: Vec3, n: Vec3, poly: &[Vec3], l: Vec3) -> Vec3 {
+    use glam::DVec3;
+    let pd = p.as_dvec3();
+    let nd = n.as_dvec3();
+    // Sutherland–Hodgman against the tangent plane.
+    let mut clipped: Vec<DVec3> = Vec::with_capacity(poly.len() + 2);
+    let verts: Vec<DVec3> = poly.iter().map(|v| v.as_dvec3() - pd).collect();
+    let eps = 1e-9 * verts.iter().fold(0.0f64, |a, v| a.max(v.length())).max(1e-30);
+    for i in 0..verts.len() {
+        let a = verts[i];
+        let b = verts[(i + 1) % verts.len()];
+        let (da, db) = (a.dot(nd) - eps, b.dot(nd) - eps);
+        if da >= 0.0 {
+            clipped.push(a);
+        }
+        if (da >= 0.0) != (db >= 0.0) {
+            clipped.push(a + (b - a) * (da / (da - db)));
+        }
+    }
+    if clipped.len() < 3 {
+        return Vec3::ZERO;
+    }
+    let mut sum = 0.0f64;
+    for i in 0..clipped.len() {
+        let a = clipped[i].normalize();
+        let b = clipped[(i + 1) % clipped.len()].normalize();
+        let c = a.cross(b);
+        let len = c.length();
+        if len <= 0.0 {
+            continue;
+        }
+        let angle = len.atan2(a.dot(b));
+        sum += angle * nd.dot(c / len);
+    }
+    l * (0.5 * sum.abs()) as f32
 }
 
 /// Point light (or the disk of a soft one) seen from `p`.

@@ -38,11 +38,20 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
             let j = (rng.next_u32() as usize) % (i + 1);
             order.swap(i, j);
         }
-        let mut sum = Vec3::ZERO;
+        // Exact unoccluded irradiance where available: then the samples only measure the
+        // visible fraction of the light.
+        let exact: Option<Vec3> = points
+            .iter()
+            .map(|s| e.unoccluded_irradiance(rs, s.p, s.ns))
+            .try_fold(Vec3::ZERO, |acc, x| x.map(|v| acc + v))
+            .map(|sum| sum / points.len() as f32);
+        let (mut sum, mut unblocked_weight, mut total_weight) = (Vec3::ZERO, 0.0f64, 0.0f64);
         for (j, &stratum) in order.iter().enumerate() {
             let s = &points[j % points.len()];
             let u = stratified(stratum, nx, ny, rng.next_2d());
             let Some(ls) = e.sample(rs, s.p, s.ns, u) else { continue };
+            let w = (ls.irradiance.x + ls.irradiance.y + ls.irradiance.z) as f64;
+            total_weight += w;
             // Light below the geometric surface cannot reach it.
             if ls.wi.dot(s.ng) <= 0.0 {
                 continue;
@@ -53,9 +62,14 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
             };
             if !blocked {
                 sum += ls.irradiance;
+                unblocked_weight += w;
             }
         }
-        total += sum / n as f32;
+        total += match exact {
+            Some(ex) if total_weight > 0.0 => ex * (unblocked_weight / total_weight) as f32,
+            Some(_) => Vec3::ZERO,
+            None => sum / n as f32,
+        };
     }
     total
 }

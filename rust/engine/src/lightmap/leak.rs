@@ -4,22 +4,45 @@
 //! plane, as long as the texel footprint, find such geometry by its back face; the point moves
 //! just past it, onto the visible side.
 
-use super::raster::SamplePoint;
+use super::raster::{LightmapLayout, SamplePoint};
 use crate::geometry::{Frame, Ray};
 use crate::render_scene::RenderScene;
 
 /// Probe directions in the tangent plane.
 const PROBES: usize = 8;
 
-/// Moves buried sample points; returns how many moved.
-pub fn guard(rs: &RenderScene, samples: &mut [SamplePoint]) -> usize {
+/// Moves the buried sample points of texels whose centre is visible (a texel whose centre is
+/// buried lies under the geometry and stays dark); returns how many moved.
+pub fn guard(rs: &RenderScene, layout: &mut LightmapLayout) -> usize {
     use rayon::prelude::*;
-    samples
-        .par_iter_mut()
-        .map(|s| {
+    let ranges: Vec<(usize, usize)> =
+        layout.objects.iter().flat_map(|o| o.texels.iter().map(|t| (t.first as usize, t.count as usize))).collect();
+    let mut moved_points: Vec<Option<glam::Vec3>> = layout.samples.par_iter().map(|s| buried_exit(rs, s)).collect();
+    for (first, count) in ranges {
+        let centre = first + count / 2;
+        if moved_points[centre].is_some() {
+            for m in &mut moved_points[first..first + count] {
+                *m = None;
+            }
+        }
+    }
+    let mut moved = 0;
+    for (s, m) in layout.samples.iter_mut().zip(moved_points) {
+        if let Some(p) = m {
+            s.p = p;
+            moved += 1;
+        }
+    }
+    moved
+}
+
+/// Where a buried point leaves the geometry it is buried in (within half a texel), if it is.
+fn buried_exit(rs: &RenderScene, s: &SamplePoint) -> Option<glam::Vec3> {
+    {
+        {
             let reach = s.texel_world * 0.5;
             if !(reach > 0.0) {
-                return 0;
+                return None;
             }
             let f = Frame::from_normal(s.ns);
             let origin = s.p + s.ng * s.offset;
@@ -36,13 +59,7 @@ pub fn guard(rs: &RenderScene, samples: &mut [SamplePoint]) -> usize {
                     }
                 }
             }
-            match nearest {
-                Some((t, dir)) => {
-                    s.p = origin + dir * (t + s.offset * 4.0);
-                    1
-                }
-                None => 0,
-            }
-        })
-        .sum()
+            nearest.map(|(t, dir)| origin + dir * (t + s.offset * 4.0))
+        }
+    }
 }

@@ -8,6 +8,27 @@ use super::photon::Photon;
 use crate::geometry::Aabb;
 use glam::Vec3;
 
+/// A point the implicit tree can hold: it stores its own split axis (the tree has no nodes).
+pub trait TreePoint: Copy + Send + Sync {
+    fn pos(&self) -> [f32; 3];
+    fn axis(&self) -> usize;
+    fn set_axis(&mut self, axis: usize);
+}
+
+impl TreePoint for Photon {
+    #[inline]
+    fn pos(&self) -> [f32; 3] {
+        self.pos
+    }
+    #[inline]
+    fn axis(&self) -> usize {
+        Photon::axis(self)
+    }
+    fn set_axis(&mut self, axis: usize) {
+        Photon::set_axis(self, axis)
+    }
+}
+
 /// Ranges this small are scanned linearly.
 pub const LEAF_SIZE: usize = 12;
 
@@ -86,21 +107,25 @@ impl NearestHeap {
     }
 }
 
-pub struct PhotonMap {
-    photons: Vec<Photon>,
+/// Points in an implicit kd-tree (see the module documentation).
+pub struct PointTree<P: TreePoint> {
+    photons: Vec<P>,
     bounds: Aabb,
 }
 
-impl PhotonMap {
-    /// Balances the photons into the implicit tree (in parallel for large maps; the result does
+/// The photon map: photons in the implicit tree.
+pub type PhotonMap = PointTree<Photon>;
+
+impl<P: TreePoint> PointTree<P> {
+    /// Balances the points into the implicit tree (in parallel for large maps; the result does
     /// not depend on the thread count).
-    pub fn build(mut photons: Vec<Photon>) -> PhotonMap {
+    pub fn build(mut photons: Vec<P>) -> PointTree<P> {
         let mut bounds = Aabb::EMPTY;
         for p in &photons {
-            bounds.grow(p.position());
+            bounds.grow(Vec3::from_array(p.pos()));
         }
         balance(&mut photons);
-        PhotonMap { photons, bounds }
+        PointTree { photons, bounds }
     }
 
     pub fn len(&self) -> usize {
@@ -111,7 +136,7 @@ impl PhotonMap {
         self.photons.is_empty()
     }
 
-    pub fn photons(&self) -> &[Photon] {
+    pub fn photons(&self) -> &[P] {
         &self.photons
     }
 
@@ -119,9 +144,9 @@ impl PhotonMap {
         self.bounds
     }
 
-    /// Bytes per stored photon, the tree included (there is no tree beyond the photons).
+    /// Bytes per stored point, the tree included (there is no tree beyond the points).
     pub fn bytes_per_photon(&self) -> usize {
-        std::mem::size_of::<Photon>()
+        std::mem::size_of::<P>()
     }
 
     /// The `k` nearest photons to `q` within `max_dist`, for which `metric` returns a squared
@@ -129,7 +154,7 @@ impl PhotonMap {
     /// distance, which the tree prunes with.
     pub fn knn<F>(&self, q: Vec3, k: usize, max_dist: f32, heap: &mut NearestHeap, metric: F)
     where
-        F: Fn(&Photon, Vec3) -> Option<f32>,
+        F: Fn(&P, Vec3) -> Option<f32>,
     {
         heap.reset(k, max_dist * max_dist);
         if self.photons.is_empty() {
@@ -150,7 +175,7 @@ impl PhotonMap {
             }
             if hi - lo <= LEAF_SIZE {
                 for (i, p) in photons[lo..hi].iter().enumerate() {
-                    let d = Vec3::from_array(p.pos) - q;
+                    let d = Vec3::from_array(p.pos()) - q;
                     if d.length_squared() < heap.radius2 {
                         if let Some(d2) = metric(p, d) {
                             if d2 < heap.radius2 {
@@ -164,8 +189,9 @@ impl PhotonMap {
             let m = (lo + hi) / 2;
             let p = &photons[m];
             let axis = p.axis();
-            let delta = qa[axis] - p.pos[axis];
-            let d = Vec3::from_array(p.pos) - q;
+            let pp = p.pos();
+            let delta = qa[axis] - pp[axis];
+            let d = Vec3::from_array(pp) - q;
             if d.length_squared() < heap.radius2 {
                 if let Some(d2) = metric(p, d) {
                     if d2 < heap.radius2 {
@@ -194,18 +220,18 @@ impl PhotonMap {
 
 /// Recursively median-partitions `photons` in place; the axis of each split is written into
 /// the median photon.
-fn balance(photons: &mut [Photon]) {
+fn balance<P: TreePoint>(photons: &mut [P]) {
     let n = photons.len();
     if n <= LEAF_SIZE {
         return;
     }
     let mut b = Aabb::EMPTY;
     for p in photons.iter() {
-        b.grow(Vec3::from_array(p.pos));
+        b.grow(Vec3::from_array(p.pos()));
     }
     let axis = b.max_axis();
     let m = n / 2;
-    photons.select_nth_unstable_by(m, |a, c| a.pos[axis].total_cmp(&c.pos[axis]));
+    photons.select_nth_unstable_by(m, |a, c| a.pos()[axis].total_cmp(&c.pos()[axis]));
     photons[m].set_axis(axis);
     let (left, rest) = photons.split_at_mut(m);
     let right = &mut rest[1..];

@@ -7,5 +7,5 @@ pub mod map;
 mod photon;
 pub mod trace;
 
-pub use map::{NearestHeap, PhotonMap};
+pub use map::{NearestHeap, PhotonMap, PointTree, TreePoint};
 pub use photon::{PathKind, Photon, LIGHT_OVERFLOW};

@@ -1,0 +1,243 @@
+//! The irradiance cache (Ward, Rubinstein and Clear 1988) with gradients (Ward and Heckbert
+//! 1992). A record made by a gather at `pᵢ` serves a point `p` with normal `n` when its weight
+//!
+//! ```text
+//! wᵢ(p) = 1 / ( |p − pᵢ| / Rᵢ + √(1 − n·nᵢ) )
+//! ```
+//!
+//! exceeds `1/a` (`a` = `max_cache_error`) and the record does not lie in front of `p`;
+//! `E(p) = Σ wᵢ (Eᵢ + (nᵢ × n)·∇ᵣEᵢ + (p − pᵢ)·∇ₜEᵢ) / Σ wᵢ`. `Rᵢ` is the harmonic mean hit
+//! distance, clamped between a minimum and a maximum in texel units (Tabellion and Lamorlette
+//! 2004), so corners neither blotch nor starve. Records live in an octree that grows as they
+//! are added.
+
+use crate::geometry::Aabb;
+use glam::Vec3;
+
+/// Clamp of a record's radius, in texels of the lightmap it was made for.
+pub const MIN_RADIUS_TEXELS: f32 = 1.5;
+pub const MAX_RADIUS_TEXELS: f32 = 40.0;
+
+/// A cached gather.
+#[derive(Clone, Copy, Debug)]
+pub struct Record {
+    pub p: Vec3,
+    pub n: Vec3,
+    pub e: Vec3,
+    /// Validity radius Rᵢ, metres (clamped).
+    pub r: f32,
+    pub grad_t: [Vec3; 3],
+    pub grad_r: [Vec3; 3],
+}
+
+/// How records are used.
+#[derive(Clone, Copy, Debug)]
+pub struct CacheParams {
+    /// Ward's a: records with weight above 1/a are used.
+    pub a: f32,
+    pub in_front_test: bool,
+    pub gradients: bool,
+}
+
+/// Ward's weight of record `r` at `(p, n)`, and whether it passes the in-front test.
+#[inline]
+pub fn weight(r: &Record, p: Vec3, n: Vec3) -> f32 {
+    let d = (p - r.p).length() / r.r;
+    let c = (1.0 - n.dot(r.n)).max(0.0).sqrt();
+    let denom = d + c;
+    if denom <= 0.0 {
+        f32::INFINITY
+    } else {
+        1.0 / denom
+    }
+}
+
+/// Ward's test: a record lying in front of the point (displaced along the normals towards what
+/// the point sees) would extrapolate from a place the point does not share.
+#[inline]
+pub fn in_front(r: &Record, p: Vec3, n: Vec3) -> bool {
+    let d = (p - r.p).dot((n + r.n) * 0.5);
+    d < -0.01 * r.r
+}
+
+/// The record's irradiance extrapolated to `(p, n)` by its gradients.
+#[inline]
+pub fn extrapolate(r: &Record, p: Vec3, n: Vec3, gradients: bool) -> Vec3 {
+    if !gradients {
+        return r.e;
+    }
+    let dp = p - r.p;
+    let rot = r.n.cross(n);
+    let mut e = r.e;
+    for c in 0..3 {
+        e[c] += rot.dot(r.grad_r[c]) + dp.dot(r.grad_t[c]);
+    }
+    e.max(Vec3::ZERO)
+}
+
+#[derive(Clone, Debug)]
+struct Node {
+    center: Vec3,
+    half: f32,
+    children: [u32; 8],
+    records: Vec<u32>,
+}
+
+const MAX_OCTREE_DEPTH: u32 = 40;
+
+/// Records in a loose octree: a record whose influence reaches radius ρ = a·Rᵢ is stored in the
+/// smallest node around `pᵢ` that is at least ρ in half-size, so a query only visits nodes
+/// whose bounds, grown by their half-size, contain the point.
+pub struct IrradianceCache {
+    nodes: Vec<Node>,
+    records: Vec<Record>,
+    params: CacheParams,
+}
+
+impl IrradianceCache {
+    pub fn new(bounds: &Aabb, params: CacheParams) -> Self {
+        let half = (bounds.extent().max_element() * 0.5 * 1.01).max(1e-6);
+        let center = bounds.center();
+        Self { nodes: vec![Node { center, half, children: [0; 8], records: Vec::new() }], records: Vec::new(), params }
+    }
+
+    pub fn len(&self) -> usize {
+        self.records.len()
+    }
+
+    pub fn is_empty(&self) -> bool {
+        self.records.is_empty()
+    }
+
+    pub fn records(&self) -> &[Record] {
+        &self.records
+    }
+
+    pub fn insert(&mut self, rec: Record) {
+        let id = self.records.len() as u32;
+        let reach = self.params.a * rec.r;
+        let mut node = 0usize;
+        for _ in 0..MAX_OCTREE_DEPTH {
+            let n = &self.nodes[node];
+            let child_half = n.half * 0.5;
+            if child_half < reach {
+                break;
+            }
+            let d = rec.p - n.center;
+            let oct = (d.x >= 0.0) as usize | (((d.y >= 0.0) as usize) << 1) | (((d.z >= 0.0) as usize) << 2);
+            let next = n.children[oct];
+            node = if next != 0 {
+                next as usize
+            } else {
+                let off = Vec3::new(
+                    if oct & 1 != 0 { child_half } else { -child_half },
+                    if oct & 2 != 0 { child_half } else { -child_half },
+                    if oct & 4 != 0 { child_half } else { -child_half },
+                );
+                let c = Node { center: n.center + off, half: child_half, children: [0; 8], records: Vec::new() };
+                self.nodes.push(c);
+                let new = self.nodes.len() - 1;
+                self.nodes[node].children[oct] = new as u32;
+                new
+            };
+        }
+        self.nodes[node].records.push(id);
+        self.records.push(rec);
+    }
+
+    /// Interpolated irradiance at `(p, n)` and the total weight, or `None` when no record is
+    /// close enough.
+    pub fn interpolate(&self, p: Vec3, n: Vec3) -> Option<(Vec3, f32)> {
+        let threshold = 1.0 / self.params.a;
+        let mut sum = Vec3::ZERO;
+        let mut wsum = 0.0f32;
+        let mut stack: Vec<u32> = Vec::with_capacity(64);
+        stack.push(0);
+        while let Some(i) = stack.pop() {
+            let node = &self.nodes[i as usize];
+            for &ri in &node.records {
+                let r = &self.records[ri as usize];
+                let w = weight(r, p, n);
+                if w <= threshold {
+                    continue;
+                }
+                if self.params.in_front_test && in_front(r, p, n) {
+                    continue;
+                }
+                // Weights are capped so a point on top of a record blends with its neighbours.
+                let w = w.min(1e6);
+                sum += extrapolate(r, p, n, self.params.gradients) * w;
+                wsum += w;
+            }
+            for &c in &node.children {
+                if c == 0 {
+                    continue;
+                }
+                let child = &self.nodes[c as usize];
+                let reach = child.half * 2.0;
+                let d = (p - child.center).abs();
+                if d.x <= reach && d.y <= reach && d.z <= reach {
+                    stack.push(c);
+                }
+            }
+        }
+        (wsum > 0.0).then(|| (sum / wsum, wsum))
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::Rng;
+
+    fn record(p: Vec3, n: Vec3, r: f32) -> Record {
+        Record { p, n, e: Vec3::ONE, r, grad_t: [Vec3::ZERO; 3], grad_r: [Vec3::ZERO; 3] }
+    }
+
+    #[test]
+    fn ward_weights() {
+        let r = record(Vec3::ZERO, Vec3::Z, 2.0);
+        assert!((weight(&r, Vec3::new(1.0, 0.0, 0.0), Vec3::Z) - 2.0).abs() < 1e-6);
+        let tilted = Vec3::new(0.6, 0.0, 0.8);
+        assert!((weight(&r, Vec3::ZERO, tilted) - 1.0 / (0.2f32).sqrt()).abs() < 1e-5);
+        // A record above a floor point (in front) is rejected; one beside it is not.
+        assert!(in_front(&record(Vec3::new(0.0, 0.0, 0.5), Vec3::Z, 2.0), Vec3::ZERO, Vec3::Z));
+        assert!(!in_front(&record(Vec3::new(0.5, 0.0, 0.0), Vec3::Z, 2.0), Vec3::ZERO, Vec3::Z));
+    }
+
+    #[test]
+    fn octree_queries_match_brute_force() {
+        let params = CacheParams { a: 0.3, in_front_test: true, gradients: false };
+        let bounds = Aabb::new(Vec3::splat(-5.0), Vec3::splat(5.0));
+        let mut cache = IrradianceCache::new(&bounds, params);
+        let mut rng = Rng::new(3, 1);
+        let mut all = Vec::new();
+        for i in 0..3000 {
+            let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 10.0 - 5.0;
+            let n = crate::sampling::uniform_sphere(rng.next_2d());
+            let mut r = record(p, n, 0.01 + rng.next_f32() * 2.0);
+            r.e = Vec3::splat(i as f32);
+            cache.insert(r);
+            all.push(r);
+        }
+        for _ in 0..2000 {
+            let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 10.0 - 5.0;
+            let n = crate::sampling::uniform_sphere(rng.next_2d());
+            let (mut s, mut w) = (Vec3::ZERO, 0.0f32);
+            for r in &all {
+                let wi = weight(r, p, n);
+                if wi > 1.0 / params.a && !in_front(r, p, n) {
+                    s += r.e * wi.min(1e6);
+                    w += wi.min(1e6);
+                }
+            }
+            match cache.interpolate(p, n) {
+                None => assert_eq!(w, 0.0),
+                Some((e, wt)) => {
+                    assert!((wt - w).abs() <= 1e-3 * w, "{wt} vs {w}");
+                    assert!((e - s / w).length() <= 1e-2 * (s / w).length().max(1.0));
+                }
+            }
+        }
+    }
+}

@@ -1,0 +1,248 @@
+//! The final gather: irradiance at a texel from stratified, cosine-weighted hemisphere rays
+//! whose hits read their radiance from the photon map (one bounce away), in batches of
+//! `gather_rays` until a batch changes the estimate by less than `gather_eps`. Along with the
+//! irradiance it returns what the irradiance cache needs: the harmonic mean hit distance and
+//! Ward and Heckbert's (1992) rotational and translational gradients.
+//!
+//! The hemisphere is stratified in `M × N` cells uniform in (sin²θ, φ) — the layout the
+//! gradient formulas are written for.
+
+use super::irradiance_points::IrradianceMap;
+use crate::geometry::{Frame, Ray};
+use crate::lightmap::SamplePoint;
+use crate::material::{reflect, refract};
+use crate::photon::estimate::{irradiance, Estimate};
+use crate::photon::{NearestHeap, PhotonMap};
+use crate::render_scene::RenderScene;
+use crate::sampling::Rng;
+use glam::Vec3;
+use std::f32::consts::{PI, TAU};
+
+/// What a gather needs from the bake.
+pub struct GatherContext<'a> {
+    pub rs: &'a RenderScene,
+    pub irradiance: &'a IrradianceMap,
+    /// Fallback where no precomputed point is near (a density estimate of all photons).
+    pub global: &'a PhotonMap,
+    pub fallback: Estimate,
+    /// Uniform environment radiance seen by rays that escape.
+    pub world: Vec3,
+    /// Emission of surfaces hit first is counted (emissive meshes left to the gather).
+    pub emission: bool,
+    /// Light reaching the texel through mirrors or glass is counted (no caustic map).
+    pub through_specular: bool,
+    pub max_depth: u32,
+}
+
+#[derive(Clone, Copy, Debug)]
+pub struct GatherParams {
+    pub rays_per_batch: u32,
+    /// Stop when a batch changes the estimate by less than this (sum of the RGB changes
+    /// relative to the sum of the estimate).
+    pub eps: f32,
+    pub max_rays: u32,
+}
+
+/// The gathered irradiance and the quantities of an irradiance-cache record.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Gather {
+    /// Irradiance, W/m².
+    pub e: Vec3,
+    /// Harmonic mean of the hit distances, metres (infinite when every ray escaped).
+    pub r_harmonic: f32,
+    /// Translational gradient of each channel, W/m³.
+    pub grad_t: [Vec3; 3],
+    /// Rotational gradient of each channel, W/(m²·rad).
+    pub grad_r: [Vec3; 3],
+    pub rays: u32,
+}
+
+/// `(M, N)` strata for `n` rays: N ≈ πM, M·N = the largest product ≤ n.
+pub fn strata(n: u32) -> (u32, u32) {
+    let m = ((n as f32 / PI).sqrt().round() as u32).max(1);
+    let nn = (n / m).max(1);
+    (m, nn)
+}
+
+/// Radiance arriving along `ray` from the first surface it hits, and that hit's distance.
+fn incoming(ctx: &GatherContext, ray: &Ray, rng: &mut Rng, heap: &mut NearestHeap) -> (Vec3, f32) {
+    let mut ray = *ray;
+    let mut weight = Vec3::ONE;
+    let mut first_dist = f32::INFINITY;
+    let mut radiance = Vec3::ZERO;
+    for depth in 0..ctx.max_depth.max(1) {
+        let specular_chain = depth > 0;
+        let Some(hit) = ctx.rs.trace(&ray) else {
+            if !specular_chain || ctx.through_specular {
+                radiance += weight * ctx.world;
+            }
+            break;
+        };
+        if depth == 0 {
+            first_dist = hit.t;
+        }
+        let mat = ctx.rs.material(&hit);
+        if mat.is_emissive() && ((!specular_chain && ctx.emission) || (specular_chain && ctx.through_specular)) {
+            radiance += weight * mat.emission;
+        }
+        let color = ctx.rs.color(&hit);
+        let wo = -ray.dir;
+        let cos_i = wo.dot(hit.ns).max(1e-4);
+        let lobes = mat.lobes(color, cos_i, !hit.backface);
+        if lobes.diffuse.max_element() > 0.0 {
+            let e = ctx
+                .irradiance
+                .lookup(hit.p, hit.ns, heap)
+                .unwrap_or_else(|| irradiance(ctx.global, hit.p, hit.ns, &ctx.fallback, heap));
+            radiance += weight * lobes.diffuse * e / PI;
+        }
+        // Mirror and glass: follow one of them, picked by its share of the reflectance, and
+        // stop by Russian roulette when the two reflect less than everything.
+        let pm = (lobes.mirror.x + lobes.mirror.y + lobes.mirror.z) / 3.0;
+        let pt = (lobes.transmit.x + lobes.transmit.y + lobes.transmit.z) / 3.0;
+        let total = pm + pt;
+        if total <= 0.0 {
+            break;
+        }
+        let (dir, lobe, p_lobe, transmits) = if rng.next_f32() * total < pm {
+            (reflect(wo, hit.ns), lobes.mirror, pm, false)
+        } else {
+            let eta = if hit.backface { mat.ior } else { 1.0 / mat.ior };
+            match refract(wo, hit.ns, eta) {
+                Some(t) => (t, lobes.transmit, pt, true),
+                None => (reflect(wo, hit.ns), lobes.transmit, pt, false),
+            }
+        };
+        let survive = total.min(1.0);
+        if rng.next_f32() >= survive {
+            break;
+        }
+        weight *= lobe * (total / (p_lobe * survive));
+        let side = dir.dot(hit.ng);
+        if (transmits && side >= 0.0) || (!transmits && side <= 0.0) {
+            break;
+        }
+        ray = RenderScene::spawn(hit.p, hit.ng, hit.offset, dir);
+    }
+    (radiance, first_dist)
+}
+
+/// Gathers at `s`.
+pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: &mut Rng, heap: &mut NearestHeap) -> Gather {
+    let (m, n) = strata(params.rays_per_batch);
+    let frame = Frame::from_normal(s.ns);
+    let per_batch = (m * n) as usize;
+    let mut l = vec![Vec3::ZERO; per_batch];
+    let mut r = vec![f32::INFINITY; per_batch];
+    let mut theta = vec![0.0f32; per_batch];
+    let mut phi = vec![0.0f32; per_batch];
+    let mut sum_e = Vec3::ZERO;
+    let mut sum_gt = [Vec3::ZERO; 3];
+    let mut sum_gr = [Vec3::ZERO; 3];
+    let mut inv_r_sum = 0.0f64;
+    let mut rays = 0u32;
+    let mut batches = 0u32;
+    let mut previous = Vec3::ZERO;
+    loop {
+        for j in 0..m {
+            for k in 0..n {
+                let idx = (j * n + k) as usize;
+                let sin2 = (j as f32 + rng.next_f32()) / m as f32;
+                let sin_t = sin2.sqrt();
+                let cos_t = (1.0 - sin2).max(0.0).sqrt();
+                let ph = TAU * (k as f32 + rng.next_f32()) / n as f32;
+                theta[idx] = sin_t.asin();
+                phi[idx] = ph;
+                let dir = frame.to_world(Vec3::new(sin_t * ph.cos(), sin_t * ph.sin(), cos_t));
+                if dir.dot(s.ng) <= 0.0 {
+                    l[idx] = Vec3::ZERO;
+                    r[idx] = f32::INFINITY;
+                    continue;
+                }
+                let ray = RenderScene::spawn(s.p, s.ng, s.offset, dir);
+                let (li, d) = incoming(ctx, &ray, rng, heap);
+                l[idx] = li;
+                r[idx] = d;
+                if d.is_finite() && d > 0.0 {
+                    inv_r_sum += 1.0 / d as f64;
+                }
+            }
+        }
+        rays += per_batch as u32;
+        batches += 1;
+        // Irradiance of this batch: each cell carries π/(MN) of the cosine-weighted hemisphere.
+        let cell = PI / per_batch as f32;
+        let e_batch: Vec3 = l.iter().sum::<Vec3>() * cell;
+        sum_e += e_batch;
+        let (gt, gr) = gradients(&l, &r, &theta, &phi, m, n, &frame);
+        for c in 0..3 {
+            sum_gt[c] += gt[c];
+            sum_gr[c] += gr[c];
+        }
+        let estimate = sum_e / batches as f32;
+        let change = (estimate - previous).abs();
+        let scale = estimate.x + estimate.y + estimate.z;
+        let converged = batches >= 2 && (change.x + change.y + change.z) <= params.eps * scale.max(1e-30);
+        previous = estimate;
+        if converged || rays + per_batch as u32 > params.max_rays || scale <= 0.0 && batches >= 2 {
+            break;
+        }
+    }
+    let b = batches as f32;
+    Gather {
+        e: sum_e / b,
+        r_harmonic: if inv_r_sum > 0.0 { (rays as f64 / inv_r_sum) as f32 } else { f32::INFINITY },
+        grad_t: sum_gt.map(|g| g / b),
+        grad_r: sum_gr.map(|g| g / b),
+        rays,
+    }
+}
+
+/// Ward–Heckbert gradients of one stratified batch, per colour channel.
+fn gradients(l: &[Vec3], r: &[f32], theta: &[f32], phi: &[f32], m: u32, n: u32, frame: &Frame) -> ([Vec3; 3], [Vec3; 3]) {
+    let (m, n) = (m as usize, n as usize);
+    let at = |j: usize, k: usize| j * n + k;
+    let base = |angle: f32| frame.t * angle.cos() + frame.b * angle.sin();
+    let mut gt = [Vec3::ZERO; 3];
+    let mut gr = [Vec3::ZERO; 3];
+    // Rotation: each sample's radiance weighted by −tan θ, along the base-plane direction
+    // perpendicular to its azimuth.
+    let rot_scale = PI / (m * n) as f32;
+    for j in 0..m {
+        for k in 0..n {
+            let i = at(j, k);
+            let v = base(phi[i] + PI / 2.0) * (-theta[i].tan() * rot_scale);
+            for c in 0..3 {
+                gr[c] += v * l[i][c];
+            }
+        }
+    }
+    // Translation: radiance differences across cell boundaries, divided by the nearer of the
+    // two distances, weighted by how fast the boundary's projected solid angle changes.
+    let inv_min = |a: f32, b: f32| {
+        let d = a.min(b);
+        if d.is_finite() && d > 0.0 { 1.0 / d } else { 0.0 }
+    };
+    for k in 0..n {
+        let u_k = base(TAU * (k as f32 + 0.5) / n as f32);
+        let v_km = base(TAU * k as f32 / n as f32 + PI / 2.0);
+        let k_prev = (k + n - 1) % n;
+        for j in 0..m {
+            let s_minus = (j as f32 / m as f32).sqrt();
+            let s_plus = ((j + 1) as f32 / m as f32).sqrt();
+            if j > 0 {
+                let w = TAU / n as f32 * s_minus * (1.0 - j as f32 / m as f32) * inv_min(r[at(j, k)], r[at(j - 1, k)]);
+                let dl = l[at(j, k)] - l[at(j - 1, k)];
+                for c in 0..3 {
+                    gt[c] += u_k * (w * dl[c]);
+                }
+            }
+            let w = (s_plus - s_minus) * inv_min(r[at(j, k)], r[at(j, k_prev)]);
+            let dl = l[at(j, k)] - l[at(j, k_prev)];
+            for c in 0..3 {
+                gt[c] += v_km * (w * dl[c]);
+            }
+        }
+    }
+    (gt, gr)
+}

@@ -1,0 +1,153 @@
+//! Indirect light at every sample point through the final gather and the irradiance cache.
+//!
+//! Texels are visited coarse to fine: every `s`-th texel of every lightmap, then every `s/2`-th,
+//! … every texel, then every sample point, so that records made early cover the gaps between
+//! them and later points interpolate instead of extrapolating. At each step the points the
+//! cache cannot serve are gathered in parallel, in fixed batches, and their records inserted in
+//! point order: the cache, and the bake, are the same on any thread count.
+
+use super::cache::{CacheParams, IrradianceCache, Record, MAX_RADIUS_TEXELS, MIN_RADIUS_TEXELS};
+use super::final_gather::{gather, GatherContext, GatherParams};
+use crate::error::Result;
+use crate::lightmap::{LightmapLayout, SamplePoint};
+use crate::photon::NearestHeap;
+use crate::progress::Progress;
+use crate::sampling::Rng;
+use glam::Vec3;
+use rayon::prelude::*;
+
+/// Points checked, and gathered where needed, between insertions.
+const BATCH: usize = 1024;
+const DOMAIN_GATHER: u64 = 0x6A7E;
+
+#[derive(Clone, Debug, Default)]
+pub struct CacheStats {
+    pub records: usize,
+    pub gathers: usize,
+    pub rays: u64,
+}
+
+fn record_from(s: &SamplePoint, g: &super::final_gather::Gather) -> Record {
+    let lo = MIN_RADIUS_TEXELS * s.texel_world;
+    let hi = MAX_RADIUS_TEXELS * s.texel_world;
+    let r = if g.r_harmonic.is_finite() { g.r_harmonic.clamp(lo, hi) } else { hi };
+    Record { p: s.p, n: s.ns, e: g.e, r: r.max(1e-12), grad_t: g.grad_t, grad_r: g.grad_r }
+}
+
+/// One step of the schedule: points (with their seeds) the cache must cover.
+fn cover(
+    ctx: &GatherContext,
+    params: &GatherParams,
+    cache: &mut IrradianceCache,
+    points: &[(u64, SamplePoint)],
+    seed: u64,
+    stats: &mut CacheStats,
+) {
+    for chunk in points.chunks(BATCH) {
+        let needed: Vec<&(u64, SamplePoint)> = chunk.par_iter().filter(|(_, s)| cache.interpolate(s.p, s.ns).is_none()).collect();
+        let made: Vec<(Record, u32)> = needed
+            .par_iter()
+            .map_init(NearestHeap::new, |heap, (key, s)| {
+                let mut rng = Rng::for_item(seed, DOMAIN_GATHER, *key);
+                let g = gather(ctx, s, params, &mut rng, heap);
+                (record_from(s, &g), g.rays)
+            })
+            .collect();
+        for (rec, rays) in made {
+            stats.gathers += 1;
+            stats.rays += rays as u64;
+            cache.insert(rec);
+        }
+    }
+}
+
+/// Indirect irradiance (W/m²) at every sample point of `layout`.
+pub fn indirect_cached(
+    ctx: &GatherContext,
+    layout: &LightmapLayout,
+    params: &GatherParams,
+    cache_params: CacheParams,
+    seed: u64,
+    progress: &Progress,
+) -> Result<(Vec<Vec3>, CacheStats)> {
+    let mut stats = CacheStats::default();
+    let mut cache = IrradianceCache::new(&ctx.rs.bounds, cache_params);
+    let max_res = layout.objects.iter().map(|o| o.resolution).max().unwrap_or(1);
+    let mut stride = 1u32;
+    while stride * 16 <= max_res {
+        stride *= 2;
+    }
+    let levels = stride.trailing_zeros() + 2;
+    let mut level = 0;
+    // Representative point of a texel: the middle of its points (its centre when covered).
+    let mut texel_key = 0u64;
+    let mut texel_points: Vec<(u32, u32, u64, SamplePoint)> = Vec::new();
+    for o in &layout.objects {
+        for t in &o.texels {
+            let s = layout.samples[(t.first + t.count / 2) as usize];
+            texel_points.push((t.x, t.y, texel_key, s));
+            texel_key += 1;
+        }
+    }
+    let mut s = stride;
+    loop {
+        let pts: Vec<(u64, SamplePoint)> = texel_points
+            .iter()
+            .filter(|(x, y, _, _)| x % s == 0 && y % s == 0 && (s == stride || x % (2 * s) != 0 || y % (2 * s) != 0))
+            .map(|(_, _, k, p)| (*k, *p))
+            .collect();
+        cover(ctx, params, &mut cache, &pts, seed, &mut stats);
+        level += 1;
+        progress.update("gather", level as f32 / levels as f32)?;
+        if s == 1 {
+            break;
+        }
+        s /= 2;
+    }
+    // Every sample point last (they lie between texel centres).
+    let all: Vec<(u64, SamplePoint)> = layout.samples.iter().enumerate().map(|(i, p)| (texel_key + i as u64, *p)).collect();
+    cover(ctx, params, &mut cache, &all, seed, &mut stats);
+    progress.update("gather", 1.0)?;
+    stats.records = cache.len();
+    let out: Vec<Vec3> = layout
+        .samples
+        .par_iter()
+        .map(|s| cache.interpolate(s.p, s.ns).map(|(e, _)| e).unwrap_or(Vec3::ZERO))
+        .collect();
+    Ok((out, stats))
+}
+
+/// Indirect irradiance with a gather at every texel (no cache), shared by the texel's points.
+pub fn indirect_every_texel(
+    ctx: &GatherContext,
+    layout: &LightmapLayout,
+    params: &GatherParams,
+    seed: u64,
+    progress: &Progress,
+) -> Result<(Vec<Vec3>, CacheStats)> {
+    let mut stats = CacheStats::default();
+    let texels: Vec<(usize, usize)> =
+        layout.objects.iter().flat_map(|o| o.texels.iter().map(|t| (t.first as usize, t.count as usize))).collect();
+    let mut out = vec![Vec3::ZERO; layout.samples.len()];
+    for (ci, chunk) in texels.chunks(BATCH).enumerate() {
+        let res: Vec<(Vec3, u32)> = chunk
+            .par_iter()
+            .enumerate()
+            .map_init(NearestHeap::new, |heap, (i, (first, count))| {
+                let key = (ci * BATCH + i) as u64;
+                let mut rng = Rng::for_item(seed, DOMAIN_GATHER, key);
+                let g = gather(ctx, &layout.samples[first + count / 2], params, &mut rng, heap);
+                (g.e, g.rays)
+            })
+            .collect();
+        for ((first, count), (e, rays)) in chunk.iter().zip(res) {
+            stats.gathers += 1;
+            stats.rays += rays as u64;
+            for v in &mut out[*first..first + count] {
+                *v = e;
+            }
+        }
+        progress.update("gather", ((ci + 1) * BATCH) as f32 / texels.len().max(1) as f32)?;
+    }
+    Ok((out, stats))
+}
