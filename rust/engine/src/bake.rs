@@ -219,8 +219,9 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
             };
             let gp = GatherParams { rays_per_batch: settings.gather_rays, eps: settings.gather_eps, max_rays: settings.max_gather_rays };
             let (e, stats) = if settings.irradiance_cache {
-                let cp = CacheParams { a: settings.max_cache_error, in_front_test: settings.in_front_test, gradients: true };
-                indirect_cached(&ctx, &layout, &gp, cp, settings.seed, progress)?
+                let cp = CacheParams { a: settings.max_cache_error, in_front_test: settings.in_front_test, gradients: settings.cache_gradients };
+                let (e, stats, _cache) = indirect_cached(&ctx, &layout, &gp, cp, settings.seed, progress)?;
+                (e, stats)
             } else {
                 indirect_every_texel(&ctx, &layout, &gp, settings.seed, progress)?
             };

@@ -55,6 +55,8 @@ pub struct BakeSettings {
     pub irradiance_cache: bool,
     /// Ward's test that rejects cache records lying in front of the point (thesis table 8).
     pub in_front_test: bool,
+    /// First-order interpolation with irradiance gradients (false: Ward's zeroth order).
+    pub cache_gradients: bool,
     /// Sample emissive meshes as lights (true) or leave their light to the gather (thesis
     /// table 10).
     pub sample_emitters: bool,
@@ -77,7 +79,7 @@ impl Default for BakeSettings {
 pub const PRESETS: [&str; 4] = ["draft", "preview", "production", "ultra"];
 
 /// `(key, description)` of every settable parameter.
-pub const KEYS: [(&str, &str); 22] = [
+pub const KEYS: [(&str, &str); 23] = [
     ("photons", "integer >= 0"),
     ("max_dist", "metres > 0, or auto"),
     ("num_nearest", "integer >= 1"),
@@ -94,6 +96,7 @@ pub const KEYS: [(&str, &str); 22] = [
     ("indirect", "photon_density or final_gather"),
     ("irradiance_cache", "true or false"),
     ("in_front_test", "true or false"),
+    ("cache_gradients", "true or false"),
     ("sample_emitters", "true or false"),
     ("leak_guard", "true or false"),
     ("dilation", "integer in 0..=64"),
@@ -138,6 +141,7 @@ impl BakeSettings {
             indirect: IndirectMethod::PhotonDensity,
             irradiance_cache: true,
             in_front_test: true,
+            cache_gradients: true,
             sample_emitters: true,
             leak_guard: true,
             dilation: 4,
@@ -217,6 +221,7 @@ impl BakeSettings {
             }
             "irradiance_cache" => self.irradiance_cache = parse_bool(key, v)?,
             "in_front_test" => self.in_front_test = parse_bool(key, v)?,
+            "cache_gradients" => self.cache_gradients = parse_bool(key, v)?,
             "sample_emitters" => self.sample_emitters = parse_bool(key, v)?,
             "leak_guard" => self.leak_guard = parse_bool(key, v)?,
             "dilation" => self.dilation = parse_num(key, v, "an integer")?,

@@ -15,7 +15,7 @@ use crate::geometry::Aabb;
 use glam::Vec3;
 
 /// Clamp of a record's radius, in texels of the lightmap it was made for.
-pub const MIN_RADIUS_TEXELS: f32 = 1.5;
+pub const MIN_RADIUS_TEXELS: f32 = 3.0;
 pub const MAX_RADIUS_TEXELS: f32 = 40.0;
 
 /// A cached gather.
@@ -91,6 +91,8 @@ const MAX_OCTREE_DEPTH: u32 = 40;
 pub struct IrradianceCache {
     nodes: Vec<Node>,
     records: Vec<Record>,
+    /// Per record, the floor of its radius under neighbour clamping, metres.
+    min_r: Vec<f32>,
     params: CacheParams,
 }
 
@@ -98,7 +100,7 @@ impl IrradianceCache {
     pub fn new(bounds: &Aabb, params: CacheParams) -> Self {
         let half = (bounds.extent().max_element() * 0.5 * 1.01).max(1e-6);
         let center = bounds.center();
-        Self { nodes: vec![Node { center, half, children: [0; 8], records: Vec::new() }], records: Vec::new(), params }
+        Self { nodes: vec![Node { center, half, children: [0; 8], records: Vec::new() }], records: Vec::new(), min_r: Vec::new(), params }
     }
 
     pub fn len(&self) -> usize {
@@ -113,7 +115,63 @@ impl IrradianceCache {
         &self.records
     }
 
+    /// Inserts a record after neighbour clamping (Křivánek et al. 2006): its radius and those of
+    /// the records around it are limited to the other's radius plus their distance, so a record
+    /// that sees a nearby occluder only at a grazing angle (a large harmonic mean distance)
+    /// cannot reach past a neighbour that sees it closely. Radii never drop below `min_r`.
+    /// Clamping can shrink records that already covered points; the schedule re-checks.
+    pub fn insert_clamped(&mut self, mut rec: Record, min_r: f32) {
+        rec.r = rec.r.max(min_r);
+        for j in self.neighbours(rec.p, rec.r) {
+            let floor = self.min_r[j as usize];
+            let other = &mut self.records[j as usize];
+            if other.n.dot(rec.n) < 0.9 {
+                continue;
+            }
+            let d = (other.p - rec.p).length();
+            rec.r = rec.r.min(other.r + d).max(min_r);
+            other.r = other.r.min(rec.r + d).max(floor);
+        }
+        self.insert_unclamped(rec, min_r);
+    }
+
+    /// Records that could interact with one at `p` of radius `radius` (|pⱼ − p| < Rⱼ + radius).
+    fn neighbours(&self, p: Vec3, radius: f32) -> Vec<u32> {
+        let mut out = Vec::new();
+        let mut stack = vec![0u32];
+        while let Some(i) = stack.pop() {
+            let node = &self.nodes[i as usize];
+            for &ri in &node.records {
+                let r = &self.records[ri as usize];
+                if (r.p - p).length() < r.r + radius {
+                    out.push(ri);
+                }
+            }
+            for &c in &node.children {
+                if c == 0 {
+                    continue;
+                }
+                let child = &self.nodes[c as usize];
+                // A record in the child lies in its box; its radius is at most its reach / a,
+                // and its reach at most the child's half-size.
+                let reach = child.half + child.half / self.params.a + radius;
+                let d = (p - child.center).abs();
+                if d.x <= reach && d.y <= reach && d.z <= reach {
+                    stack.push(c);
+                }
+            }
+        }
+        out.sort_unstable();
+        out
+    }
+
     pub fn insert(&mut self, rec: Record) {
+        let r = rec.r;
+        self.insert_unclamped(rec, r);
+    }
+
+    fn insert_unclamped(&mut self, rec: Record, min_r: f32) {
+        self.min_r.push(min_r);
         let id = self.records.len() as u32;
         let reach = self.params.a * rec.r;
         let mut node = 0usize;

@@ -174,7 +174,7 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
         let cell = PI / per_batch as f32;
         let e_batch: Vec3 = l.iter().sum::<Vec3>() * cell;
         sum_e += e_batch;
-        let (gt, gr) = gradients(&l, &r, &theta, &phi, m, n, &frame);
+        let (gt, gr) = gradients(&l, &r, &theta, &phi, m, n, &frame, s.texel_world * 0.5);
         for c in 0..3 {
             sum_gt[c] += gt[c];
             sum_gr[c] += gr[c];
@@ -198,20 +198,25 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
     }
 }
 
-/// Ward–Heckbert gradients of one stratified batch, per colour channel.
-fn gradients(l: &[Vec3], r: &[f32], theta: &[f32], phi: &[f32], m: u32, n: u32, frame: &Frame) -> ([Vec3; 3], [Vec3; 3]) {
+/// Ward–Heckbert gradients of one stratified batch, per colour channel. Distances below
+/// `min_dist` count as `min_dist`: a lightmap cannot show variation finer than its texels, and a
+/// point next to a contact would otherwise get a gradient that no neighbour can use.
+#[allow(clippy::too_many_arguments)]
+fn gradients(l: &[Vec3], r: &[f32], theta: &[f32], phi: &[f32], m: u32, n: u32, frame: &Frame, min_dist: f32) -> ([Vec3; 3], [Vec3; 3]) {
     let (m, n) = (m as usize, n as usize);
     let at = |j: usize, k: usize| j * n + k;
     let base = |angle: f32| frame.t * angle.cos() + frame.b * angle.sin();
     let mut gt = [Vec3::ZERO; 3];
     let mut gr = [Vec3::ZERO; 3];
-    // Rotation: each sample's radiance weighted by −tan θ, along the base-plane direction
-    // perpendicular to its azimuth.
+    // Rotation: dE = δ k·g for the normal turned by δ about k, g = ∫ L (n × ω) dω, which the
+    // cosine-weighted samples estimate as π/(MN) Σ L tan θ along the base-plane direction
+    // perpendicular to each azimuth (Ward and Heckbert write it with the opposite
+    // orientation of the cross product).
     let rot_scale = PI / (m * n) as f32;
     for j in 0..m {
         for k in 0..n {
             let i = at(j, k);
-            let v = base(phi[i] + PI / 2.0) * (-theta[i].tan() * rot_scale);
+            let v = base(phi[i] + PI / 2.0) * (theta[i].tan() * rot_scale);
             for c in 0..3 {
                 gr[c] += v * l[i][c];
             }
@@ -220,7 +225,7 @@ fn gradients(l: &[Vec3], r: &[f32], theta: &[f32], phi: &[f32], m: u32, n: u32, 
     // Translation: radiance differences across cell boundaries, divided by the nearer of the
     // two distances, weighted by how fast the boundary's projected solid angle changes.
     let inv_min = |a: f32, b: f32| {
-        let d = a.min(b);
+        let d = a.min(b).max(min_dist);
         if d.is_finite() && d > 0.0 { 1.0 / d } else { 0.0 }
     };
     for k in 0..n {
@@ -245,4 +250,86 @@ fn gradients(l: &[Vec3], r: &[f32], theta: &[f32], phi: &[f32], m: u32, n: u32, 
         }
     }
     (gt, gr)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::lights::polygon_irradiance;
+
+    /// An emitting rectangle of radiance 1 in the plane x = 1 (y ∈ [-0.5, 0.5], z ∈ [0.1, 0.9]).
+    fn rect() -> [Vec3; 4] {
+        [Vec3::new(1.0, -0.5, 0.1), Vec3::new(1.0, 0.5, 0.1), Vec3::new(1.0, 0.5, 0.9), Vec3::new(1.0, -0.5, 0.9)]
+    }
+
+    fn hit_rect(o: Vec3, d: Vec3) -> Option<f32> {
+        if d.x <= 0.0 {
+            return None;
+        }
+        let t = (1.0 - o.x) / d.x;
+        let q = o + d * t;
+        (q.y.abs() <= 0.5 && q.z >= 0.1 && q.z <= 0.9).then_some(t)
+    }
+
+    /// The estimator's mean gradients at `p` with normal `n`, over many stratified batches.
+    fn estimated(p: Vec3, n: Vec3, batches: u32) -> (f32, Vec3, Vec3) {
+        let (m, nn) = strata(400);
+        let frame = Frame::from_normal(n);
+        let mut rng = Rng::new(1, 1);
+        let cells = (m * nn) as usize;
+        let (mut e, mut gt, mut gr) = (0.0f64, Vec3::ZERO, Vec3::ZERO);
+        for _ in 0..batches {
+            let mut l = vec![Vec3::ZERO; cells];
+            let mut r = vec![f32::INFINITY; cells];
+            let mut theta = vec![0.0; cells];
+            let mut phi = vec![0.0; cells];
+            for j in 0..m {
+                for k in 0..nn {
+                    let i = (j * nn + k) as usize;
+                    let sin2 = (j as f32 + rng.next_f32()) / m as f32;
+                    let ph = TAU * (k as f32 + rng.next_f32()) / nn as f32;
+                    let (st, ct) = (sin2.sqrt(), (1.0 - sin2).sqrt());
+                    theta[i] = st.asin();
+                    phi[i] = ph;
+                    let d = frame.to_world(Vec3::new(st * ph.cos(), st * ph.sin(), ct));
+                    if let Some(t) = hit_rect(p, d) {
+                        l[i] = Vec3::ONE;
+                        r[i] = t;
+                    }
+                }
+            }
+            e += (l.iter().map(|v| v.x).sum::<f32>() * PI / cells as f32) as f64;
+            let (t, rr) = gradients(&l, &r, &theta, &phi, m, nn, &frame, 0.0);
+            gt += t[0];
+            gr += rr[0];
+        }
+        ((e / batches as f64) as f32, gt / batches as f32, gr / batches as f32)
+    }
+
+    #[test]
+    fn gradients_match_finite_differences_of_the_analytic_irradiance() {
+        let exact = |p: Vec3, n: Vec3| polygon_irradiance(p, n, &rect(), Vec3::ONE).x;
+        let h = 1e-3;
+        for p in [Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.3, 0.2, 0.0), Vec3::new(-0.5, -0.3, 0.0)] {
+            let n = Vec3::Z;
+            let (e, gt, gr) = estimated(p, n, 3000);
+            let e0 = exact(p, n);
+            assert!((e / e0 - 1.0).abs() < 0.015, "irradiance {e} vs {e0}");
+            // Translation in the tangent plane.
+            let fd_t = Vec3::new((exact(p + Vec3::X * h, n) - exact(p - Vec3::X * h, n)) / (2.0 * h), (exact(p + Vec3::Y * h, n) - exact(p - Vec3::Y * h, n)) / (2.0 * h), 0.0);
+            // Rotation: E(n rotated by a small angle about axis k) ≈ E + (k × ... ) — Ward's
+            // gradient g gives dE = (n × n')·g, i.e. a rotation by δ about axis k changes E by
+            // δ (k × n)·(n × ...) = δ k·g for n' = n + δ k × n.
+            let rot = |k: Vec3| {
+                let n1 = (n + k.cross(n) * h).normalize();
+                let n0 = (n - k.cross(n) * h).normalize();
+                (exact(p, n1) - exact(p, n0)) / (2.0 * h)
+            };
+            let fd_r = Vec3::new(rot(Vec3::X), rot(Vec3::Y), 0.0);
+            let scale = fd_t.length().max(e0 * 0.05);
+            assert!((gt - fd_t).length() < 0.1 * scale, "translation at {p:?}: estimated {gt:?}, finite differences {fd_t:?}");
+            let rscale = fd_r.length().max(e0 * 0.05);
+            assert!((gr - fd_r).length() < 0.1 * rscale, "rotation at {p:?}: estimated {gr:?}, finite differences {fd_r:?}");
+        }
+    }
 }

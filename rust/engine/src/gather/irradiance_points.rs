@@ -81,7 +81,7 @@ impl IrradianceMap {
         if self.tree.is_empty() {
             return None;
         }
-        self.tree.knn(p, 1, self.max_dist, heap, |ip, d| if ip.normal().dot(n) >= NORMAL_AGREEMENT { Some(d.length_squared()) } else { None });
+        self.tree.knn(p, 1, self.max_dist, heap, |ip, _, d2| if ip.normal().dot(n) >= NORMAL_AGREEMENT { Some(d2) } else { None });
         heap.items().first().map(|&(_, i)| Vec3::from_array(self.tree.photons()[i as usize].e))
     }
 }

@@ -30,8 +30,26 @@ pub struct CacheStats {
 fn record_from(s: &SamplePoint, g: &super::final_gather::Gather) -> Record {
     let lo = MIN_RADIUS_TEXELS * s.texel_world;
     let hi = MAX_RADIUS_TEXELS * s.texel_world;
-    let r = if g.r_harmonic.is_finite() { g.r_harmonic.clamp(lo, hi) } else { hi };
-    Record { p: s.p, n: s.ns, e: g.e, r: r.max(1e-12), grad_t: g.grad_t, grad_r: g.grad_r }
+    let mut r = if g.r_harmonic.is_finite() { g.r_harmonic } else { hi };
+    // Gradient limit (Tabellion and Lamorlette): the first-order change across the record's
+    // radius may not exceed its own irradiance, or extrapolation overshoots at contacts.
+    for c in 0..3 {
+        let grad = g.grad_t[c].length();
+        if grad > 0.0 && g.e[c] > 0.0 {
+            r = r.min(g.e[c] / grad);
+        }
+    }
+    let r = r.clamp(lo, hi).max(1e-12);
+    // Where the clamp raised the radius above the gradient limit, the gradient is scaled down
+    // instead, so that extrapolation across the radius still changes E by at most E.
+    let mut grad_t = g.grad_t;
+    for c in 0..3 {
+        let change = grad_t[c].length() * r;
+        if change > g.e[c] && change > 0.0 {
+            grad_t[c] *= g.e[c] / change;
+        }
+    }
+    Record { p: s.p, n: s.ns, e: g.e, r, grad_t, grad_r: g.grad_r }
 }
 
 /// One step of the schedule: points (with their seeds) the cache must cover.
@@ -45,18 +63,18 @@ fn cover(
 ) {
     for chunk in points.chunks(BATCH) {
         let needed: Vec<&(u64, SamplePoint)> = chunk.par_iter().filter(|(_, s)| cache.interpolate(s.p, s.ns).is_none()).collect();
-        let made: Vec<(Record, u32)> = needed
+        let made: Vec<(Record, u32, f32)> = needed
             .par_iter()
             .map_init(NearestHeap::new, |heap, (key, s)| {
                 let mut rng = Rng::for_item(seed, DOMAIN_GATHER, *key);
                 let g = gather(ctx, s, params, &mut rng, heap);
-                (record_from(s, &g), g.rays)
+                (record_from(s, &g), g.rays, MIN_RADIUS_TEXELS * s.texel_world)
             })
             .collect();
-        for (rec, rays) in made {
+        for (rec, rays, min_r) in made {
             stats.gathers += 1;
             stats.rays += rays as u64;
-            cache.insert(rec);
+            cache.insert_clamped(rec, min_r);
         }
     }
 }
@@ -69,7 +87,7 @@ pub fn indirect_cached(
     cache_params: CacheParams,
     seed: u64,
     progress: &Progress,
-) -> Result<(Vec<Vec3>, CacheStats)> {
+) -> Result<(Vec<Vec3>, CacheStats, IrradianceCache)> {
     let mut stats = CacheStats::default();
     let mut cache = IrradianceCache::new(&ctx.rs.bounds, cache_params);
     let max_res = layout.objects.iter().map(|o| o.resolution).max().unwrap_or(1);
@@ -96,7 +114,9 @@ pub fn indirect_cached(
             .filter(|(x, y, _, _)| x % s == 0 && y % s == 0 && (s == stride || x % (2 * s) != 0 || y % (2 * s) != 0))
             .map(|(_, _, k, p)| (*k, *p))
             .collect();
+        let before = stats.gathers;
         cover(ctx, params, &mut cache, &pts, seed, &mut stats);
+        if std::env::var("PB_DEBUG").is_ok() { eprintln!("stride {s}: {} candidates, {} records", pts.len(), stats.gathers - before); }
         level += 1;
         progress.update("gather", level as f32 / levels as f32)?;
         if s == 1 {
@@ -104,17 +124,38 @@ pub fn indirect_cached(
         }
         s /= 2;
     }
-    // Every sample point last (they lie between texel centres).
-    let all: Vec<(u64, SamplePoint)> = layout.samples.iter().enumerate().map(|(i, p)| (texel_key + i as u64, *p)).collect();
-    cover(ctx, params, &mut cache, &all, seed, &mut stats);
-    progress.update("gather", 1.0)?;
+    // Neighbour clamping may have shrunk records that covered texels at a coarser level: cover
+    // every texel again until nothing is left uncovered.
+    let centres: Vec<(u64, SamplePoint)> = texel_points.iter().map(|(_, _, k, p)| (*k, *p)).collect();
+    for _ in 0..4 {
+        let before = stats.gathers;
+        cover(ctx, params, &mut cache, &centres, seed ^ 0x5EED_u64.wrapping_mul(stats.gathers as u64 + 1), &mut stats);
+        if stats.gathers == before {
+            break;
+        }
+    }
     stats.records = cache.len();
-    let out: Vec<Vec3> = layout
-        .samples
-        .par_iter()
-        .map(|s| cache.interpolate(s.p, s.ns).map(|(e, _)| e).unwrap_or(Vec3::ZERO))
-        .collect();
-    Ok((out, stats))
+    // Every sample point interpolates; one that lies just beyond the records' reach (they lie
+    // within a quarter texel of a covered centre) takes its texel centre's value instead of
+    // gathering: the centre's records are the right ones at this resolution.
+    let mut out = Vec::with_capacity(layout.samples.len());
+    for o in &layout.objects {
+        let part: Vec<Vec3> = o
+            .texels
+            .par_iter()
+            .flat_map_iter(|t| {
+                let centre = &layout.samples[(t.first + t.count / 2) as usize];
+                let fallback = cache.interpolate(centre.p, centre.ns).map(|(e, _)| e).unwrap_or(Vec3::ZERO);
+                let cache = &cache;
+                layout.samples[t.first as usize..(t.first + t.count) as usize]
+                    .iter()
+                    .map(move |s| cache.interpolate(s.p, s.ns).map(|(e, _)| e).unwrap_or(fallback))
+            })
+            .collect();
+        out.extend(part);
+    }
+    progress.update("gather", 1.0)?;
+    Ok((out, stats, cache))
 }
 
 /// Indirect irradiance with a gather at every texel (no cache), shared by the texel's points.

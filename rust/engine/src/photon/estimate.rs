@@ -48,32 +48,44 @@ pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut 
     }
     let flat = DISC_FLATTENING * DISC_FLATTENING - 1.0;
     let kinds = est.kinds;
-    map.knn(p, est.k, est.max_dist, heap, |ph: &Photon, d: Vec3| {
+    map.knn(p, est.k, est.max_dist, heap, |ph: &Photon, d: Vec3, d2: f32| {
         // Only photons of the wanted kinds, arriving from the front.
         if !kinds.has(ph.kind()) || ph.direction().dot(n) >= 0.0 {
             return None;
         }
         let dn = d.dot(n);
-        Some(d.length_squared() + flat * dn * dn)
+        Some(d2 + flat * dn * dn)
     });
     if heap.is_empty() {
         return Vec3::ZERO;
     }
     // Full heap: the disc reaches the farthest photon found; its radius is measured in space,
     // not in the flattened metric (which only decides which photons belong to this surface),
-    // so curved surfaces are not underestimated. Otherwise every photon within max_dist was
-    // found and the disc searched is the whole max_dist disc.
+    // so curved surfaces are not underestimated. That farthest photon sits on the disc's edge
+    // and is left out of the sum: (k−1)/(πr²) is the unbiased k-nearest density, k/(πr²)
+    // overestimates by k/(k−1). Otherwise every photon within max_dist was found and the disc
+    // searched is the whole max_dist disc.
     let photons = map.photons();
-    let r2 = if heap.is_full() {
-        heap.items().iter().map(|&(_, i)| (photons[i as usize].position() - p).length_squared()).fold(0.0f32, f32::max)
+    let (r2, edge) = if heap.is_full() {
+        let (mut r2, mut edge) = (0.0f32, u32::MAX);
+        for &(_, i) in heap.items() {
+            let d2 = (photons[i as usize].position() - p).length_squared();
+            if d2 > r2 || edge == u32::MAX {
+                r2 = r2.max(d2);
+                edge = i;
+            }
+        }
+        (r2, edge)
     } else {
-        est.max_dist * est.max_dist
+        (est.max_dist * est.max_dist, u32::MAX)
     };
     if !(r2 > 0.0) {
         return Vec3::ZERO;
     }
     let mut sum = Vec3::ZERO;
     if est.cone_filter {
+        // The cone filter's weight vanishes towards the edge; its normalisation already
+        // accounts for the disc.
         let r = r2.sqrt();
         for &(_, i) in heap.items() {
             let d = (photons[i as usize].position() - p).length();
@@ -83,7 +95,9 @@ pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut 
         sum / ((1.0 - 2.0 / (3.0 * CONE_K)) * PI * r2)
     } else {
         for &(_, i) in heap.items() {
-            sum += photons[i as usize].power();
+            if i != edge {
+                sum += photons[i as usize].power();
+            }
         }
         sum / (PI * r2)
     }

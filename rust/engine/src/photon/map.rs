@@ -30,7 +30,7 @@ impl TreePoint for Photon {
 }
 
 /// Ranges this small are scanned linearly.
-pub const LEAF_SIZE: usize = 12;
+pub const LEAF_SIZE: usize = 16;
 
 /// A bounded max-heap of `(squared distance, photon index)`: the `k` nearest so far, the
 /// farthest on top, as in Jensen's `locate_photons`.
@@ -70,7 +70,7 @@ impl NearestHeap {
         &self.items
     }
 
-    #[inline]
+    #[inline(always)]
     fn push(&mut self, d2: f32, i: u32) {
         if self.items.len() < self.k {
             self.items.push((d2, i));
@@ -149,12 +149,13 @@ impl<P: TreePoint> PointTree<P> {
         std::mem::size_of::<P>()
     }
 
-    /// The `k` nearest photons to `q` within `max_dist`, for which `metric` returns a squared
-    /// distance (`None` rejects a photon). The metric must be at least the Euclidean squared
-    /// distance, which the tree prunes with.
+    /// The `k` nearest photons to `q` within `max_dist`, for which `metric(point, offset,
+    /// squared distance)` returns a squared distance (`None` rejects a photon). The metric must
+    /// be at least the Euclidean squared distance, which the tree prunes with.
+    #[inline]
     pub fn knn<F>(&self, q: Vec3, k: usize, max_dist: f32, heap: &mut NearestHeap, metric: F)
     where
-        F: Fn(&P, Vec3) -> Option<f32>,
+        F: Fn(&P, Vec3, f32) -> Option<f32>,
     {
         heap.reset(k, max_dist * max_dist);
         if self.photons.is_empty() {
@@ -167,6 +168,17 @@ impl<P: TreePoint> PointTree<P> {
         let mut sp = 1;
         stack[0] = (0, self.photons.len() as u32, 0.0);
         let photons = &self.photons[..];
+        let mut consider = |p: &P, i: usize, heap: &mut NearestHeap| {
+            let d = Vec3::from_array(p.pos()) - q;
+            let d2 = d.length_squared();
+            if d2 < heap.radius2 {
+                if let Some(m2) = metric(p, d, d2) {
+                    if m2 < heap.radius2 {
+                        heap.push(m2, i as u32);
+                    }
+                }
+            }
+        };
         while sp > 0 {
             sp -= 1;
             let (lo, hi, plane2) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2);
@@ -175,30 +187,15 @@ impl<P: TreePoint> PointTree<P> {
             }
             if hi - lo <= LEAF_SIZE {
                 for (i, p) in photons[lo..hi].iter().enumerate() {
-                    let d = Vec3::from_array(p.pos()) - q;
-                    if d.length_squared() < heap.radius2 {
-                        if let Some(d2) = metric(p, d) {
-                            if d2 < heap.radius2 {
-                                heap.push(d2, (lo + i) as u32);
-                            }
-                        }
-                    }
+                    consider(p, lo + i, heap);
                 }
                 continue;
             }
             let m = (lo + hi) / 2;
             let p = &photons[m];
             let axis = p.axis();
-            let pp = p.pos();
-            let delta = qa[axis] - pp[axis];
-            let d = Vec3::from_array(pp) - q;
-            if d.length_squared() < heap.radius2 {
-                if let Some(d2) = metric(p, d) {
-                    if d2 < heap.radius2 {
-                        heap.push(d2, m as u32);
-                    }
-                }
-            }
+            let delta = qa[axis] - p.pos()[axis];
+            consider(p, m, heap);
             // Push the far side first so the near side is popped next.
             let (near, far) = if delta < 0.0 { ((lo, m), (m + 1, hi)) } else { ((m + 1, hi), (lo, m)) };
             if delta * delta < heap.radius2 && far.1 > far.0 {
@@ -214,7 +211,7 @@ impl<P: TreePoint> PointTree<P> {
 
     /// Plain Euclidean k-nearest (the benchmark and the oracle tests).
     pub fn knn_euclidean(&self, q: Vec3, k: usize, max_dist: f32, heap: &mut NearestHeap) {
-        self.knn(q, k, max_dist, heap, |_, d| Some(d.length_squared()))
+        self.knn(q, k, max_dist, heap, |_, _, d2| Some(d2))
     }
 }
 
