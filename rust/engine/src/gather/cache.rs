@@ -28,6 +28,9 @@ pub struct Record {
     pub r: f32,
     pub grad_t: [Vec3; 3],
     pub grad_r: [Vec3; 3],
+    /// Geometry stands on the surface within this record's reach (a box on a floor): a point
+    /// must see the record to use it, or light would be interpolated through the obstacle.
+    pub check_visibility: bool,
 }
 
 /// How records are used.
@@ -204,8 +207,9 @@ impl IrradianceCache {
     }
 
     /// Interpolated irradiance at `(p, n)` and the total weight, or `None` when no record is
-    /// close enough.
-    pub fn interpolate(&self, p: Vec3, n: Vec3) -> Option<(Vec3, f32)> {
+    /// close enough. `visible(p, record)` decides, for records that ask for it, whether the
+    /// record is seen from `p`.
+    pub fn interpolate(&self, p: Vec3, n: Vec3, visible: impl Fn(Vec3, &Record) -> bool) -> Option<(Vec3, f32)> {
         let threshold = 1.0 / self.params.a;
         let mut sum = Vec3::ZERO;
         let mut wsum = 0.0f32;
@@ -220,6 +224,9 @@ impl IrradianceCache {
                     continue;
                 }
                 if self.params.in_front_test && in_front(r, p, n) {
+                    continue;
+                }
+                if r.check_visibility && !visible(p, r) {
                     continue;
                 }
                 // Weights are capped so a point on top of a record blends with its neighbours.
@@ -249,7 +256,7 @@ mod tests {
     use crate::sampling::Rng;
 
     fn record(p: Vec3, n: Vec3, r: f32) -> Record {
-        Record { p, n, e: Vec3::ONE, r, grad_t: [Vec3::ZERO; 3], grad_r: [Vec3::ZERO; 3] }
+        Record { p, n, e: Vec3::ONE, r, grad_t: [Vec3::ZERO; 3], grad_r: [Vec3::ZERO; 3], check_visibility: false }
     }
 
     #[test]
@@ -289,7 +296,7 @@ mod tests {
                     w += wi.min(1e6);
                 }
             }
-            match cache.interpolate(p, n) {
+            match cache.interpolate(p, n, |_, _| true) {
                 None => assert_eq!(w, 0.0),
                 Some((e, wt)) => {
                     assert!((wt - w).abs() <= 1e-3 * w, "{wt} vs {w}");

@@ -50,6 +50,9 @@ pub struct Gather {
     pub e: Vec3,
     /// Harmonic mean of the hit distances, metres (infinite when every ray escaped).
     pub r_harmonic: f32,
+    /// Distance, along the surface, to the nearest geometry that the grazing rays (the
+    /// outermost band of the hemisphere) hit: a wall standing on the surface, metres.
+    pub r_tangent: f32,
     /// Translational gradient of each channel, W/m³.
     pub grad_t: [Vec3; 3],
     /// Rotational gradient of each channel, W/(m²·rad).
@@ -140,6 +143,7 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
     let mut sum_gt = [Vec3::ZERO; 3];
     let mut sum_gr = [Vec3::ZERO; 3];
     let mut inv_r_sum = 0.0f64;
+    let mut r_tangent = f32::INFINITY;
     let mut rays = 0u32;
     let mut batches = 0u32;
     let mut previous = Vec3::ZERO;
@@ -165,6 +169,9 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
                 r[idx] = d;
                 if d.is_finite() && d > 0.0 {
                     inv_r_sum += 1.0 / d as f64;
+                    if j + 1 == m {
+                        r_tangent = r_tangent.min(d * sin_t);
+                    }
                 }
             }
         }
@@ -192,6 +199,7 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
     Gather {
         e: sum_e / b,
         r_harmonic: if inv_r_sum > 0.0 { (rays as f64 / inv_r_sum) as f32 } else { f32::INFINITY },
+        r_tangent,
         grad_t: sum_gt.map(|g| g / b),
         grad_r: sum_gr.map(|g| g / b),
         rays,

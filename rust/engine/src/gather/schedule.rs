@@ -49,7 +49,19 @@ fn record_from(s: &SamplePoint, g: &super::final_gather::Gather) -> Record {
             grad_t[c] *= g.e[c] / change;
         }
     }
-    Record { p: s.p, n: s.ns, e: g.e, r, grad_t, grad_r: g.grad_r }
+    let check_visibility = g.r_tangent < r;
+    Record { p: s.p, n: s.ns, e: g.e, r, grad_t, grad_r: g.grad_r, check_visibility }
+}
+
+/// The cache's irradiance at a sample point, records behind obstacles left out.
+fn lookup(ctx: &GatherContext, cache: &IrradianceCache, s: &SamplePoint) -> Option<Vec3> {
+    cache
+        .interpolate(s.p, s.ns, |p, r| {
+            // A segment between the two points, both lifted off the surface by its offset.
+            let lift = s.ng * (s.offset * 4.0);
+            !ctx.rs.occluded_segment(p + lift, s.ng, s.offset, r.p + lift, None)
+        })
+        .map(|(e, _)| e)
 }
 
 /// One step of the schedule: points (with their seeds) the cache must cover.
@@ -62,7 +74,8 @@ fn cover(
     stats: &mut CacheStats,
 ) {
     for chunk in points.chunks(BATCH) {
-        let needed: Vec<&(u64, SamplePoint)> = chunk.par_iter().filter(|(_, s)| cache.interpolate(s.p, s.ns).is_none()).collect();
+        let needed: Vec<&(u64, SamplePoint)> =
+            chunk.par_iter().filter(|(_, s)| lookup(ctx, cache, s).is_none()).collect();
         let made: Vec<(Record, u32, f32)> = needed
             .par_iter()
             .map_init(NearestHeap::new, |heap, (key, s)| {
@@ -145,11 +158,11 @@ pub fn indirect_cached(
             .par_iter()
             .flat_map_iter(|t| {
                 let centre = &layout.samples[(t.first + t.count / 2) as usize];
-                let fallback = cache.interpolate(centre.p, centre.ns).map(|(e, _)| e).unwrap_or(Vec3::ZERO);
+                let fallback = lookup(ctx, &cache, centre).unwrap_or(Vec3::ZERO);
                 let cache = &cache;
                 layout.samples[t.first as usize..(t.first + t.count) as usize]
                     .iter()
-                    .map(move |s| cache.interpolate(s.p, s.ns).map(|(e, _)| e).unwrap_or(fallback))
+                    .map(move |s| lookup(ctx, cache, s).unwrap_or(fallback))
             })
             .collect();
         out.extend(part);

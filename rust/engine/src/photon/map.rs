@@ -168,7 +168,7 @@ impl<P: TreePoint> PointTree<P> {
         let mut sp = 1;
         stack[0] = (0, self.photons.len() as u32, 0.0);
         let photons = &self.photons[..];
-        let mut consider = |p: &P, i: usize, heap: &mut NearestHeap| {
+        let consider = |p: &P, i: usize, heap: &mut NearestHeap| {
             let d = Vec3::from_array(p.pos()) - q;
             let d2 = d.length_squared();
             if d2 < heap.radius2 {
