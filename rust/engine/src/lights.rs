@@ -401,6 +401,15 @@ pub const MIN_SPHERICAL_TRIANGLE: f32 = 1e-4;
 pub fn spherical_triangle_sample(p: Vec3, tri: &[Vec3; 3], u: Vec2) -> Option<(Vec3, f32)> {
     use glam::DVec3;
     let pd = p.as_dvec3();
+    // A point in (or next to) the triangle's plane sees it edge-on: the spherical triangle
+    // degenerates (a point on the triangle itself would see "half the sphere").
+    let e1 = tri[1].as_dvec3() - tri[0].as_dvec3();
+    let e2 = tri[2].as_dvec3() - tri[0].as_dvec3();
+    let nrm = e1.cross(e2);
+    let size = nrm.length().sqrt();
+    if size == 0.0 || (pd - tri[0].as_dvec3()).dot(nrm / (size * size)).abs() < 1e-4 * size {
+        return None;
+    }
     let a = (tri[0].as_dvec3() - pd).normalize_or_zero();
     let b = (tri[1].as_dvec3() - pd).normalize_or_zero();
     let c = (tri[2].as_dvec3() - pd).normalize_or_zero();

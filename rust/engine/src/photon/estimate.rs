@@ -10,7 +10,7 @@ use std::f32::consts::PI;
 
 /// How strongly the search sphere is flattened into a disc: distance along the normal counts
 /// this many times.
-pub const DISC_FLATTENING: f32 = 4.0;
+pub const DISC_FLATTENING: f32 = 2.0;
 
 /// Cone filter constant k ≥ 1 (Jensen 2001, eq. 7.9 and 7.10): weights 1 − d/(k r).
 pub const CONE_K: f32 = 1.1;

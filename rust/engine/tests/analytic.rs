@@ -1,0 +1,139 @@
+//! Whole-bake checks against closed-form answers: a point light over a plane, a point light in a
+//! closed diffuse sphere (the thesis' check), a white furnace, and byte-identical bakes on one
+//! and two threads.
+
+use glam::{Vec2, Vec3};
+use photonbake::progress::Progress;
+use photonbake::scene::{gltf_import, Light, LightKind, Material};
+use photonbake::testing::{soup_mesh, uv_sphere};
+use photonbake::{bake, BakeSettings};
+use std::f32::consts::PI;
+use std::path::Path;
+
+fn reference(p: &str) -> std::path::PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference").join(p)
+}
+
+fn settings(preset: &str, pairs: &[&str]) -> BakeSettings {
+    let mut s = BakeSettings::preset(preset).unwrap();
+    for p in pairs {
+        s.set_pair(p).unwrap();
+    }
+    s
+}
+
+fn percentile(mut v: Vec<f32>, q: f32) -> f32 {
+    v.sort_by(f32::total_cmp);
+    v[((v.len() - 1) as f32 * q).round() as usize]
+}
+
+#[test]
+fn point_light_over_a_plane_matches_the_inverse_square_cosine_law() {
+    // ../shared/reference/point_plane: 100 W, 1 m above a 4 × 4 m plane. The plane's lightmap
+    // UVs map it linearly (uv_map.json): u runs along -x, v along +y (Blender's frame).
+    let (mut scene, _) = gltf_import::load(&reference("point_plane/point_plane.glb")).unwrap();
+    for m in &mut scene.meshes {
+        m.resolution = 64;
+    }
+    let out = bake(&mut scene, &settings("preview", &["photons=20000", "caustic_photons=0"]), &Progress::none()).unwrap();
+    let plane = &out.maps[0];
+    let (lo, hi) = (0.002004f32, 0.997996f32);
+    let mut errors = Vec::new();
+    for row in 0..64 {
+        for col in 0..64 {
+            let u = (col as f32 + 0.5) / 64.0;
+            let v_blender = 1.0 - (row as f32 + 0.5) / 64.0;
+            if !(lo..=hi).contains(&u) || !(lo..=hi).contains(&v_blender) {
+                continue;
+            }
+            let x = -2.0 + (hi - u) / (hi - lo) * 4.0;
+            let y = -2.0 + (v_blender - lo) / (hi - lo) * 4.0;
+            let d2 = x * x + y * y + 1.0;
+            let cos = 1.0 / d2.sqrt();
+            let want = 100.0 / (4.0 * PI) * cos * cos * cos / 1.0 / PI;
+            let got = plane.lightmap[row * 64 + col].x;
+            errors.push((got / want - 1.0).abs());
+        }
+    }
+    let p99 = percentile(errors, 0.99);
+    assert!(p99 < 0.01, "p99 relative error {p99}");
+}
+
+fn closed_sphere(albedo: f32, emission: f32, lamp: bool) -> photonbake::scene::Scene {
+    let tris = uv_sphere(Vec3::ZERO, 1.0, 24, 48, true);
+    let mut s = photonbake::scene::Scene::new("sphere");
+    s.materials.push(Material { name: "wall".into(), base_color: Vec3::splat(albedo), emission: Vec3::splat(emission), ..Default::default() });
+    let mut m = soup_mesh("Sphere", &tris, 0, 32);
+    // Lightmap UVs: each triangle its own small chart on a grid (no two share a texel).
+    let k = (tris.len() as f32).sqrt().ceil() as usize;
+    let cell = 1.0 / k as f32;
+    let mut uvs = Vec::new();
+    for i in 0..tris.len() {
+        let o = Vec2::new((i % k) as f32, (i / k) as f32) * cell;
+        uvs.extend([o + Vec2::new(0.1, 0.1) * cell, o + Vec2::new(0.9, 0.1) * cell, o + Vec2::new(0.1, 0.9) * cell]);
+    }
+    m.lightmap_uvs = Some(uvs);
+    m.resolution = 256;
+    s.meshes.push(m);
+    if lamp {
+        s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Point { position: Vec3::new(0.2, -0.1, 0.15), radius: 0.0 }, color: Vec3::ONE, power: 100.0 });
+    }
+    s
+}
+
+/// Mean texel value over the texels whose centre a triangle covers.
+fn mean_covered(out: &photonbake::BakeOutput) -> f32 {
+    let m = &out.maps[0];
+    let vals: Vec<f32> = m.lightmap.iter().map(|v| v.x).filter(|v| *v > 0.0).collect();
+    vals.iter().sum::<f32>() / vals.len() as f32
+}
+
+#[test]
+fn point_light_in_a_closed_sphere_gives_the_thesis_irradiance_with_gather_and_cache() {
+    // E = Φ/(4πR²)·1/(1−ρ) on average (the direct part varies with the lamp's offset; the
+    // interreflected part is uniform). Texel = E/π.
+    let rho = 0.5;
+    for preset in ["preview", "production"] {
+        let mut scene = closed_sphere(rho, 0.0, true);
+        let s = settings(preset, &["photons=400000", "supersampling=1"]);
+        let out = bake(&mut scene, &s, &Progress::none()).unwrap();
+        let want = 100.0 / (4.0 * PI) / (1.0 - rho) / PI;
+        let got = mean_covered(&out);
+        assert!((got / want - 1.0).abs() < 0.02, "{preset}: mean texel {got}, want {want}");
+    }
+}
+
+#[test]
+fn white_furnace_inside_an_emitting_sphere() {
+    // Every wall emits Le and reflects ρ: the radiance everywhere is Le/(1−ρ), and the
+    // irradiance π·Le/(1−ρ), so every texel reads Le/(1−ρ).
+    let (le, rho) = (1.0, 0.6);
+    for preset in ["preview", "production"] {
+        let mut scene = closed_sphere(rho, le, false);
+        let s = settings(preset, &["photons=400000", "supersampling=1", "direct_samples=64"]);
+        let out = bake(&mut scene, &s, &Progress::none()).unwrap();
+        let want = le / (1.0 - rho);
+        let got = mean_covered(&out);
+        assert!((got / want - 1.0).abs() < 0.02, "{preset}: mean texel {got}, want {want}");
+    }
+}
+
+#[test]
+fn a_bake_is_the_same_bytes_on_one_and_two_threads() {
+    let run = |threads: usize| {
+        let (mut scene, _) = gltf_import::load(&reference("cornell_mesh/cornell_mesh.glb")).unwrap();
+        for m in &mut scene.meshes {
+            m.resolution = 32;
+        }
+        let s = settings("production", &["photons=50000", "gather_rays=64", "max_gather_rays=256"]);
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| bake(&mut scene, &s, &Progress::none()).unwrap())
+    };
+    let (a, b) = (run(1), run(2));
+    assert_eq!(a.maps.len(), b.maps.len());
+    for (x, y) in a.maps.iter().zip(&b.maps) {
+        let bits = |m: &photonbake::ObjectMaps| m.lightmap.iter().flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<_>>();
+        assert_eq!(bits(x), bits(y), "object {}", x.name);
+    }
+    assert_eq!(a.report.irradiance_cache.records, b.report.irradiance_cache.records);
+}
