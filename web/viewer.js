@@ -87,11 +87,11 @@ function frame( object ) {
 	const size = box.getSize( new THREE.Vector3() ).length();
 	// look from +z (glTF front); a closed box is seen into because its
 	// single-sided front wall faces away from the camera and is culled.
-	const dist = size / ( 2 * Math.tan( THREE.MathUtils.degToRad( camera.fov / 2 ) ) );
+	const dist = 1.1 * size / ( 2 * Math.tan( THREE.MathUtils.degToRad( camera.fov / 2 ) ) );
 	camera.near = size / 1000;
 	camera.far = size * 20;
 	camera.updateProjectionMatrix();
-	setCamera( [ centre.x + 0.25 * dist, centre.y + 0.2 * dist, centre.z + 0.95 * dist ], centre.toArray() );
+	setCamera( [ centre.x + 0.2 * dist, centre.y + 0.15 * dist, centre.z + 0.97 * dist ], centre.toArray() );
 
 }
 

@@ -103,10 +103,6 @@ def server():
         def log_message(self, *args):
             pass
 
-        def end_headers(self):
-            self.send_header("Cache-Control", "no-store")
-            super().end_headers()
-
     httpd = http.server.ThreadingHTTPServer(("127.0.0.1", 0), functools.partial(Quiet, directory=ROOT))
     t = threading.Thread(target=httpd.serve_forever, daemon=True)
     t.start()
@@ -253,6 +249,8 @@ def test_no_console_or_page_errors(browser_run):
         print(f"\n[{name}] {run['path']}  webgl: {run.get('webgl')}")
         for c in other:
             print(f"  console.{c['type']}: {c['text']}")
+        for a in run.get("abortedAfterResponse", []):
+            print(f"  note: reported aborted after a good response (not an error): {a}")
         _require(not run["errors"], f"[{name}] errors in the page: {run['errors']}")
     _require(browser_run["rc"] == 0, f"browser driver exited with {browser_run['rc']}")
 

@@ -58,7 +58,8 @@ try {
 	for ( const run of plan.runs ) {
 
 		const page = await context.newPage();
-		const log = { path: run.path, console: [], errors: [], failedRequests: [], probes: [] };
+		const t0 = Date.now();
+		const log = { path: run.path, console: [], errors: [], failedRequests: [], abortedAfterResponse: [], probes: [] };
 		page.on( 'console', ( m ) => {
 
 			const entry = { type: m.type(), text: m.text() };
@@ -66,8 +67,19 @@ try {
 			if ( m.type() === 'error' ) log.errors.push( `console.error: ${ m.text() }` );
 
 		} );
+		const pending = [];
 		page.on( 'pageerror', ( e ) => log.errors.push( `pageerror: ${ e.message }` ) );
-		page.on( 'requestfailed', ( r ) => log.failedRequests.push( `${ r.url() }: ${ r.failure()?.errorText }` ) );
+		page.on( 'requestfailed', ( r ) => pending.push( r.response().catch( () => null ).then( ( resp ) => {
+
+			const what = `${ r.url() }: ${ r.failure()?.errorText } (${ r.resourceType() }, ${ Date.now() - t0 } ms)`;
+			// Chromium reports some fetches as net::ERR_ABORTED after their body
+			// was read to the end (seen with Cache-Control: no-store, see
+			// playwright issue #42742): a request that got a 2xx/3xx response
+			// and was only "aborted" is noted, not counted as an error.
+			if ( resp && resp.status() < 400 && /ERR_ABORTED/.test( r.failure()?.errorText ?? '' ) ) log.abortedAfterResponse.push( what );
+			else log.failedRequests.push( what );
+
+		} ) ) );
 		page.on( 'response', ( r ) => {
 
 			if ( r.status() >= 400 ) log.errors.push( `HTTP ${ r.status() }: ${ r.url() }` );
@@ -115,8 +127,15 @@ try {
 		} catch ( e ) {
 
 			log.errors.push( `driver: ${ e.message }` );
+			if ( run.screenshot && ! log.screenshot ) {
+
+				await page.screenshot( { path: run.screenshot } ).catch( () => {} );
+				log.screenshot = run.screenshot;
+
+			}
 
 		}
+		await Promise.all( pending );
 		if ( log.failedRequests.length ) log.errors.push( ...log.failedRequests.map( ( s ) => `request failed: ${ s }` ) );
 		if ( log.errors.length ) failed = true;
 		results.runs.push( log );

@@ -34,6 +34,9 @@ pub struct ObjectMaps {
     pub caustics: Option<Vec<Vec3>>,
     /// Texels with at least one sample point.
     pub texels: usize,
+    /// Lightmap UVs xatlas made for this object (it had none), per triangle corner, image
+    /// convention; the scene's mesh was re-indexed to match.
+    pub generated_uvs: Option<Vec<[glam::Vec2; 3]>>,
 }
 
 #[derive(Clone, Debug, Default, Serialize)]
@@ -149,6 +152,23 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
     let v = scene.validate()?;
     report.warnings.extend(v.warnings);
     progress.update("prepare", 0.0)?;
+    // Objects to light but without lightmap UVs are unwrapped with xatlas.
+    let diffuse: Vec<bool> = {
+        let mut w = Vec::new();
+        let models = crate::material::reduce_materials(scene, &mut w);
+        scene.meshes.iter().map(|m| m.material_indices.iter().any(|&k| models[k as usize].is_diffuse())).collect()
+    };
+    let mut generated = vec![false; scene.meshes.len()];
+    for (i, m) in scene.meshes.iter_mut().enumerate() {
+        if m.bake && diffuse[i] && m.lightmap_uvs.is_none() && !m.indices.is_empty() {
+            let charts = crate::lightmap::unwrap::unwrap_mesh(m)?;
+            report.warnings.push(format!("mesh '{}': no lightmap UVs; unwrapped with xatlas into {charts} chart(s)", m.name));
+            generated[i] = true;
+        }
+    }
+    if generated.iter().any(|g| *g) {
+        timer.lap(&mut report, "unwrap");
+    }
     let rs = RenderScene::build(scene, &Default::default(), &mut report.warnings);
     report.triangles = rs.tris.len();
     let lights = LightSet::build(scene, &rs);
@@ -268,7 +288,20 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
         }
         let caus = caus.filter(|c| c.iter().any(|v| v.max_element() > 0.0));
         report.objects.insert(obj.name.clone(), ObjectReport { texels: obj.texels.len(), resolution: obj.resolution, file: None, caustics_file: None });
-        out.push(ObjectMaps { object: obj.object, name: obj.name.clone(), resolution: obj.resolution, lightmap: light, caustics: caus, texels: obj.texels.len() });
+        let generated_uvs = generated[obj.object as usize].then(|| {
+            let m = &scene.meshes[obj.object as usize];
+            let uv = m.lightmap_uvs.as_ref().unwrap();
+            m.indices.iter().map(|t| t.map(|i| uv[i as usize])).collect()
+        });
+        out.push(ObjectMaps {
+            object: obj.object,
+            name: obj.name.clone(),
+            resolution: obj.resolution,
+            lightmap: light,
+            caustics: caus,
+            texels: obj.texels.len(),
+            generated_uvs,
+        });
     }
     for (i, m) in out.iter().enumerate() {
         if m.lightmap.iter().any(|v| !v.is_finite()) {

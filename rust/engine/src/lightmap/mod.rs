@@ -4,5 +4,7 @@
 pub mod dilate;
 pub mod leak;
 pub mod raster;
+pub mod unwrap;
+mod xatlas_ffi;
 
 pub use raster::{LightmapLayout, ObjectLayout, SamplePoint, Texel};
