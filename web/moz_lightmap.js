@@ -19,10 +19,11 @@
 //       indirectDiffuse += irradiance * BRDF_Lambert(diffuseColor * (1 - metalness))
 //                          * (1 - singleScattering - multiScattering)
 //     i.e. the same albedo / pi, but times (1 - metalness) (glTF's default
-//     metallicFactor is 1!) and minus the energy of the dielectric specular
-//     lobe (F0 = 0.04, from the DFG LUT: about 4-6 %, larger at grazing
-//     view angles).  The lightmap does not feed the specular lobe itself
-//     (that only sees the environment map's radiance).
+//     metallicFactor is 1!) and minus the energy of the specular lobe
+//     (computeMultiscattering with F0 = 0.04 and the DFG LUT; measured in
+//     headless Chromium: -1.47 % head-on at roughness 1, more at grazing view
+//     angles and lower roughness). The lightmap does not feed the specular
+//     lobe itself (that only sees the environment map's radiance).
 //   - MeshBasicMaterial (ShaderLib/meshbasic.glsl.js) also divides by pi:
 //       indirectDiffuse += lightMapTexel.rgb * lightMapIntensity * RECIPROCAL_PI
 // So in every case the light map texel is irradiance and we need
@@ -31,22 +32,34 @@
 // as GLTFLoader sets for all glTF textures) and read through
 // texture.channel = texCoord (1 -> geometry attribute `uv1` = TEXCOORD_1).
 //
-// To show exactly albedo * V, lightmapped materials are by default created as
-// MeshLambertMaterial ({ shading: 'lambert' }): with no lights and no
-// environment in the scene, its output is precisely albedo * lightmap *
-// lightMapIntensity / pi (+ emissive).  { shading: 'standard' } keeps
-// GLTFLoader's MeshStandardMaterial instead (only the light map is added),
-// which shows the specular energy loss described above.
+// To show exactly albedo * V, lightmapped materials are by default turned into
+// MeshLambertMaterial ({ shading: 'lambert' }) once the scene is built
+// (afterRoot; GLTFLoader's own KHR_materials_* plugins pick
+// MeshPhysicalMaterial before any user plugin could choose a type, so the
+// conversion happens afterwards): with no lights and no environment in the
+// scene, its output is exactly albedo * lightmap * lightMapIntensity / pi
+// (+ emissive). { shading: 'standard' } keeps the Standard/Physical material
+// GLTFLoader built (only the light map is added): then the specular energy
+// loss above applies (none with KHR_materials_specular specularFactor 0,
+// which makes specularColor and specularF90 zero).
 //
 // Usage:
 //   const loader = new GLTFLoader();
 //   loader.register((parser) => new MozLightmapExtension(parser));
-//   // after loading: gltf.userData.MOZ_lightmap = { materials: [...], count }
+//   // after loading: gltf.userData.MOZ_lightmap = { count, total, materials: [...] }
 //   //                material.userData.MOZ_lightmap = { index, texCoord, intensity }
 
 import { MeshLambertMaterial, SRGBColorSpace } from 'three';
 
 export const MOZ_LIGHTMAP = 'MOZ_lightmap';
+
+// Properties a Standard/Physical material shares with MeshLambertMaterial.
+const LAMBERT_PROPS = [
+	'name', 'color', 'map', 'opacity', 'transparent', 'alphaTest', 'alphaMap', 'side', 'depthWrite',
+	'vertexColors', 'flatShading', 'emissive', 'emissiveMap', 'emissiveIntensity',
+	'normalMap', 'normalMapType', 'normalScale', 'bumpMap', 'bumpScale', 'aoMap', 'aoMapIntensity',
+	'lightMap', 'lightMapIntensity',
+];
 
 export class MozLightmapExtension {
 
@@ -55,22 +68,7 @@ export class MozLightmapExtension {
 		this.parser = parser;
 		this.name = MOZ_LIGHTMAP;
 		this.shading = shading;
-		this.found = new Map(); // glTF material index -> extension object
-
-	}
-
-	_extensionOf( materialIndex ) {
-
-		const def = this.parser.json.materials?.[ materialIndex ];
-		return def?.extensions?.[ MOZ_LIGHTMAP ] ?? null;
-
-	}
-
-	// Called by GLTFLoader before it builds the material.
-	getMaterialType( materialIndex ) {
-
-		if ( this.shading !== 'lambert' || ! this._extensionOf( materialIndex ) ) return null;
-		return MeshLambertMaterial;
+		this.found = new Map(); // glTF material index -> { index, texCoord, intensity }
 
 	}
 
@@ -78,7 +76,7 @@ export class MozLightmapExtension {
 	// material constructor; the returned promise is awaited before that.
 	extendMaterialParams( materialIndex, materialParams ) {
 
-		const ext = this._extensionOf( materialIndex );
+		const ext = this.parser.json.materials?.[ materialIndex ]?.extensions?.[ MOZ_LIGHTMAP ];
 		if ( ! ext ) return Promise.resolve();
 		if ( ext.index === undefined ) {
 
@@ -91,50 +89,55 @@ export class MozLightmapExtension {
 		const texCoord = ext.texCoord ?? 0;
 		this.found.set( materialIndex, { index: ext.index, texCoord, intensity } );
 
-		materialParams.lightMapIntensity = intensity * Math.PI;
-		const pending = [
-			// assignTexture clones the texture and sets .channel = texCoord when > 0.
-			this.parser.assignTexture( materialParams, 'lightMap', { index: ext.index, texCoord }, SRGBColorSpace ),
-		];
-
-		if ( this.shading === 'lambert' ) {
-
-			// MeshLambertMaterial has no metalness/roughness; drop them so three.js
-			// does not warn. The metallicRoughnessTexture is assigned to the params
-			// asynchronously by GLTFLoader, so remove those maps once it is loaded.
-			delete materialParams.metalness;
-			delete materialParams.roughness;
-			const mr = this.parser.json.materials[ materialIndex ].pbrMetallicRoughness?.metallicRoughnessTexture;
-			if ( mr !== undefined ) pending.push( this.parser.getDependency( 'texture', mr.index ) );
-
-		}
-
-		return Promise.all( pending ).then( () => {
-
-			if ( this.shading === 'lambert' ) {
-
-				delete materialParams.metalnessMap;
-				delete materialParams.roughnessMap;
-
-			}
-
-		} );
+		materialParams.lightMapIntensity = intensity * Math.PI; // texel = E / pi, three.js wants E
+		// assignTexture clones the texture and sets .channel = texCoord when > 0
+		// (channel 1 reads geometry attribute uv1, i.e. TEXCOORD_1).
+		return this.parser.assignTexture( materialParams, 'lightMap', { index: ext.index, texCoord }, SRGBColorSpace );
 
 	}
 
-	// Annotate materials and the result, so viewers can report what was found.
+	// Convert lightmapped materials to Lambert (unless shading 'standard') and
+	// annotate materials and the result, so viewers can report what was found.
 	afterRoot( result ) {
 
 		const json = this.parser.json;
+		const converted = new Map(); // original material -> replacement
 		result.scene.traverse( ( object ) => {
 
 			if ( ! object.isMesh ) return;
-			for ( const material of Array.isArray( object.material ) ? object.material : [ object.material ] ) {
+			const list = Array.isArray( object.material ) ? object.material : [ object.material ];
+			const out = list.map( ( material ) => {
 
 				const ref = this.parser.associations.get( material );
-				if ( ref && this.found.has( ref.materials ) ) material.userData[ MOZ_LIGHTMAP ] = this.found.get( ref.materials );
+				const ext = ref && this.found.get( ref.materials );
+				if ( ! ext ) return material;
+				if ( this.shading !== 'lambert' || material.isMeshLambertMaterial ) {
 
-			}
+					material.userData[ MOZ_LIGHTMAP ] = ext;
+					return material;
+
+				}
+				if ( ! converted.has( material ) ) {
+
+					const lambert = new MeshLambertMaterial();
+					for ( const key of LAMBERT_PROPS ) {
+
+						const value = material[ key ];
+						if ( value === undefined ) continue;
+						if ( value && typeof value.clone === 'function' && ! value.isTexture ) lambert[ key ] = value.clone();
+						else lambert[ key ] = value;
+
+					}
+					lambert.userData = { ...material.userData, [ MOZ_LIGHTMAP ]: ext, convertedFrom: material.type };
+					this.parser.associations.set( lambert, ref );
+					converted.set( material, lambert );
+					material.dispose();
+
+				}
+				return converted.get( material );
+
+			} );
+			object.material = Array.isArray( object.material ) ? out : out[ 0 ];
 
 		} );
 		result.userData = result.userData || {};

@@ -7,6 +7,8 @@
 //   linear=1                  canvas shows linear values: LinearSRGBColorSpace output,
 //                             no tone mapping, pixel ratio 1, no MSAA (used by tests)
 //   shading=lambert|standard  material used for lightmapped surfaces (see moz_lightmap.js)
+//   camera=x,y,z&target=x,y,z initial camera (default: framed from +z; a closed room
+//                             seen from outside is entered through its front wall)
 //
 // No lights and no environment: the lightmaps carry all the light.
 //
@@ -79,19 +81,44 @@ window.addEventListener( 'resize', () => {
 // ---------------------------------------------------------------- loading
 const info = { model: modelUrl, shading, tonemap: tonemapName, linear, lightmapped: 0, materials: 0, lightmaps: [] };
 
+function parseVec( name ) {
+
+	const v = ( params.get( name ) || '' ).split( ',' ).map( Number );
+	return v.length === 3 && v.every( Number.isFinite ) ? v : null;
+
+}
+
 function frame( object ) {
 
 	const box = new THREE.Box3().setFromObject( object );
 	if ( box.isEmpty() ) return;
 	const centre = box.getCenter( new THREE.Vector3() );
 	const size = box.getSize( new THREE.Vector3() ).length();
-	// look from +z (glTF front); a closed box is seen into because its
-	// single-sided front wall faces away from the camera and is culled.
-	const dist = 1.1 * size / ( 2 * Math.tan( THREE.MathUtils.degToRad( camera.fov / 2 ) ) );
 	camera.near = size / 1000;
 	camera.far = size * 20;
 	camera.updateProjectionMatrix();
-	setCamera( [ centre.x + 0.2 * dist, centre.y + 0.15 * dist, centre.z + 0.97 * dist ], centre.toArray() );
+	const userPos = parseVec( 'camera' );
+	if ( userPos ) {
+
+		setCamera( userPos, parseVec( 'target' ) ?? centre.toArray() );
+		return;
+
+	}
+	// look from +z (glTF's front), far enough to see the whole bounding box
+	const dist = 1.1 * size / ( 2 * Math.tan( THREE.MathUtils.degToRad( camera.fov / 2 ) ) );
+	// If the first surface straight in front of the centre faces away from us,
+	// we are outside a closed room (a Cornell box): stand just inside that wall.
+	const front = centre.clone().add( new THREE.Vector3( 0, 0, dist ) );
+	const hit = new THREE.Raycaster( front, new THREE.Vector3( 0, 0, - 1 ) ).intersectObject( object, true )[ 0 ];
+	let pos = centre.clone().add( new THREE.Vector3( 0.2, 0.15, 0.97 ).multiplyScalar( dist ) );
+	if ( hit && hit.face && hit.face.normal.clone().transformDirection( hit.object.matrixWorld ).z < 0 ) {
+
+		pos = hit.point.clone().add( new THREE.Vector3( 0, 0, - 0.01 * size ) );
+		camera.fov = 70; // a room seen from its wall needs a wider view
+		camera.updateProjectionMatrix();
+
+	}
+	setCamera( pos.toArray(), centre.toArray() );
 
 }
 

@@ -441,6 +441,34 @@ def locate(gl: Gltf, node_name: str, point, max_distance: float = 1e-3) -> Surfa
     return SurfaceHit(node_name, pi, ti, bary, q, n, abs(d), attrs, prim.get("material"))
 
 
+def first_hit_distance(gl: Gltf, origin, direction, eps: float = 1e-6) -> float:
+    """Distance along the ray to the nearest triangle of any mesh node (both
+    faces), or inf: used to keep probe cameras in front of other geometry."""
+    o = np.asarray(origin, np.float64)
+    d = np.asarray(direction, np.float64)
+    d = d / np.linalg.norm(d)
+    best = np.inf
+    for n in gl.json.get("nodes", []):
+        if "mesh" not in n or "name" not in n:
+            continue
+        for _, _, tris, w in world_triangles(gl, n["name"]):
+            a, b, c = w[tris[:, 0]], w[tris[:, 1]], w[tris[:, 2]]
+            e1, e2 = b - a, c - a
+            p = np.cross(d, e2)
+            det = np.einsum("ij,ij->i", e1, p)
+            ok = np.abs(det) > 1e-12
+            inv = np.where(ok, 1.0 / np.where(ok, det, 1.0), 0.0)
+            s = o - a
+            u = np.einsum("ij,ij->i", s, p) * inv
+            q = np.cross(s, e1)
+            v = (q @ d) * inv
+            t = np.einsum("ij,ij->i", e2, q) * inv
+            hit = ok & (u >= 0) & (v >= 0) & (u + v <= 1) & (t > eps)
+            if hit.any():
+                best = min(best, float(t[hit].min()))
+    return best
+
+
 def triangle_centroids(gl: Gltf, node_name: str):
     """[(world centroid, world normal, area)] of every triangle of the node,
     largest first: handy for choosing probe points on a real baked mesh."""

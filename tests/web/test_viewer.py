@@ -23,7 +23,8 @@ Probing a real bake, e.g. later the cornell_mesh export:
         python3 -m pytest tests/web -s -q
 picks the centroids of the largest triangles of each named node (camera on
 the front side at PHOTONBAKE_WEB_PROBE_DIST, default 15 % of the scene
-diagonal); probes whose pixel shows another object are reported and skipped.
+diagonal, or closer when other geometry is in the way); probes whose pixel
+shows another object are reported and skipped.
 $PHOTONBAKE_WEB_SCREENSHOT=path also saves a screenshot of the default view.
 """
 
@@ -142,8 +143,12 @@ def _scene_diagonal(gl):
     return float(np.linalg.norm(hi - lo))
 
 
-def _head_on_camera(point, normal, dist):
+def _head_on_camera(gl, point, normal, dist):
+    """Camera on the front side of the surface, looking straight at it, kept
+    in front of any other geometry along the normal."""
     normal = np.asarray(normal, float) / np.linalg.norm(normal)
+    free = gltf_probe.first_hit_distance(gl, point + normal * 1e-4, normal)
+    dist = min(dist, 0.6 * free)
     up = np.array([0.0, 0.0, -1.0]) if abs(normal[1]) > 0.9 else np.array([0.0, 1.0, 0.0])
     return {"position": (point + normal * dist).tolist(), "target": list(map(float, point)), "up": up.tolist()}
 
@@ -155,7 +160,7 @@ def browser_run(glb_path, node_bin, server):
     points = _probe_points(gl, glb_path)
     dist = float(os.environ.get("PHOTONBAKE_WEB_PROBE_DIST", 0.15 * _scene_diagonal(gl)))
     head_on = [{"id": f"{node}@{np.round(p, 3).tolist()}", "node": node, "point": p.tolist(),
-                "camera": _head_on_camera(p, n, dist)} for node, p, n in points]
+                "camera": _head_on_camera(gl, p, n, dist)} for node, p, n in points]
     overview = [{"id": f"{node}@{np.round(p, 3).tolist()}", "node": node, "point": p.tolist()}
                 for node, p, n in points]
     canvas = [dict(h, source="canvas") for h in head_on[::3]]

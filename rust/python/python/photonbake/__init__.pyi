@@ -1,0 +1,84 @@
+"""Type stubs of the photonbake binding."""
+from typing import Any, Callable, Optional, Sequence
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+class Cancelled(Exception):
+    """The progress callback returned False: the bake stopped and produced nothing."""
+
+ArrayLike = npt.ArrayLike
+Vec3 = Sequence[float]
+
+class Scene:
+    """A scene to bake, built from plain arrays (world space, metres; Blender UV convention)."""
+    def __init__(self) -> None: ...
+    @property
+    def mesh_count(self) -> int: ...
+    def add_material(
+        self,
+        base_color: Vec3 = (0.8, 0.8, 0.8),
+        base_color_texture: Optional[npt.NDArray[np.float32]] = None,
+        metallic: float = 0.0,
+        roughness: float = 1.0,
+        transmission: float = 0.0,
+        ior: float = 1.45,
+        emission: Vec3 = (0.0, 0.0, 0.0),
+        emission_strength: float = 0.0,
+        name: Optional[str] = None,
+        specular: Optional[float] = None,
+    ) -> int:
+        """Adds a material and returns its index. `base_color_texture` is (H, W, 3|4) linear
+        RGB(A), row 0 at the top; `specular` is the dielectric specular weight (0 by default:
+        Blender's Specular IOR Level × 2)."""
+    def add_mesh(
+        self,
+        name: str,
+        positions: ArrayLike,
+        indices: ArrayLike,
+        normals: Optional[ArrayLike] = None,
+        uv: Optional[ArrayLike] = None,
+        lightmap_uv: Optional[ArrayLike] = None,
+        material_indices: Optional[ArrayLike] = None,
+        resolution: int = 128,
+        bake: bool = True,
+    ) -> None:
+        """positions (N, 3) float, indices (M, 3) int, normals (N, 3), uv and lightmap_uv
+        (N, 2), material_indices (M,). Without lightmap_uv the mesh is unwrapped by xatlas."""
+    def add_point_light(self, position: Vec3, power: float, color: Vec3 = (1.0, 1.0, 1.0), radius: float = 0.0, name: Optional[str] = None) -> None:
+        """power in W (radiant intensity power/4π); radius > 0: soft shadows."""
+    def add_spot_light(self, position: Vec3, direction: Vec3, power: float, spot_size: float, spot_blend: float = 0.15, color: Vec3 = (1.0, 1.0, 1.0), radius: float = 0.0, name: Optional[str] = None) -> None:
+        """spot_size: full cone angle in radians; spot_blend in [0, 1] as in Blender."""
+    def add_sun_light(self, direction: Vec3, strength: float, color: Vec3 = (1.0, 1.0, 1.0), angle: float = 0.0, name: Optional[str] = None) -> None:
+        """direction: where the light travels; strength W/m²; angle: angular diameter, radians."""
+    def add_area_light(self, matrix: ArrayLike, shape: str, size_x: float, size_y: float, power: float, color: Vec3 = (1.0, 1.0, 1.0), name: Optional[str] = None) -> None:
+        """matrix: Blender matrix_world (4×4, emits along local −Z); shape SQUARE, RECTANGLE,
+        DISK or ELLIPSE; sizes in local units (diameters for round shapes); power in W."""
+    def set_world(self, color: Vec3, strength: float) -> None:
+        """A uniform environment of radiance color × strength."""
+
+class BakeResult:
+    lightmaps: dict[str, npt.NDArray[np.float32]]
+    """Per object, (H, W, 3) float32, row 0 at the top, texel = E/π."""
+    caustic_maps: dict[str, npt.NDArray[np.float32]]
+    """Per object that caustics reach, like lightmaps; lightmap + caustic map = the whole."""
+    lightmap_uvs: dict[str, npt.NDArray[np.float32]]
+    """(M, 3, 2) per triangle corner, Blender convention, for objects xatlas unwrapped."""
+    report: dict[str, Any]
+    """The report.json content."""
+
+def bake(
+    scene: Scene,
+    preset: str = "production",
+    progress: Optional[Callable[[str, float], Optional[bool]]] = None,
+    threads: Optional[int] = None,
+    **overrides: Any,
+) -> BakeResult:
+    """Bakes the scene with a preset (draft, preview, production, ultra) and overrides
+    (e.g. photons=2000000). The GIL is released while baking; `progress(phase, fraction)` may
+    return False to cancel (raises Cancelled)."""
+
+def presets() -> list[str]: ...
+def preset_settings(preset: str = "production") -> dict[str, Any]: ...

@@ -1,0 +1,372 @@
+//! The Python binding of photonbake: `photonbake.Scene`, `photonbake.bake()` and the result,
+//! as DESIGN.md specifies. The binding only converts and forwards: the scene is built from numpy
+//! arrays in the engine's model, the bake runs with the GIL released, and errors are mapped in
+//! one place (`errors.rs`).
+
+mod convert;
+mod errors;
+
+use convert::{finite, float_rows, floats, floats_or, index_rows, uvs, vec3s};
+use errors::{internal, to_py, Cancelled};
+use glam::{Mat4, Vec3, Vec4};
+use numpy::{PyArray, PyArrayMethods};
+use photonbake::progress::{Progress, ProgressSink};
+use photonbake::scene::{AreaShape, Light, LightKind, Material, Mesh, Scene as EngineScene, Texture, World};
+use photonbake::BakeSettings;
+use pyo3::exceptions::PyValueError;
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyTuple};
+use std::collections::HashSet;
+use std::sync::Mutex;
+
+/// A scene to bake, built from plain arrays. Positions are world space in metres; UVs are in
+/// Blender's convention (v = 0 at the bottom of the image).
+#[pyclass(module = "photonbake")]
+struct Scene {
+    inner: EngineScene,
+    names: HashSet<String>,
+}
+
+#[pymethods]
+impl Scene {
+    #[new]
+    fn new() -> Self {
+        Scene { inner: EngineScene::new("python scene"), names: HashSet::new() }
+    }
+
+    /// Adds a material (Principled BSDF inputs) and returns its index.
+    #[pyo3(signature = (base_color=None, base_color_texture=None, metallic=0.0, roughness=1.0, transmission=0.0, ior=1.45, emission=None, emission_strength=0.0, name=None, specular=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn add_material(
+        &mut self,
+        base_color: Option<&Bound<'_, PyAny>>,
+        base_color_texture: Option<&Bound<'_, PyAny>>,
+        metallic: f64,
+        roughness: f64,
+        transmission: f64,
+        ior: f64,
+        emission: Option<&Bound<'_, PyAny>>,
+        emission_strength: f64,
+        name: Option<String>,
+        specular: Option<f64>,
+    ) -> PyResult<usize> {
+        let index = self.inner.materials.len();
+        let name = name.unwrap_or_else(|| format!("material_{index}"));
+        let owner = format!("material '{name}'");
+        let bc = floats_or::<3>(&owner, "base_color", base_color, [0.8; 3])?;
+        let em = floats_or::<3>(&owner, "emission", emission, [0.0; 3])?;
+        let texture = match base_color_texture {
+            None => None,
+            Some(t) if t.is_none() => None,
+            Some(t) => {
+                // (H, W, 3 or 4) linear RGB(A), row 0 at the top.
+                let shape: Vec<usize> = t.getattr("shape").and_then(|s| s.extract()).map_err(|_| PyValueError::new_err(format!("{owner}: base_color_texture must be a (H, W, 3|4) array")))?;
+                if shape.len() != 3 || !(shape[2] == 3 || shape[2] == 4) || shape[0] == 0 || shape[1] == 0 {
+                    return Err(PyValueError::new_err(format!("{owner}: base_color_texture must have shape (H, W, 3|4), got {shape:?}")));
+                }
+                let flat = t.call_method1("reshape", ((shape[0] * shape[1], shape[2]),))?;
+                let px = float_rows(&owner, "base_color_texture", &flat, shape[2])?;
+                let texels = px.chunks_exact(shape[2]).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
+                self.inner.textures.push(Texture { name: name.clone(), width: shape[1] as u32, height: shape[0] as u32, texels });
+                Some(self.inner.textures.len() - 1)
+            }
+        };
+        let strength = finite(&owner, "emission_strength", emission_strength)?;
+        self.inner.materials.push(Material {
+            name,
+            base_color: Vec3::from_array(bc),
+            base_color_texture: texture,
+            metallic: finite(&owner, "metallic", metallic)?,
+            roughness: finite(&owner, "roughness", roughness)?,
+            transmission: finite(&owner, "transmission", transmission)?,
+            ior: finite(&owner, "ior", ior)?,
+            specular: finite(&owner, "specular", specular.unwrap_or(0.0))?,
+            emission: Vec3::from_array(em) * strength,
+        });
+        Ok(index)
+    }
+
+    /// Adds a mesh object. `positions` (N, 3), `indices` (M, 3), `normals` (N, 3), `uv` and
+    /// `lightmap_uv` (N, 2), `material_indices` (M,). Without `lightmap_uv` the mesh is
+    /// unwrapped with xatlas at bake time.
+    #[pyo3(signature = (name, positions, indices, normals=None, uv=None, lightmap_uv=None, material_indices=None, resolution=128, bake=true))]
+    #[allow(clippy::too_many_arguments)]
+    fn add_mesh(
+        &mut self,
+        name: String,
+        positions: &Bound<'_, PyAny>,
+        indices: &Bound<'_, PyAny>,
+        normals: Option<&Bound<'_, PyAny>>,
+        uv: Option<&Bound<'_, PyAny>>,
+        lightmap_uv: Option<&Bound<'_, PyAny>>,
+        material_indices: Option<&Bound<'_, PyAny>>,
+        resolution: i64,
+        bake: bool,
+    ) -> PyResult<()> {
+        let owner = format!("mesh '{name}'");
+        if self.names.contains(&name) {
+            return Err(PyValueError::new_err(format!("{owner}: a mesh of this name was already added")));
+        }
+        if !(1..=photonbake::scene::MAX_RESOLUTION as i64).contains(&resolution) {
+            return Err(PyValueError::new_err(format!("{owner}: resolution {resolution} is outside 1..={}", photonbake::scene::MAX_RESOLUTION)));
+        }
+        let positions = vec3s(&owner, "positions", positions)?;
+        let idx = index_rows(&owner, "indices", indices, 3)?;
+        let n = positions.len();
+        if let Some(i) = idx.iter().position(|&v| v as usize >= n) {
+            return Err(PyValueError::new_err(format!("{owner}: indices row {} refers to vertex {} but there are {n} positions", i / 3, idx[i])));
+        }
+        let tri: Vec<[u32; 3]> = idx.chunks_exact(3).map(|c| [c[0], c[1], c[2]]).collect();
+        fn opt<'a, 'py>(o: Option<&'a Bound<'py, PyAny>>) -> Option<&'a Bound<'py, PyAny>> {
+            o.filter(|x| !x.is_none())
+        }
+        let normals = opt(normals).map(|a| vec3s(&owner, "normals", a)).transpose()?;
+        let uv = opt(uv).map(|a| uvs(&owner, "uv", a)).transpose()?;
+        let lightmap_uv = opt(lightmap_uv).map(|a| uvs(&owner, "lightmap_uv", a)).transpose()?;
+        for (what, len) in [("normals", normals.as_ref().map(Vec::len)), ("uv", uv.as_ref().map(Vec::len)), ("lightmap_uv", lightmap_uv.as_ref().map(Vec::len))] {
+            if let Some(l) = len {
+                if l != n {
+                    return Err(PyValueError::new_err(format!("{owner}: {what} has {l} rows for {n} positions")));
+                }
+            }
+        }
+        let materials = match opt(material_indices) {
+            Some(m) => {
+                let v = index_rows(&owner, "material_indices", m, 1)?;
+                if v.len() != tri.len() {
+                    return Err(PyValueError::new_err(format!("{owner}: material_indices has {} entries for {} triangles", v.len(), tri.len())));
+                }
+                v
+            }
+            None => {
+                if self.inner.materials.is_empty() {
+                    self.inner.materials.push(Material::default());
+                }
+                vec![0; tri.len()]
+            }
+        };
+        if let Some(i) = materials.iter().position(|&m| m as usize >= self.inner.materials.len()) {
+            return Err(PyValueError::new_err(format!("{owner}: material_indices entry {i} is {} but {} material(s) exist", materials[i], self.inner.materials.len())));
+        }
+        self.names.insert(name.clone());
+        self.inner.meshes.push(Mesh { name, positions, normals, uvs: uv, lightmap_uvs: lightmap_uv, indices: tri, material_indices: materials, resolution: resolution as u32, bake });
+        Ok(())
+    }
+
+    /// A point light of `power` W; `radius` > 0 gives soft shadows.
+    #[pyo3(signature = (position, power, color=None, radius=0.0, name=None))]
+    fn add_point_light(&mut self, position: &Bound<'_, PyAny>, power: f64, color: Option<&Bound<'_, PyAny>>, radius: f64, name: Option<String>) -> PyResult<()> {
+        let name = name.unwrap_or_else(|| format!("light_{}", self.inner.lights.len()));
+        let owner = format!("light '{name}'");
+        let kind = LightKind::Point { position: Vec3::from_array(floats::<3>(&owner, "position", position)?), radius: finite(&owner, "radius", radius)? };
+        self.push_light(name, kind, color, power)
+    }
+
+    /// A spot light: `spot_size` is the full cone angle in radians, `spot_blend` in [0, 1].
+    #[pyo3(signature = (position, direction, power, spot_size, spot_blend=0.15, color=None, radius=0.0, name=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn add_spot_light(&mut self, position: &Bound<'_, PyAny>, direction: &Bound<'_, PyAny>, power: f64, spot_size: f64, spot_blend: f64, color: Option<&Bound<'_, PyAny>>, radius: f64, name: Option<String>) -> PyResult<()> {
+        let name = name.unwrap_or_else(|| format!("light_{}", self.inner.lights.len()));
+        let owner = format!("light '{name}'");
+        let kind = LightKind::Spot {
+            position: Vec3::from_array(floats::<3>(&owner, "position", position)?),
+            direction: Vec3::from_array(floats::<3>(&owner, "direction", direction)?),
+            spot_size: finite(&owner, "spot_size", spot_size)?,
+            spot_blend: finite(&owner, "spot_blend", spot_blend)?,
+            radius: finite(&owner, "radius", radius)?,
+        };
+        self.push_light(name, kind, color, power)
+    }
+
+    /// A sun: `direction` is where the light travels, `strength` W/m², `angle` the angular
+    /// diameter in radians.
+    #[pyo3(signature = (direction, strength, color=None, angle=0.0, name=None))]
+    fn add_sun_light(&mut self, direction: &Bound<'_, PyAny>, strength: f64, color: Option<&Bound<'_, PyAny>>, angle: f64, name: Option<String>) -> PyResult<()> {
+        let name = name.unwrap_or_else(|| format!("light_{}", self.inner.lights.len()));
+        let owner = format!("light '{name}'");
+        let kind = LightKind::Sun { direction: Vec3::from_array(floats::<3>(&owner, "direction", direction)?), angle: finite(&owner, "angle", angle)? };
+        self.push_light(name, kind, color, strength)
+    }
+
+    /// An area light with Blender's `matrix_world` (4×4, emitting along its local −Z), `shape`
+    /// one of SQUARE, RECTANGLE, DISK, ELLIPSE, sizes in local units (diameters for round ones).
+    #[pyo3(signature = (matrix, shape, size_x, size_y, power, color=None, name=None))]
+    #[allow(clippy::too_many_arguments)]
+    fn add_area_light(&mut self, matrix: &Bound<'_, PyAny>, shape: &str, size_x: f64, size_y: f64, power: f64, color: Option<&Bound<'_, PyAny>>, name: Option<String>) -> PyResult<()> {
+        let name = name.unwrap_or_else(|| format!("light_{}", self.inner.lights.len()));
+        let owner = format!("light '{name}'");
+        let np = matrix.py().import("numpy")?;
+        let flat = np.call_method1("asarray", (matrix,))?.call_method1("reshape", (-1, 4)).map_err(|_| PyValueError::new_err(format!("{owner}: matrix must be 4×4")))?;
+        let m = float_rows(&owner, "matrix", &flat, 4)?;
+        if m.len() != 16 {
+            return Err(PyValueError::new_err(format!("{owner}: matrix must be 4×4")));
+        }
+        // Row-major rows → columns.
+        let col = |c: usize| Vec4::new(m[c], m[4 + c], m[8 + c], m[12 + c]);
+        let mat = Mat4::from_cols(col(0), col(1), col(2), col(3));
+        let shape = AreaShape::parse(shape).ok_or_else(|| PyValueError::new_err(format!("{owner}: shape must be SQUARE, RECTANGLE, DISK or ELLIPSE, got '{shape}'")))?;
+        let ax = mat.x_axis.truncate();
+        let ay = mat.y_axis.truncate();
+        let (sx, sy) = (finite(&owner, "size_x", size_x)?, finite(&owner, "size_y", size_y)?);
+        let kind = LightKind::Area {
+            position: mat.w_axis.truncate(),
+            axis_x: ax.normalize_or_zero(),
+            axis_y: ay.normalize_or_zero(),
+            shape,
+            size_x: sx * ax.length(),
+            size_y: if matches!(shape, AreaShape::Square | AreaShape::Disk) { sx * ay.length() } else { sy * ay.length() },
+        };
+        self.push_light(name, kind, color, power)
+    }
+
+    /// A uniform environment of radiance `color × strength`.
+    fn set_world(&mut self, color: &Bound<'_, PyAny>, strength: f64) -> PyResult<()> {
+        let c = floats::<3>("world", "color", color)?;
+        let s = finite("world", "strength", strength)?;
+        self.inner.world = Some(World { color: Vec3::from_array(c) * s });
+        Ok(())
+    }
+
+    #[getter]
+    fn mesh_count(&self) -> usize {
+        self.inner.meshes.len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!("photonbake.Scene({} meshes, {} materials, {} lights)", self.inner.meshes.len(), self.inner.materials.len(), self.inner.lights.len())
+    }
+}
+
+impl Scene {
+    fn push_light(&mut self, name: String, kind: LightKind, color: Option<&Bound<'_, PyAny>>, power: f64) -> PyResult<()> {
+        let owner = format!("light '{name}'");
+        let color = Vec3::from_array(floats_or::<3>(&owner, "color", color, [1.0; 3])?);
+        let power = finite(&owner, "power", power)?;
+        self.inner.lights.push(Light { name, kind, color, power });
+        Ok(())
+    }
+}
+
+/// What `bake()` returns: per object name, `(H, W, 3)` float32 images (row 0 at the top).
+#[pyclass(module = "photonbake")]
+struct BakeResult {
+    #[pyo3(get)]
+    lightmaps: Py<PyDict>,
+    #[pyo3(get)]
+    caustic_maps: Py<PyDict>,
+    /// `(M, 3, 2)` float32 per triangle corner, Blender convention, for objects xatlas unwrapped.
+    #[pyo3(get)]
+    lightmap_uvs: Py<PyDict>,
+    #[pyo3(get)]
+    report: Py<PyDict>,
+}
+
+#[pymethods]
+impl BakeResult {
+    fn __repr__(&self, py: Python<'_>) -> String {
+        format!("photonbake.BakeResult({} lightmaps, {} caustic maps)", self.lightmaps.bind(py).len(), self.caustic_maps.bind(py).len())
+    }
+}
+
+/// Progress sink that calls a Python callable `(phase, fraction) -> bool | None`.
+struct PyProgress {
+    callback: Py<PyAny>,
+    error: Mutex<Option<PyErr>>,
+}
+
+impl ProgressSink for PyProgress {
+    fn report(&self, phase: &str, fraction: f32) -> bool {
+        Python::attach(|py| match self.callback.call1(py, (phase, fraction)) {
+            Ok(r) => !(r.bind(py).is_instance_of::<pyo3::types::PyBool>() && !r.bind(py).is_truthy().unwrap_or(true)),
+            Err(e) => {
+                *self.error.lock().unwrap() = Some(e);
+                false
+            }
+        })
+    }
+}
+
+fn image<'py>(py: Python<'py>, px: &[Vec3], res: u32) -> PyResult<Bound<'py, PyArray<f32, numpy::Ix3>>> {
+    let flat: Vec<f32> = px.iter().flat_map(|v| v.to_array()).collect();
+    let r = res as usize;
+    PyArray::from_vec(py, flat).reshape([r, r, 3])
+}
+
+/// Bakes `scene`. `preset`: draft, preview, production or ultra; keyword overrides set any
+/// parameter (`photons=…`, `max_dist=…`); `threads` limits the worker threads; `progress` is
+/// called as `progress(phase, fraction)` and may return False to cancel.
+#[pyfunction]
+#[pyo3(signature = (scene, preset="production", progress=None, threads=None, **overrides))]
+fn bake(py: Python<'_>, scene: &Scene, preset: &str, progress: Option<Py<PyAny>>, threads: Option<usize>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<BakeResult> {
+    let mut settings = BakeSettings::preset(preset).map_err(to_py)?;
+    if let Some(o) = overrides {
+        for (k, v) in o.iter() {
+            let key: String = k.extract()?;
+            let value = if v.is_instance_of::<pyo3::types::PyBool>() { if v.is_truthy()? { "true".to_string() } else { "false".to_string() } } else { v.str()?.to_string() };
+            settings.set(&key, &value).map_err(to_py)?;
+        }
+    }
+    let mut engine_scene = scene.inner.clone();
+    let sink = progress.map(|callback| PyProgress { callback, error: Mutex::new(None) });
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().map_err(internal)?;
+    let outcome = py.detach(|| {
+        let progress = Progress::new(sink.as_ref().map(|s| s as &dyn ProgressSink));
+        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pool.install(|| photonbake::bake(&mut engine_scene, &settings, &progress))))
+    });
+    if let Some(s) = &sink {
+        if let Some(e) = s.error.lock().unwrap().take() {
+            return Err(e);
+        }
+    }
+    let result = match outcome {
+        Ok(r) => r.map_err(to_py)?,
+        Err(panic) => {
+            let msg = panic.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| panic.downcast_ref::<String>().cloned()).unwrap_or_else(|| "unknown panic".into());
+            return Err(internal(msg));
+        }
+    };
+    let lightmaps = PyDict::new(py);
+    let caustic_maps = PyDict::new(py);
+    let lightmap_uvs = PyDict::new(py);
+    for m in &result.maps {
+        lightmaps.set_item(&m.name, image(py, &m.lightmap, m.resolution)?)?;
+        if let Some(c) = &m.caustics {
+            caustic_maps.set_item(&m.name, image(py, c, m.resolution)?)?;
+        }
+        if let Some(uv) = &m.generated_uvs {
+            let flat: Vec<f32> = uv.iter().flat_map(|t| t.iter().flat_map(|p| [p.x, 1.0 - p.y])).collect();
+            lightmap_uvs.set_item(&m.name, PyArray::from_vec(py, flat).reshape([uv.len(), 3, 2])?)?;
+        }
+    }
+    let json = serde_json::to_string(&result.report).map_err(internal)?;
+    let report = py.import("json")?.call_method1("loads", (json,))?.cast_into::<PyDict>().map_err(|_| internal("report is not a dict"))?;
+    Ok(BakeResult { lightmaps: lightmaps.unbind(), caustic_maps: caustic_maps.unbind(), lightmap_uvs: lightmap_uvs.unbind(), report: report.unbind() })
+}
+
+/// The preset names, fastest first.
+#[pyfunction]
+fn presets() -> Vec<&'static str> {
+    photonbake::settings::PRESETS.to_vec()
+}
+
+/// Every parameter of a preset, as a dict.
+#[pyfunction]
+#[pyo3(signature = (preset="production"))]
+fn preset_settings(py: Python<'_>, preset: &str) -> PyResult<Py<PyAny>> {
+    let s = BakeSettings::preset(preset).map_err(to_py)?;
+    let json = serde_json::to_string(&s).map_err(internal)?;
+    Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())
+}
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Scene>()?;
+    m.add_class::<BakeResult>()?;
+    m.add_function(wrap_pyfunction!(bake, m)?)?;
+    m.add_function(wrap_pyfunction!(presets, m)?)?;
+    m.add_function(wrap_pyfunction!(preset_settings, m)?)?;
+    m.add("Cancelled", m.py().get_type::<Cancelled>())?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    let _ = PyTuple::empty(m.py());
+    Ok(())
+}
