@@ -343,6 +343,36 @@ fn bake(py: Python<'_>, scene: &Scene, preset: &str, progress: Option<Py<PyAny>>
     Ok(BakeResult { lightmaps: lightmaps.unbind(), caustic_maps: caustic_maps.unbind(), lightmap_uvs: lightmap_uvs.unbind(), report: report.unbind() })
 }
 
+/// Writes an `(H, W, 3)` float image as an EXR (channels R, G, B, row 0 at the top), half
+/// floats unless `float32` (values beyond the half range switch to 32-bit floats), through a
+/// temporary file and a rename. Returns a warning, or None.
+#[pyfunction]
+#[pyo3(signature = (path, image, float32=false))]
+fn write_exr(py: Python<'_>, path: std::path::PathBuf, image: &Bound<'_, PyAny>, float32: bool) -> PyResult<Option<String>> {
+    let shape: Vec<usize> = image.getattr("shape").and_then(|s| s.extract()).map_err(|_| PyValueError::new_err(format!("{}: image must be an (H, W, 3) array", path.display())))?;
+    if shape.len() != 3 || shape[2] != 3 || shape[0] == 0 || shape[1] == 0 {
+        return Err(PyValueError::new_err(format!("{}: image must have shape (H, W, 3), got {shape:?}", path.display())));
+    }
+    let flat = image.call_method1("reshape", ((shape[0] * shape[1], 3),))?;
+    let px = float_rows(&path.display().to_string(), "image", &flat, 3)?;
+    let pixels: Vec<Vec3> = px.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
+    py.detach(|| photonbake::output::exr_file::write_rgb(&path, shape[1], shape[0], &pixels, float32)).map_err(to_py)
+}
+
+/// Reads an RGB(A) EXR as an `(H, W, 3)` float32 array, row 0 at the top.
+#[pyfunction]
+fn read_exr<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'py, PyArray<f32, numpy::Ix3>>> {
+    let (w, h, px) = py.detach(|| photonbake::output::exr_file::read_rgb(&path)).map_err(to_py)?;
+    let flat: Vec<f32> = px.iter().flat_map(|v| v.to_array()).collect();
+    PyArray::from_vec(py, flat).reshape([h, w, 3])
+}
+
+/// File-safe, unique forms of object names, in order (the names the CLI's outputs use).
+#[pyfunction]
+fn safe_names(names: Vec<String>) -> Vec<String> {
+    photonbake::output::names::safe_names(names.iter().map(String::as_str))
+}
+
 /// The preset names, fastest first.
 #[pyfunction]
 fn presets() -> Vec<&'static str> {
@@ -365,6 +395,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bake, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(preset_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(write_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(read_exr, m)?)?;
+    m.add_function(wrap_pyfunction!(safe_names, m)?)?;
     m.add("Cancelled", m.py().get_type::<Cancelled>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     let _ = PyTuple::empty(m.py());

@@ -82,3 +82,10 @@ def bake(
 
 def presets() -> list[str]: ...
 def preset_settings(preset: str = "production") -> dict[str, Any]: ...
+def write_exr(path: str, image: npt.NDArray[np.float32], float32: bool = False) -> Optional[str]:
+    """Writes an (H, W, 3) image as an RGB EXR (row 0 at the top), half floats unless float32 or
+    out of half range; through a temporary file and a rename. Returns a warning or None."""
+def read_exr(path: str) -> npt.NDArray[np.float32]:
+    """Reads an RGB(A) EXR as (H, W, 3) float32, row 0 at the top."""
+def safe_names(names: Sequence[str]) -> list[str]:
+    """File-safe, unique forms of object names (the names the CLI's output files use)."""
