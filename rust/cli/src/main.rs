@@ -43,6 +43,12 @@ struct BakeArgs {
     /// Random seed.
     #[arg(long)]
     seed: Option<u64>,
+    /// Also write the baked scene as a .glb with MOZ_lightmap textures.
+    #[arg(long, value_name = "OUT.glb")]
+    gltf: Option<PathBuf>,
+    /// What the exported materials carry: lightmap (MOZ_lightmap) or unlit (albedo × lightmap).
+    #[arg(long, default_value = "lightmap", value_parser = ["lightmap", "unlit"])]
+    gltf_mode: String,
 }
 
 #[derive(Subcommand)]
@@ -119,7 +125,33 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         .map_err(|e| Error::Settings(format!("--threads: {e}")))?;
     let mut result = pool.install(|| photonbake::bake(&mut scene, &settings, &progress))?;
     result.report.warnings.splice(0..0, import.warnings);
-    let written = photonbake::output::write_outputs(&args.out, &mut result, settings.exr_float)?;
+    let mut written = photonbake::output::write_outputs(&args.out, &mut result, settings.exr_float)?;
+    if let Some(out) = &args.gltf {
+        use photonbake::output::gltf_export::{export_bytes, export_file, GltfMode};
+        let mode = GltfMode::parse(&args.gltf_mode).unwrap_or(GltfMode::Lightmap);
+        let exported = match scene_bytes {
+            Some(b) => {
+                let (glb, report) = export_bytes(b, None, &scene_path.display().to_string(), &scene, &result.maps, mode)?;
+                photonbake::output::write_atomic(out, |tmp| std::fs::write(tmp, &glb).map_err(|e| Error::io(tmp, e)))?;
+                report
+            }
+            None => export_file(scene_path, &scene, &result.maps, out, mode)?,
+        };
+        for t in &exported.textures {
+            if !quiet {
+                println!("  {}: lightmap texture intensity {:.4}, 8-bit quantisation error {:.3} % (relative RMSE)", t.object, t.intensity, 100.0 * t.quantization_rel_rmse);
+            }
+        }
+        result.report.warnings.extend(exported.warnings.iter().cloned());
+        let gltf_report = serde_json::json!({ "file": out.display().to_string(), "mode": args.gltf_mode, "textures": exported.textures });
+        // Rewrite report.json with the export's figures.
+        let mut report_json = serde_json::to_value(&result.report).map_err(|e| Error::Scene(e.to_string()))?;
+        report_json["gltf"] = gltf_report;
+        let path = args.out.join("report.json");
+        let text = serde_json::to_string_pretty(&report_json).map_err(|e| Error::Scene(e.to_string()))?;
+        photonbake::output::write_atomic(&path, |tmp| std::fs::write(tmp, text.as_bytes()).map_err(|e| Error::io(tmp, e)))?;
+        written.push(out.clone());
+    }
     if !quiet {
         for w in &result.report.warnings {
             eprintln!("warning: {w}");
@@ -150,7 +182,16 @@ fn main() {
     let cli = Cli::parse();
     let outcome = std::panic::catch_unwind(|| match &cli.command {
         None => {
-            let args = BakeArgs { out: "out".into(), preset: "preview".into(), resolution: None, set: vec![], threads: None, seed: None };
+            let args = BakeArgs {
+                out: "out".into(),
+                preset: "preview".into(),
+                resolution: None,
+                set: vec![],
+                threads: None,
+                seed: None,
+                gltf: Some("out/scene.glb".into()),
+                gltf_mode: "lightmap".into(),
+            };
             run_bake(Some(BUNDLED_SCENE), Path::new("scenes/cornell_box.glb (bundled)"), &args, cli.quiet)
         }
         Some(Command::Bake { scene, args }) => run_bake(None, scene, args, cli.quiet),

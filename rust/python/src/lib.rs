@@ -149,7 +149,7 @@ impl Scene {
             return Err(PyValueError::new_err(format!("{owner}: material_indices entry {i} is {} but {} material(s) exist", materials[i], self.inner.materials.len())));
         }
         self.names.insert(name.clone());
-        self.inner.meshes.push(Mesh { name, positions, normals, uvs: uv, lightmap_uvs: lightmap_uv, indices: tri, material_indices: materials, resolution: resolution as u32, bake });
+        self.inner.meshes.push(Mesh { name, positions, normals, uvs: uv, lightmap_uvs: lightmap_uv, indices: tri, material_indices: materials, resolution: resolution as u32, bake, source: None });
         Ok(())
     }
 

@@ -139,6 +139,9 @@ pub fn unwrap_mesh(mesh: &mut crate::scene::Mesh) -> Result<u32> {
     if let Some(t) = &mesh.uvs {
         mesh.uvs = Some(u.xref.iter().map(|&i| t[i as usize]).collect());
     }
+    if let Some(src) = &mut mesh.source {
+        src.vertex_origin = u.xref.iter().map(|&i| src.vertex_origin[i as usize]).collect();
+    }
     mesh.indices = u.indices;
     mesh.lightmap_uvs = Some(u.uvs);
     Ok(u.charts)

@@ -3,6 +3,7 @@
 //! half-written file. Object names become safe file names here.
 
 pub mod exr_file;
+pub mod gltf_export;
 pub mod names;
 pub mod preview;
 

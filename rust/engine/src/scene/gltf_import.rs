@@ -5,7 +5,7 @@
 //! extensions.
 
 use super::units::{punctual_watts, spot_from_cones, sun_irradiance};
-use super::{Light, LightKind, Material, Mesh, Scene, Texture, DEFAULT_RESOLUTION};
+use super::{Light, LightKind, Material, Mesh, MeshSource, PrimitiveRange, Scene, Texture, DEFAULT_RESOLUTION};
 use crate::error::{Error, Result};
 use glam::{DMat3, DMat4, DVec3, Vec2, Vec3};
 use std::path::Path;
@@ -181,6 +181,7 @@ fn convert(
             let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
             let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
             let mut p = Pending { mesh: Mesh { name: name.clone(), resolution: DEFAULT_RESOLUTION, bake: true, ..Default::default() }, world: Vec::new() };
+            let mut ranges: Vec<PrimitiveRange> = Vec::new();
             let mut normals: Vec<Vec3> = Vec::new();
             let mut uvs: Vec<Vec2> = Vec::new();
             let mut lm: Vec<Vec2> = Vec::new();
@@ -196,6 +197,7 @@ fn convert(
                     continue;
                 };
                 let base = p.world.len() as u32;
+                let first_triangle = p.mesh.indices.len() as u32;
                 let local_pos: Vec<[f32; 3]> = pos.collect();
                 let n = local_pos.len();
                 p.world.extend(local_pos.iter().map(|q| world.transform_point3(DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64))));
@@ -251,10 +253,25 @@ fn convert(
                     p.mesh.indices.push(tri);
                     p.mesh.material_indices.push(mat);
                 }
+                ranges.push(PrimitiveRange {
+                    primitive: prim.index(),
+                    first_vertex: base,
+                    vertex_count: n as u32,
+                    first_triangle,
+                    triangle_count: p.mesh.indices.len() as u32 - first_triangle,
+                });
             }
             if p.mesh.indices.is_empty() {
                 continue;
             }
+            p.mesh.source = Some(MeshSource {
+                node: node.index(),
+                mesh: gmesh.index(),
+                primitives: ranges,
+                mirrored,
+                vertex_origin: (0..p.world.len() as u32).collect(),
+                triangle_origin: (0..p.mesh.indices.len() as u32).collect(),
+            });
             if all_normals {
                 p.mesh.normals = Some(normals);
             } else if normals.iter().any(|n| *n != Vec3::ZERO) {

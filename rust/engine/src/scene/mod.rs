@@ -31,6 +31,33 @@ pub struct Mesh {
     pub resolution: u32,
     /// Whether this object gets a lightmap at all (it lights others either way).
     pub bake: bool,
+    /// Where the mesh came from in a glTF file, for writing the baked file back.
+    pub source: Option<MeshSource>,
+}
+
+/// A glTF primitive's share of a merged [`Mesh`].
+#[derive(Clone, Debug, PartialEq)]
+pub struct PrimitiveRange {
+    /// Primitive index in the glTF mesh.
+    pub primitive: usize,
+    pub first_vertex: u32,
+    pub vertex_count: u32,
+    pub first_triangle: u32,
+    pub triangle_count: u32,
+}
+
+/// Provenance of an imported mesh: the glTF node and mesh, the primitives merged into it, and
+/// for every current vertex and triangle the one of the merged original it stands for (they
+/// change when validation drops degenerate triangles or xatlas splits vertices).
+#[derive(Clone, Debug, PartialEq)]
+pub struct MeshSource {
+    pub node: usize,
+    pub mesh: usize,
+    pub primitives: Vec<PrimitiveRange>,
+    /// The node's transform mirrors: the importer swapped two indices of every triangle.
+    pub mirrored: bool,
+    pub vertex_origin: Vec<u32>,
+    pub triangle_origin: Vec<u32>,
 }
 
 /// A base-colour texture in linear RGB, row 0 at the top.

@@ -121,6 +121,12 @@ impl Scene {
             m.indices.retain(|_| *k.next().unwrap());
             let mut k = keep.iter();
             m.material_indices.retain(|_| *k.next().unwrap());
+            if let Some(src) = &mut m.source {
+                if src.triangle_origin.len() == keep.len() {
+                    let mut k = keep.iter();
+                    src.triangle_origin.retain(|_| *k.next().unwrap());
+                }
+            }
             let dropped = before - m.indices.len();
             if dropped > 0 {
                 report.dropped_triangles += dropped;

@@ -1,0 +1,43 @@
+"""Agreement with the Cycles references (../shared/reference), judged by compare.py's `net`
+figure (relative RMSE with the reference's own noise removed), and the cache's record budget."""
+import json
+
+import pytest
+
+from conftest import REFERENCE, bake_cli
+
+# (scene, preset, limit): the targets of the engine-core and final-gather issues.
+TARGETS = [
+    ("cornell_mesh", "preview", 0.08),
+    ("caustics", "preview", 0.12),
+    ("cornell_mesh", "production", 0.025),
+    ("caustics", "production", 0.04),
+    ("cornell_mesh", "draft", 0.15),
+]
+
+
+@pytest.mark.parametrize("scene,preset,limit", TARGETS)
+def test_agreement_with_cycles(cli, compare, tmp_path, scene, preset, limit):
+    out = bake_cli(cli, REFERENCE / scene / f"{scene}.glb", tmp_path / "out", preset)
+    rel, bias, missing, net, noise = compare.compare("exr", str(out), str(REFERENCE / scene / "cycles"), quiet=True)
+    report = json.loads((out / "report.json").read_text())
+    print(f"{scene} {preset}: net {net:.4f} rel_rmse {rel:.4f} bias {bias:+.4f} in {report['seconds_total']:.2f} s")
+    assert not missing, missing
+    assert net <= limit, f"{scene} {preset}: net {net:.4f} > {limit}"
+
+
+def test_production_cache_records_are_at_most_a_tenth_of_the_texels(cli, tmp_path):
+    out = bake_cli(cli, REFERENCE / "cornell_mesh" / "cornell_mesh.glb", tmp_path / "out", "production")
+    report = json.loads((out / "report.json").read_text())
+    records, texels = report["irradiance_cache"]["records"], report["texels"]
+    print(f"records {records} of {texels} texels ({records / texels:.3f})")
+    assert 0 < records <= 0.10 * texels
+
+
+def test_no_caustic_map_without_specular_surfaces(cli, tmp_path):
+    out = bake_cli(cli, REFERENCE / "cornell_mesh" / "cornell_mesh.glb", tmp_path / "out", "draft")
+    assert not list(out.glob("*.caustics.exr"))
+    out = bake_cli(cli, REFERENCE / "caustics" / "caustics.glb", tmp_path / "out2", "draft")
+    assert (out / "Room.caustics.exr").exists()
+    # Mirror and glass balls have nothing diffuse: no lightmap.
+    assert not (out / "GlassBall.lightmap.exr").exists() and not (out / "MirrorBall.lightmap.exr").exists()

@@ -1,0 +1,143 @@
+"""The Python binding: arrays in and out, errors, progress, cancellation, the GIL."""
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import photonbake
+
+
+def plane_scene(resolution=16, power=100.0):
+    s = photonbake.Scene()
+    s.add_material(base_color=(1, 1, 1), name="white")
+    pos = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], np.float32)
+    idx = np.array([[0, 1, 2], [0, 2, 3]], np.uint32)
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+    s.add_mesh("Plane", pos, idx, lightmap_uv=uv, material_indices=np.zeros(2, np.uint32), resolution=resolution)
+    s.add_point_light((0, 0, 1), power)
+    return s
+
+
+def test_bake_returns_images_row_zero_at_the_top():
+    s = plane_scene(resolution=32)
+    r = photonbake.bake(s, preset="draft")
+    lm = r.lightmaps["Plane"]
+    assert lm.shape == (32, 32, 3) and lm.dtype == np.float32
+    # Point light 1 m above the centre: E/π = P/(4π)/π ≈ 2.53 (texel centres are 6 cm off).
+    assert 2.45 < lm[15, 15, 0] < 2.55
+    assert np.isfinite(lm).all()
+    assert r.report["objects"]["Plane"]["resolution"] == 32
+    assert r.caustic_maps == {}
+
+
+def test_blender_uv_convention_v_up():
+    # Light over the plane's +y half: with v up, the bright half of the image is its top.
+    s = photonbake.Scene()
+    s.add_material(base_color=(1, 1, 1))
+    pos = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], np.float32)
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+    s.add_mesh("Plane", pos, np.array([[0, 1, 2], [0, 2, 3]]), lightmap_uv=uv, resolution=16)
+    s.add_point_light((0, 1.5, 0.5), 50.0)
+    lm = photonbake.bake(s, preset="draft").lightmaps["Plane"]
+    assert lm[:8].mean() > 2 * lm[8:].mean()
+
+
+def test_progress_reports_phases_and_can_cancel():
+    seen = []
+    photonbake.bake(plane_scene(), preset="draft", progress=lambda phase, f: seen.append((phase, f)))
+    phases = [p for p, _ in seen]
+    assert "photons" in phases and "direct" in phases and phases[-1] == "done"
+    assert all(0.0 <= f <= 1.0 for _, f in seen)
+    calls = []
+
+    def stop(phase, f):
+        calls.append(phase)
+        return False
+
+    with pytest.raises(photonbake.Cancelled):
+        photonbake.bake(plane_scene(), preset="draft", progress=stop)
+    assert len(calls) == 1
+
+
+def test_an_exception_in_the_callback_propagates():
+    def boom(phase, f):
+        raise KeyError("from the callback")
+
+    with pytest.raises(KeyError, match="from the callback"):
+        photonbake.bake(plane_scene(), preset="draft", progress=boom)
+
+
+def test_the_gil_is_released_while_baking():
+    ticks = []
+    done = threading.Event()
+
+    def ticker():
+        while not done.is_set():
+            ticks.append(time.perf_counter())
+            time.sleep(0.002)
+
+    t = threading.Thread(target=ticker)
+    t.start()
+    start = time.perf_counter()
+    photonbake.bake(plane_scene(resolution=64), preset="preview", photons=300000)
+    end = time.perf_counter()
+    done.set()
+    t.join()
+    during = [x for x in ticks if start < x < end]
+    # A held GIL would starve the ticker for the whole bake.
+    assert len(during) > 0.3 * (end - start) / 0.002 * 0.1, f"{len(during)} ticks in {end - start:.2f} s"
+
+
+def test_invalid_input_raises_value_error_naming_the_object():
+    s = photonbake.Scene()
+    s.add_material()
+    pos = np.array([[0, 0, 0], [1, 0, 0], [0, 1, 0]], np.float32)
+    bad = pos.copy()
+    bad[1, 0] = np.nan
+    with pytest.raises(ValueError, match="mesh 'Nan'.*non-finite"):
+        s.add_mesh("Nan", bad, [[0, 1, 2]])
+    with pytest.raises(ValueError, match="mesh 'Idx'.*vertex 5"):
+        s.add_mesh("Idx", pos, [[0, 1, 5]])
+    with pytest.raises(ValueError, match="mesh 'Res'.*resolution 0"):
+        s.add_mesh("Res", pos, [[0, 1, 2]], resolution=0)
+    with pytest.raises(ValueError, match="mesh 'Shape'.*shape"):
+        s.add_mesh("Shape", pos[:, :2], [[0, 1, 2]])
+    with pytest.raises(ValueError, match="mesh 'Dtype'.*integer"):
+        s.add_mesh("Dtype", pos, np.array([[0.0, 1.0, 2.0]]))
+    with pytest.raises(ValueError, match="light 'L'.*power"):
+        s.add_point_light((0, 0, 1), float("nan"), name="L")
+    with pytest.raises(ValueError, match="unknown setting 'photon'.*photons"):
+        photonbake.bake(plane_scene(), preset="draft", photon=5)
+    with pytest.raises(ValueError, match="unknown preset"):
+        photonbake.bake(plane_scene(), preset="fast")
+
+
+def test_meshes_without_lightmap_uvs_are_unwrapped():
+    s = photonbake.Scene()
+    s.add_material(base_color=(0.8, 0.8, 0.8))
+    # A closed box lit from inside.
+    v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float32)
+    faces = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
+    tris = [[f[0], f[1], f[2]] for f in faces] + [[f[0], f[2], f[3]] for f in faces]
+    s.add_mesh("Box", v, np.array(tris), resolution=64)
+    s.add_point_light((0.1, 0.2, 0.0), 50.0)
+    r = photonbake.bake(s, preset="draft")
+    uvs = r.lightmap_uvs["Box"]
+    assert uvs.shape == (12, 3, 2) and (uvs >= 0).all() and (uvs <= 1).all()
+    assert (r.lightmaps["Box"] > 0).mean() > 0.3
+
+
+def test_same_seed_same_bytes_on_one_and_two_threads():
+    a = photonbake.bake(plane_scene(), preset="preview", threads=1, photons=50000).lightmaps["Plane"]
+    b = photonbake.bake(plane_scene(), preset="preview", threads=2, photons=50000).lightmaps["Plane"]
+    assert a.tobytes() == b.tobytes()
+
+
+def test_exr_round_trip_and_safe_names(tmp_path):
+    img = np.random.default_rng(1).random((5, 7, 3)).astype(np.float32)
+    p = tmp_path / "x.exr"
+    assert photonbake.write_exr(str(p), img) is None
+    back = photonbake.read_exr(str(p))
+    assert back.shape == img.shape and np.abs(back - img).max() < 1e-3
+    assert photonbake.safe_names(["a b", "a_b", "../up"]) == ["a_b", "a_b-2", ".._up"]
