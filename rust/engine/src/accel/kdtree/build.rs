@@ -4,48 +4,69 @@
 //! sweep per axis finds the cheapest split under the surface area heuristic; the lists are then
 //! split in order (no re-sorting) and only the triangles that straddle the plane get new events,
 //! from their clipped bounds, sorted and merged in. Every level therefore costs O(N).
+//!
+//! Events are single `u64` keys (position, kind, triangle), so sorting and merging compare
+//! integers, and all event lists live in one arena used as a stack: a node's children are
+//! written after it and dropped when its subtree is done, so the build allocates almost nothing.
 
 use super::clip::conservative_clipped_bounds;
 use super::node::{KdNode, MAX_NODE_FIELD};
 use super::KdTreeParams;
 use crate::geometry::Aabb;
 use glam::Vec3;
+use std::ops::Range;
 
-const END: u32 = 0;
-const PLANAR: u32 = 1;
-const START: u32 = 2;
+const END: u64 = 0;
+const PLANAR: u64 = 1;
+const START: u64 = 2;
 
-/// One event: a triangle's bound along one axis. `code = tri << 2 | kind`.
-#[derive(Clone, Copy, Debug)]
-struct Event {
-    pos: f32,
-    code: u32,
+/// Largest triangle count an event can name (30 bits).
+pub(super) const MAX_TRIANGLES: usize = 1 << 30;
+
+/// One event, `ordered(pos) << 32 | kind << 30 | tri`: sorting the keys sorts by position,
+/// then end < planar < start at equal positions (the sweep relies on this order).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
+struct Event(u64);
+
+#[inline(always)]
+fn ordered(x: f32) -> u32 {
+    let b = x.to_bits();
+    if b & 0x8000_0000 != 0 {
+        !b
+    } else {
+        b | 0x8000_0000
+    }
+}
+
+#[inline(always)]
+fn unordered(u: u32) -> f32 {
+    f32::from_bits(if u & 0x8000_0000 != 0 { u & 0x7FFF_FFFF } else { !u })
 }
 
 impl Event {
     #[inline(always)]
-    fn new(pos: f32, tri: u32, kind: u32) -> Self {
-        Self { pos, code: (tri << 2) | kind }
+    fn new(pos: f32, tri: u32, kind: u64) -> Self {
+        // -0.0 and 0.0 are the same position.
+        let pos = if pos == 0.0 { 0.0 } else { pos };
+        Event(((ordered(pos) as u64) << 32) | (kind << 30) | tri as u64)
     }
     #[inline(always)]
-    fn tri(&self) -> usize {
-        (self.code >> 2) as usize
+    fn pos_key(self) -> u32 {
+        (self.0 >> 32) as u32
     }
     #[inline(always)]
-    fn kind(&self) -> u32 {
-        self.code & 3
+    fn pos(self) -> f32 {
+        unordered(self.pos_key())
     }
-    /// Sort key: position, then end < planar < start at equal positions (the sweep relies on
-    /// this order).
     #[inline(always)]
-    fn key(&self) -> u64 {
-        let b = self.pos.to_bits();
-        let ordered = if b & 0x8000_0000 != 0 { !b } else { b | 0x8000_0000 };
-        ((ordered as u64) << 32) | self.kind() as u64
+    fn kind(self) -> u64 {
+        (self.0 >> 30) & 3
+    }
+    #[inline(always)]
+    fn tri(self) -> usize {
+        (self.0 & 0x3FFF_FFFF) as usize
     }
 }
-
-type Events = [Vec<Event>; 3];
 
 const SIDE_BOTH: u8 = 0;
 const SIDE_LEFT: u8 = 1;
@@ -65,23 +86,32 @@ struct Split {
     cost: f32,
 }
 
+type Lists = [Range<usize>; 3];
+
 struct Builder<'a> {
     tris: &'a [[Vec3; 3]],
     params: &'a KdTreeParams,
     nodes: Vec<KdNode>,
     prims: Vec<u32>,
     side: Vec<u8>,
+    /// Every node's event lists, as ranges; grows and shrinks like a stack.
+    arena: Vec<Event>,
+    /// Scratch for straddlers' new events, per axis and side.
+    fresh: [[Vec<Event>; 3]; 2],
+    straddlers: Vec<u32>,
+    right_scratch: Vec<Event>,
     max_depth: u32,
     max_depth_reached: u32,
 }
 
 pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) -> BuiltTree {
     let n = tris.len();
+    assert!(n < MAX_TRIANGLES, "kd-tree: at most 2^30 triangles");
     let max_depth = params
         .max_depth
         .unwrap_or_else(|| (8.0 + 1.3 * (n.max(1) as f32).log2()).round() as u32)
         .min(super::MAX_TREE_DEPTH);
-    let mut events: Events = [Vec::with_capacity(2 * n), Vec::with_capacity(2 * n), Vec::with_capacity(2 * n)];
+    let mut per_axis: [Vec<Event>; 3] = [Vec::with_capacity(2 * n), Vec::with_capacity(2 * n), Vec::with_capacity(2 * n)];
     let mut live = 0usize;
     for (i, t) in tris.iter().enumerate() {
         let b = Aabb::from_points(t.iter()).intersection(bounds);
@@ -89,10 +119,17 @@ pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) ->
             continue;
         }
         live += 1;
-        push_events(&mut events, i as u32, &b);
+        for (k, list) in per_axis.iter_mut().enumerate() {
+            push_events(list, i as u32, &b, k);
+        }
     }
-    for list in events.iter_mut() {
-        list.sort_unstable_by_key(Event::key);
+    let mut arena = Vec::with_capacity(per_axis.iter().map(Vec::len).sum::<usize>() * 3);
+    let mut lists: Lists = [0..0, 0..0, 0..0];
+    for (k, mut list) in per_axis.into_iter().enumerate() {
+        list.sort_unstable();
+        let start = arena.len();
+        arena.extend_from_slice(&list);
+        lists[k] = start..arena.len();
     }
     let mut b = Builder {
         tris,
@@ -100,40 +137,44 @@ pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) ->
         nodes: Vec::with_capacity(2 * n / params.max_leaf_hint.max(1) + 16),
         prims: Vec::with_capacity(2 * n),
         side: vec![SIDE_BOTH; n],
+        arena,
+        fresh: Default::default(),
+        straddlers: Vec::new(),
+        right_scratch: Vec::new(),
         max_depth,
         max_depth_reached: 0,
     };
     b.nodes.push(KdNode::PLACEHOLDER);
     b.nodes.push(KdNode::leaf(0, 0)); // padding after the root, never reached
-    b.build_node(0, events, live, *bounds, 0);
+    b.build_node(0, lists, live, *bounds, 0);
     BuiltTree { nodes: b.nodes, prims: b.prims, max_depth_reached: b.max_depth_reached }
 }
 
-fn push_events(events: &mut Events, tri: u32, b: &Aabb) {
-    for (k, list) in events.iter_mut().enumerate() {
-        if b.min[k] == b.max[k] {
-            list.push(Event::new(b.min[k], tri, PLANAR));
-        } else {
-            list.push(Event::new(b.min[k], tri, START));
-            list.push(Event::new(b.max[k], tri, END));
-        }
+#[inline]
+fn push_events(list: &mut Vec<Event>, tri: u32, b: &Aabb, k: usize) {
+    if b.min[k] == b.max[k] {
+        list.push(Event::new(b.min[k], tri, PLANAR));
+    } else {
+        list.push(Event::new(b.min[k], tri, START));
+        list.push(Event::new(b.max[k], tri, END));
     }
 }
 
 impl Builder<'_> {
-    /// Builds the subtree of `events` into the (already allocated) node `slot`.
-    fn build_node(&mut self, slot: usize, events: Events, n: usize, bounds: Aabb, depth: u32) {
+    /// Builds the subtree of `lists` into the (already allocated) node `slot`.
+    fn build_node(&mut self, slot: usize, lists: Lists, n: usize, bounds: Aabb, depth: u32) {
         self.max_depth_reached = self.max_depth_reached.max(depth);
         let leaf_cost = self.params.intersection_cost * n as f32;
-        let split = if n > 1 && depth < self.max_depth { self.find_split(&events, n, &bounds) } else { None };
+        let split = if n > 1 && depth < self.max_depth { self.find_split(&lists, n, &bounds) } else { None };
         let split = match split {
             Some(s) if s.cost < leaf_cost => s,
             _ => {
-                self.nodes[slot] = self.make_leaf(&events);
+                self.nodes[slot] = self.make_leaf(&lists);
                 return;
             }
         };
-        let (left, right, n_left, n_right) = self.split_events(events, &split, &bounds);
+        let mark = self.arena.len();
+        let (left, right, n_left, n_right) = self.split_events(&lists, &split, &bounds);
         let mut left_bounds = bounds;
         left_bounds.max[split.axis] = split.pos;
         let mut right_bounds = bounds;
@@ -149,11 +190,12 @@ impl Builder<'_> {
         self.nodes[slot] = KdNode::interior(split.axis, split.pos, children as u32);
         self.build_node(children, left, n_left, left_bounds, depth + 1);
         self.build_node(children + 1, right, n_right, right_bounds, depth + 1);
+        self.arena.truncate(mark);
     }
 
-    fn make_leaf(&mut self, events: &Events) -> KdNode {
+    fn make_leaf(&mut self, lists: &Lists) -> KdNode {
         let first = self.prims.len() as u32;
-        for e in &events[0] {
+        for e in &self.arena[lists[0].clone()] {
             if e.kind() != END {
                 self.prims.push(e.tri() as u32);
             }
@@ -163,7 +205,7 @@ impl Builder<'_> {
     }
 
     /// The SAH sweep over every axis; `None` when no axis has room for a split.
-    fn find_split(&self, events: &Events, n: usize, bounds: &Aabb) -> Option<Split> {
+    fn find_split(&self, lists: &Lists, n: usize, bounds: &Aabb) -> Option<Split> {
         let p = self.params;
         let ext = bounds.extent();
         let area = bounds.surface_area();
@@ -180,25 +222,22 @@ impl Builder<'_> {
             if !(hi > lo) {
                 continue;
             }
-            let ev = &events[k];
+            let ev = &self.arena[lists[k].clone()];
             let (mut nl, mut nr) = (0usize, n);
             let mut i = 0;
             while i < ev.len() {
-                let pos = ev[i].pos;
+                let key = ev[i].pos_key();
                 let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
-                while i < ev.len() && ev[i].pos == pos && ev[i].kind() == END {
-                    pe += 1;
-                    i += 1;
-                }
-                while i < ev.len() && ev[i].pos == pos && ev[i].kind() == PLANAR {
-                    pp += 1;
-                    i += 1;
-                }
-                while i < ev.len() && ev[i].pos == pos && ev[i].kind() == START {
-                    ps += 1;
+                while i < ev.len() && ev[i].pos_key() == key {
+                    match ev[i].kind() {
+                        END => pe += 1,
+                        PLANAR => pp += 1,
+                        _ => ps += 1,
+                    }
                     i += 1;
                 }
                 nr -= pp + pe;
+                let pos = unordered(key);
                 if pos > lo && pos < hi {
                     let pl = 2.0 * (cross + (pos - lo) * sum) * inv_area;
                     let pr = 2.0 * (cross + (hi - pos) * sum) * inv_area;
@@ -209,7 +248,7 @@ impl Builder<'_> {
                     let c_left = cost_of(nl + pp, nr);
                     let c_right = cost_of(nl, nr + pp);
                     let (cost, planar_left) = if c_left <= c_right { (c_left, true) } else { (c_right, false) };
-                    if best.as_ref().map_or(true, |b| cost < b.cost) {
+                    if best.as_ref().is_none_or(|b| cost < b.cost) {
                         best = Some(Split { axis: k, pos, planar_left, cost });
                     }
                 }
@@ -219,100 +258,140 @@ impl Builder<'_> {
         best
     }
 
-    /// Classifies the node's triangles against the split and splits the event lists in order,
-    /// re-bounding the straddlers by clipping. Returns (left, right, n_left, n_right).
-    fn split_events(&mut self, events: Events, s: &Split, bounds: &Aabb) -> (Events, Events, usize, usize) {
-        let side = &mut self.side;
-        for e in &events[s.axis] {
-            side[e.tri()] = SIDE_BOTH;
-        }
-        for e in &events[s.axis] {
-            let t = e.tri();
-            match e.kind() {
-                END if e.pos <= s.pos => side[t] = SIDE_LEFT,
-                START if e.pos >= s.pos => side[t] = SIDE_RIGHT,
-                PLANAR => {
-                    side[t] = if e.pos < s.pos || (e.pos == s.pos && s.planar_left) { SIDE_LEFT } else { SIDE_RIGHT }
-                }
-                _ => {}
+    /// Classifies the node's triangles against the split and writes the children's event
+    /// lists at the end of the arena, in order, re-bounding the straddlers by clipping.
+    /// Returns (left lists, right lists, n_left, n_right).
+    fn split_events(&mut self, lists: &Lists, s: &Split, bounds: &Aabb) -> (Lists, Lists, usize, usize) {
+        let split_key = ordered(if s.pos == 0.0 { 0.0 } else { s.pos });
+        {
+            let side = &mut self.side;
+            let ev = &self.arena[lists[s.axis].clone()];
+            for e in ev {
+                side[e.tri()] = SIDE_BOTH;
             }
-        }
-        let mut straddlers = Vec::new();
-        let (mut n_left, mut n_right) = (0usize, 0usize);
-        for e in &events[s.axis] {
-            if e.kind() != END {
-                match side[e.tri()] {
-                    SIDE_LEFT => n_left += 1,
-                    SIDE_RIGHT => n_right += 1,
-                    _ => straddlers.push(e.tri() as u32),
-                }
-            }
-        }
-        let mut left: Events = Default::default();
-        let mut right: Events = Default::default();
-        for k in 0..3 {
-            let src = &events[k];
-            let mut l = Vec::with_capacity(src.len() * (n_left + straddlers.len()) / (n_left + n_right + straddlers.len()).max(1) + 8);
-            let mut r = Vec::with_capacity(src.len() * (n_right + straddlers.len()) / (n_left + n_right + straddlers.len()).max(1) + 8);
-            for e in src {
-                match side[e.tri()] {
-                    SIDE_LEFT => l.push(*e),
-                    SIDE_RIGHT => r.push(*e),
+            for e in ev {
+                let t = e.tri();
+                let pk = e.pos_key();
+                match e.kind() {
+                    END if pk <= split_key => side[t] = SIDE_LEFT,
+                    START if pk >= split_key => side[t] = SIDE_RIGHT,
+                    PLANAR => {
+                        side[t] = if pk < split_key || (pk == split_key && s.planar_left) { SIDE_LEFT } else { SIDE_RIGHT }
+                    }
                     _ => {}
                 }
             }
-            left[k] = l;
-            right[k] = r;
         }
-        drop(events);
-        if !straddlers.is_empty() {
+        self.straddlers.clear();
+        let (mut n_left, mut n_right) = (0usize, 0usize);
+        for e in &self.arena[lists[s.axis].clone()] {
+            if e.kind() != END {
+                match self.side[e.tri()] {
+                    SIDE_LEFT => n_left += 1,
+                    SIDE_RIGHT => n_right += 1,
+                    _ => self.straddlers.push(e.tri() as u32),
+                }
+            }
+        }
+        // New events of the straddlers from their clipped parts on each side.
+        for side in self.fresh.iter_mut() {
+            for l in side.iter_mut() {
+                l.clear();
+            }
+        }
+        if !self.straddlers.is_empty() {
             let mut lb = *bounds;
             lb.max[s.axis] = s.pos;
             let mut rb = *bounds;
             rb.min[s.axis] = s.pos;
-            let mut new_left: Events = Default::default();
-            let mut new_right: Events = Default::default();
-            for &t in &straddlers {
+            for &t in &self.straddlers {
                 let tri = &self.tris[t as usize];
                 let cl = conservative_clipped_bounds(tri, &lb);
                 if !cl.is_empty() {
-                    push_events(&mut new_left, t, &cl);
+                    for k in 0..3 {
+                        push_events(&mut self.fresh[0][k], t, &cl, k);
+                    }
                     n_left += 1;
                 }
                 let cr = conservative_clipped_bounds(tri, &rb);
                 if !cr.is_empty() {
-                    push_events(&mut new_right, t, &cr);
+                    for k in 0..3 {
+                        push_events(&mut self.fresh[1][k], t, &cr, k);
+                    }
                     n_right += 1;
                 }
             }
-            for k in 0..3 {
-                new_left[k].sort_unstable_by_key(Event::key);
-                new_right[k].sort_unstable_by_key(Event::key);
-                left[k] = merge(std::mem::take(&mut left[k]), &new_left[k]);
-                right[k] = merge(std::mem::take(&mut right[k]), &new_right[k]);
+            for side in self.fresh.iter_mut() {
+                for l in side.iter_mut() {
+                    l.sort_unstable();
+                }
             }
         }
+        // Children's lists: the parent's events of their side merged with the fresh ones, both
+        // sides in one pass per axis (the right side through a scratch list, then appended).
+        let mut out: [Lists; 2] = [[0..0, 0..0, 0..0], [0..0, 0..0, 0..0]];
+        let mut right_scratch = std::mem::take(&mut self.right_scratch);
+        for k in 0..3 {
+            let src = lists[k].clone();
+            let fresh_l = std::mem::take(&mut self.fresh[0][k]);
+            let fresh_r = std::mem::take(&mut self.fresh[1][k]);
+            right_scratch.clear();
+            let start = self.arena.len();
+            let (mut jl, mut jr) = (0usize, 0usize);
+            for i in src {
+                let e = self.arena[i];
+                match self.side[e.tri()] {
+                    SIDE_LEFT => {
+                        while jl < fresh_l.len() && fresh_l[jl] < e {
+                            self.arena.push(fresh_l[jl]);
+                            jl += 1;
+                        }
+                        self.arena.push(e);
+                    }
+                    SIDE_RIGHT => {
+                        while jr < fresh_r.len() && fresh_r[jr] < e {
+                            right_scratch.push(fresh_r[jr]);
+                            jr += 1;
+                        }
+                        right_scratch.push(e);
+                    }
+                    _ => {}
+                }
+            }
+            self.arena.extend_from_slice(&fresh_l[jl..]);
+            right_scratch.extend_from_slice(&fresh_r[jr..]);
+            out[0][k] = start..self.arena.len();
+            // The right list goes after the left one of the same axis; ranges are fixed up
+            // below once every axis is written.
+            let rs = self.arena.len();
+            self.arena.extend_from_slice(&right_scratch);
+            out[1][k] = rs..self.arena.len();
+            self.fresh[0][k] = fresh_l;
+            self.fresh[1][k] = fresh_r;
+        }
+        self.right_scratch = right_scratch;
+        let [left, right] = out;
         (left, right, n_left, n_right)
     }
 }
 
-/// Merges two lists sorted by [`Event::key`].
-fn merge(a: Vec<Event>, b: &[Event]) -> Vec<Event> {
-    if b.is_empty() {
-        return a;
-    }
-    let mut out = Vec::with_capacity(a.len() + b.len());
-    let (mut i, mut j) = (0, 0);
-    while i < a.len() && j < b.len() {
-        if a[i].key() <= b[j].key() {
-            out.push(a[i]);
-            i += 1;
-        } else {
-            out.push(b[j]);
-            j += 1;
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn event_keys_order_by_position_then_kind() {
+        let a = Event::new(-1.5, 7, START);
+        let b = Event::new(-1.5, 3, END);
+        let c = Event::new(0.25, 1, PLANAR);
+        let d = Event::new(-0.0, 2, START);
+        assert!(b < a && a < d && d < c);
+        assert_eq!(a.pos(), -1.5);
+        assert_eq!(a.tri(), 7);
+        assert_eq!(a.kind(), START);
+        assert_eq!(d.pos(), 0.0);
+        for x in [-3.0e7f32, -1.0, -1e-30, 0.0, 1e-30, 2.5, 7.0e9] {
+            assert_eq!(unordered(ordered(x)), x);
         }
     }
-    out.extend_from_slice(&a[i..]);
-    out.extend_from_slice(&b[j..]);
-    out
 }

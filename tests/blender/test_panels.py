@@ -1,0 +1,106 @@
+"""The panels' draw code, run against a recording layout (background Blender draws no UI)."""
+import json
+from types import SimpleNamespace
+
+import bpy
+
+import helpers as h
+
+
+class Layout:
+    """Records every prop/operator/label/progress call; sub-layouts record into the same log."""
+
+    def __init__(self, log=None):
+        self.log = [] if log is None else log
+
+    def __getattr__(self, name):
+        if name in ("row", "column", "box", "split", "column_flow", "grid_flow"):
+            return lambda *a, **k: Layout(self.log)
+        if name in ("prop", "operator", "label", "progress", "prop_search", "separator"):
+            def record(*args, **kw):
+                self.log.append((name, args, kw))
+                return SimpleNamespace()
+            return record
+        raise AttributeError(name)
+
+    def __setattr__(self, name, value):
+        object.__setattr__(self, name, value)
+
+    def props(self):
+        return [a[1] for kind, a, k in self.log if kind == "prop"]
+
+    def texts(self):
+        return [k.get("text", "") for kind, a, k in self.log if kind in ("label", "progress")]
+
+
+def _draw(panel, context):
+    layout = Layout()
+    panel.draw(SimpleNamespace(layout=layout), context)
+    return layout
+
+
+def test_render_panel_shows_parameters_only_for_custom(mod):
+    panel = bpy.types.PHOTONBAKE_PT_render
+    assert panel.bl_context == "render"
+    s = bpy.context.scene.photonbake
+    layout = _draw(panel, bpy.context)
+    assert layout.props() == ["preset", "show_baked"]
+    assert ("operator", ("photonbake.bake_lightmaps",), {"icon": "RENDER_STILL"}) in layout.log
+    s.preset = "CUSTOM"
+    layout = _draw(panel, bpy.context)
+    assert set(mod.params.PARAM_KEYS) <= set(layout.props())
+    assert "export" not in " ".join(str(e) for e in layout.log).lower()
+
+
+def test_render_panel_shows_progress_while_baking_and_the_last_report(mod):
+    panel = bpy.types.PHOTONBAKE_PT_render
+    scene = bpy.context.scene
+    state = mod.properties.runtime(scene)
+    state.update(running=True, status="Final gather 40 %", progress=0.6)
+    try:
+        assert scene.photonbake.status == "Final gather 40 %" and abs(scene.photonbake.progress - 0.6) < 1e-6
+        layout = _draw(panel, bpy.context)
+        kinds = [e[0] for e in layout.log]
+        assert "progress" in kinds and "operator" not in kinds
+        assert "Final gather 40 %" in layout.texts() and "Press Esc to cancel" in layout.texts()
+    finally:
+        state.update(running=False, status="", progress=0.0)
+    scene.photonbake.last_report = json.dumps({"seconds": 12.5, "objects": 3, "preset": "PRODUCTION",
+                                               "warnings": ["material 'x': something"]})
+    layout = _draw(panel, bpy.context)
+    assert "Last bake: 3 objects in 12.5 s (Production)" in layout.texts()
+    assert "material 'x': something" in layout.texts()
+
+
+def test_status_and_progress_are_not_stored_in_the_file(mod, tmp_path):
+    scene = bpy.context.scene
+    scene.photonbake.status = "Tracing photons 10 %"
+    scene.photonbake.progress = 0.1
+    assert "status" not in scene.photonbake.keys() and "progress" not in scene.photonbake.keys()
+    scene.photonbake.status = ""
+    scene.photonbake.progress = 0.0
+
+
+def test_object_panel(mod):
+    panel = bpy.types.PHOTONBAKE_PT_object
+    assert panel.bl_context == "object"
+    ob = h.plane("P", lightmap=False)
+    bpy.context.view_layer.objects.active = ob
+    with bpy.context.temp_override(object=ob):
+        assert panel.poll(bpy.context)
+        layout = _draw(panel, bpy.context)
+    assert layout.props() == ["resolution", "lightmap", "caustic_map"]
+    assert [e[1][1] for e in layout.log if e[0] == "prop_search"] == ["uv_layer"]
+    assert any("the bake unwraps the mesh" in t for t in layout.texts())
+    lamp = h.light("POINT", "L")
+    with bpy.context.temp_override(object=lamp):
+        assert not panel.poll(bpy.context)
+
+
+def test_object_properties_defaults(mod):
+    ob = h.plane("P")
+    s = ob.photonbake
+    assert (s.enabled, s.resolution, s.uv_layer, s.lightmap, s.caustic_map) == (True, 128, "Lightmap", None, None)
+    rna = s.bl_rna.properties["resolution"]
+    assert (rna.hard_min, rna.hard_max) == (1, 16384)
+    assert s.bl_rna.properties["lightmap"].fixed_type.identifier == "Image"

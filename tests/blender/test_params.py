@@ -1,0 +1,106 @@
+"""Presets and parameters: names and defaults from the engine, presets copied into the
+properties, CUSTOM values reaching the engine."""
+import bpy
+import photonbake
+import pytest
+
+import helpers as h
+
+BRIEF_KEYS = ["photons", "max_dist", "num_nearest", "caustic_photons", "caustic_max_dist", "caustic_num_nearest",
+              "max_cache_error", "gather_rays", "gather_eps", "max_gather_rays", "max_depth", "supersampling",
+              "direct_samples", "irradiance_cache", "in_front_test", "cache_gradients", "sample_emitters",
+              "leak_guard", "dilation", "seed"]
+
+
+def test_every_engine_parameter_has_a_property(mod):
+    keys = set(photonbake.preset_settings("production"))
+    assert set(mod.params.PARAM_KEYS) == keys
+    assert set(BRIEF_KEYS) <= keys
+    s = bpy.context.scene.photonbake
+    for k in keys:
+        assert hasattr(s, k), k
+
+
+def test_defaults_are_the_production_preset(mod):
+    s = bpy.context.scene.photonbake
+    assert s.preset == "PRODUCTION"
+    engine = photonbake.preset_settings("production")
+    for k in mod.params.PARAM_KEYS:
+        value = getattr(s, k)
+        want = engine[k]
+        if k in ("max_dist", "caustic_max_dist"):
+            assert value == (0.0 if want is None else pytest.approx(want)), k
+        elif k == "indirect":
+            assert value == want.upper()
+        elif isinstance(want, float):
+            assert value == pytest.approx(want, rel=1e-6), k
+        else:
+            assert value == want, k
+
+
+def test_choosing_a_preset_copies_its_values(mod):
+    s = bpy.context.scene.photonbake
+    for preset in ("DRAFT", "PREVIEW", "ULTRA", "PRODUCTION"):
+        s.preset = preset
+        engine = photonbake.preset_settings(preset.lower())
+        assert s.photons == engine["photons"]
+        assert s.direct_samples == engine["direct_samples"]
+        assert s.indirect == engine["indirect"].upper()
+        assert s.max_cache_error == pytest.approx(engine["max_cache_error"])
+    s.preset = "DRAFT"
+    s.preset = "CUSTOM"  # keeps what it had: the draft values, now editable
+    assert s.photons == photonbake.preset_settings("draft")["photons"]
+
+
+def test_named_presets_bake_as_the_engine_defines_them(mod):
+    args = mod.params.bake_arguments("PREVIEW", {k: 0 for k in mod.params.PARAM_KEYS})
+    assert args == ("preview", {})
+
+
+def test_custom_values_reach_the_engine(mod):
+    h.small_scene()
+    s = bpy.context.scene.photonbake
+    s.preset = "DRAFT"
+    s.preset = "CUSTOM"
+    s.photons = 12345
+    s.caustic_photons = 0
+    s.max_dist = 0.25
+    s.direct_samples = 3
+    s.seed = 7
+    s.gather_rays = 5000
+    s.max_gather_rays = 6000  # both above production's 3200: order of the overrides matters
+    s.leak_guard = False
+    for o in bpy.data.objects:
+        if o.type == "MESH":
+            o.photonbake.resolution = 16
+    info = mod.operators.bake_scene(bpy.context)
+    got = info.report["settings"]
+    assert (got["photons"], got["caustic_photons"], got["direct_samples"], got["seed"]) == (12345, 0, 3, 7)
+    assert got["max_dist"] == pytest.approx(0.25)
+    assert (got["gather_rays"], got["max_gather_rays"], got["leak_guard"]) == (5000, 6000, False)
+    assert got["indirect"] == "photon_density"
+    assert info.report["photons"]["global_stored"] <= 12345 * 1.1
+
+
+def test_override_order_keeps_every_step_valid(mod):
+    base = photonbake.preset_settings("production")
+    values = mod.params.preset_values("PRODUCTION")
+    values.update(gather_rays=100, max_gather_rays=150)  # both below production's gather_rays
+    preset, overrides = mod.params.bake_arguments("CUSTOM", values)
+    keys = list(overrides)
+    assert keys.index("gather_rays") < keys.index("max_gather_rays")
+    values.update(gather_rays=5000, max_gather_rays=8000)
+    _, overrides = mod.params.bake_arguments("CUSTOM", values)
+    keys = list(overrides)
+    assert keys.index("max_gather_rays") < keys.index("gather_rays")
+    assert overrides["max_dist"] == "auto"  # 0 = auto
+    assert base["max_dist"] is None
+
+
+def test_parse_set(mod):
+    assert mod.params.parse_set(["photons=10", " seed = 3 "]) == {"photons": "10", "seed": "3"}
+    for bad in ("photons", "=3"):
+        with pytest.raises(ValueError, match="key=value"):
+            mod.params.parse_set([bad])
+    with pytest.raises(ValueError, match="unknown preset"):
+        mod.params.bake_arguments("FAST", {})

@@ -1,0 +1,93 @@
+"""Meshes without the lightmap UV layer: the engine unwraps them with xatlas and the add-on
+writes the result back as the layer, only after a successful bake."""
+import bmesh
+import bpy
+import numpy as np
+import pytest
+
+import helpers as h
+
+RES = 128
+
+
+def _monkey(triangulate):
+    bpy.ops.mesh.primitive_monkey_add(size=1.0, location=(0, 0, 0.8))
+    ob = bpy.context.active_object
+    ob.name = "Suzanne"
+    if triangulate:
+        bm = bmesh.new()
+        bm.from_mesh(ob.data)
+        bmesh.ops.triangulate(bm, faces=bm.faces[:])
+        bm.to_mesh(ob.data)
+        bm.free()
+    for poly in ob.data.polygons:
+        poly.use_smooth = True
+    ob.data.materials.append(h.principled("skin", (0.8, 0.6, 0.5)))
+    return ob
+
+
+def test_missing_layer_is_unwrapped_and_written_back_without_overlaps(mod):
+    """A triangulated, smooth Suzanne (xatlas sees one connected surface) and a cube of planar
+    quads lose their Lightmap layer; the bake writes xatlas' layout back exactly."""
+    floor, cube, lamp = h.small_scene()
+    monkey = _monkey(triangulate=True)
+    cube.data.uv_layers.remove(cube.data.uv_layers["Lightmap"])
+    assert "Lightmap" not in monkey.data.uv_layers and "Lightmap" not in cube.data.uv_layers
+    render_before = {o.name: [l.name for l in o.data.uv_layers if l.active_render] for o in (monkey, cube)}
+    info = h.fast_bake(mod.operators, resolution=RES)
+    for ob in (monkey, cube):
+        layer = ob.data.uv_layers.get("Lightmap")
+        assert layer is not None, ob.name
+        # The new layer neither becomes the render UV map nor the active one.
+        assert [l.name for l in ob.data.uv_layers if l.active_render] == render_before[ob.name]
+        assert ob.data.uv_layers.active.name == "UVMap"
+        tris = h.uv_triangles(ob, "Lightmap")
+        assert tris.min() >= 0.0 and tris.max() <= 1.0
+        twice = h.texels_covered_twice(tris, RES)
+        print(f"{ob.name}: {len(tris)} triangles, {twice} texel centres covered twice at {RES}x{RES}")
+        assert twice == 0
+        assert ob.photonbake.lightmap is not None
+        assert any(f"mesh '{ob.name}': no lightmap UVs; unwrapped with xatlas" in w for w in info.warnings)
+    assert not any("face corner" in w for w in info.warnings), info.warnings
+
+
+def test_polygons_the_unwrap_cuts_are_reported(mod):
+    """xatlas charts triangles: it may cut a non-planar quad along its diagonal, which a
+    face-corner UV layer cannot hold. The layer is still written (first triangle wins) and the
+    warning says how many corners and what to do."""
+    h.small_scene()
+    monkey = _monkey(triangulate=False)
+    info = h.fast_bake(mod.operators, resolution=RES)
+    assert monkey.data.uv_layers.get("Lightmap") is not None
+    cut = [w for w in info.warnings if w.startswith("object 'Suzanne': the unwrap cut")]
+    assert len(cut) == 1 and "triangulate the mesh" in cut[0], info.warnings
+
+
+def test_written_layer_is_the_one_the_engine_baked_with(mod):
+    """Baking again with the written layer gives the same lightmap: the layer is exact."""
+    floor, cube, lamp = h.small_scene()
+    cube.data.uv_layers.remove(cube.data.uv_layers["Lightmap"])
+    first = h.fast_bake(mod.operators, resolution=32)
+    a = bpy.data.objects["Cube"].photonbake.lightmap
+    px1 = np.array(a.pixels[:]).reshape(32, 32, 4)
+    second = h.fast_bake(mod.operators, resolution=32)
+    assert not any("mesh 'Cube': no lightmap UVs" in w for w in second.warnings)
+    assert any("mesh 'Cube': no lightmap UVs" in w for w in first.warnings)
+    px2 = np.array(a.pixels[:]).reshape(32, 32, 4)
+    covered1, covered2 = px1[:, :, 0] > 0, px2[:, :, 0] > 0
+    assert (covered1 == covered2).mean() > 0.99
+    assert np.abs(px1 - px2)[covered1 & covered2].mean() < 1e-6 + 0.05 * px1[covered1].mean()
+
+
+def test_corner_uvs_keep_the_first_value_and_count_conflicts(mod):
+    c = mod.convert
+    tri = np.array([[0, 1, 2], [0, 2, 3]])
+    uvs = np.array([[[0, 0], [1, 0], [1, 1]], [[0, 0], [1, 1], [0, 1]]], np.float32)
+    layer, conflicts = c.corner_uvs(tri, uvs, 4)
+    assert conflicts == 0
+    assert layer.tolist() == [[0, 0], [1, 0], [1, 1], [0, 1]]
+    uvs[1, 1] = (0.9, 0.9)  # the second triangle disagrees at corner 2
+    layer, conflicts = c.corner_uvs(tri, uvs, 4)
+    assert conflicts == 1 and layer[2].tolist() == [1, 1]
+    with pytest.raises(ValueError):
+        c.corner_uvs(tri, uvs[:1], 4)
