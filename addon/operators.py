@@ -194,7 +194,7 @@ class PHOTONBAKE_OT_bake_lightmaps(bpy.types.Operator):
     """Bake lightmaps and caustic maps of every visible mesh with photon mapping"""
     bl_idname = "photonbake.bake_lightmaps"
     bl_label = "Bake Photon Lightmaps"
-    bl_options = {"REGISTER"}
+    bl_options = {"REGISTER", "UNDO"}
 
     job = None
     thread = None

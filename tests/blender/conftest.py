@@ -47,6 +47,15 @@ def _install():
 
 def pytest_configure(config):
     _install()
+    # Without __init__.py files every conftest.py is imported as the module `conftest`, the last
+    # one winning; tests/conftest.py's tests import it by that name, so give it back to them.
+    # (These tests import what they share from blender_helpers, never from conftest.)
+    here = os.path.abspath(__file__)
+    for plugin in config.pluginmanager.get_plugins():
+        path = getattr(plugin, "__file__", None)
+        if path and os.path.basename(path) == "conftest.py" and os.path.abspath(path) != here \
+                and os.path.dirname(os.path.abspath(path)) == os.path.dirname(os.path.dirname(here)):
+            sys.modules["conftest"] = plugin
 
 
 @pytest.fixture(scope="session")

@@ -8,8 +8,8 @@ import sys
 import bpy
 import pytest
 
-import helpers as h
-from conftest import SCRIPTS
+import blender_helpers as h
+from blender_helpers import SCRIPTS
 
 SCRIPT = os.path.join(SCRIPTS, "blender_bake.py")
 

@@ -9,7 +9,7 @@ import bpy
 import photonbake
 import pytest
 
-import helpers as h
+import blender_helpers as h
 
 
 def _scene_with_everything_a_bake_would_touch(mod):

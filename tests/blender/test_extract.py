@@ -6,7 +6,7 @@ import bpy
 import numpy as np
 import pytest
 
-import helpers as h
+import blender_helpers as h
 
 
 def _extract(mod, **kw):

@@ -6,7 +6,7 @@ from types import SimpleNamespace
 import bpy
 import pytest
 
-import helpers as h
+import blender_helpers as h
 
 
 class WindowManager:

@@ -4,7 +4,7 @@ from types import SimpleNamespace
 
 import bpy
 
-import helpers as h
+import blender_helpers as h
 
 
 class Layout:

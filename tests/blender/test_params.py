@@ -4,7 +4,7 @@ import bpy
 import photonbake
 import pytest
 
-import helpers as h
+import blender_helpers as h
 
 BRIEF_KEYS = ["photons", "max_dist", "num_nearest", "caustic_photons", "caustic_max_dist", "caustic_num_nearest",
               "max_cache_error", "gather_rays", "gather_eps", "max_gather_rays", "max_depth", "supersampling",

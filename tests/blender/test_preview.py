@@ -3,7 +3,7 @@ exactly off."""
 import bpy
 import pytest
 
-import helpers as h
+import blender_helpers as h
 
 
 def _scene(mod):

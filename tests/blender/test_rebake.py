@@ -7,7 +7,7 @@ import numpy as np
 import photonbake
 import pytest
 
-import helpers as h
+import blender_helpers as h
 
 
 def _pixels(img):

@@ -15,7 +15,7 @@ import time
 import bpy
 import pytest
 
-from conftest import SCRIPTS
+from blender_helpers import SCRIPTS
 
 TARGET = 0.03
 

@@ -2,6 +2,9 @@
 //!
 //! Without arguments it bakes the bundled Cornell box into `./out`.
 
+mod plot;
+mod trade;
+
 use clap::{Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
 use photonbake::progress::{Progress, ProgressSink};
@@ -49,6 +52,13 @@ struct BakeArgs {
     /// What the exported materials carry: lightmap (MOZ_lightmap) or unlit (albedo × lightmap).
     #[arg(long, default_value = "lightmap", value_parser = ["lightmap", "unlit"])]
     gltf_mode: String,
+    /// Pick the cheapest settings the trade data says reach this relative error (e.g. 0.03);
+    /// --set overrides still apply on top.
+    #[arg(long, value_name = "E")]
+    target_error: Option<f64>,
+    /// Trade data for --target-error (a trade.csv); default: the built-in cornell_mesh table.
+    #[arg(long, value_name = "trade.csv")]
+    trade_data: Option<PathBuf>,
 }
 
 #[derive(Subcommand)]
@@ -60,7 +70,37 @@ enum Command {
         #[command(flatten)]
         args: BakeArgs,
     },
+    /// Measure the speed/accuracy trade against a Cycles reference (CSV, Markdown, PNG plot).
+    Trade {
+        /// The scene file (.glb).
+        scene: PathBuf,
+        /// Folder of Cycles reference bakes (<object>.npy and meta.json).
+        #[arg(long)]
+        reference: PathBuf,
+        /// Output folder for trade.csv, trade.md and trade.png.
+        #[arg(long, default_value = "trade")]
+        out: PathBuf,
+        /// Lightmap resolution of every object (the references' is 128).
+        #[arg(long, default_value_t = 128)]
+        resolution: u32,
+        /// A handful of rows only (a smoke test).
+        #[arg(long)]
+        quick: bool,
+        /// Also bake Cycles through bpy (make_scenes.py reference) from this .blend, for the
+        /// curve to beat.
+        #[arg(long)]
+        cycles_blend: Option<PathBuf>,
+        /// Cycles sample counts to time.
+        #[arg(long, value_delimiter = ',', default_value = "16,64,256")]
+        cycles_samples: Vec<u32>,
+        /// Worker threads.
+        #[arg(long)]
+        threads: Option<usize>,
+    },
 }
+
+/// The trade table of `cornell_mesh` measured for the README, used by --target-error.
+const BUILTIN_TRADE: &str = include_str!("trade_cornell_mesh.csv");
 
 /// One progress bar per phase, with an ETA.
 struct Bars {
@@ -94,8 +134,33 @@ impl ProgressSink for Bars {
     }
 }
 
-fn settings_from(args: &BakeArgs) -> Result<BakeSettings, Error> {
-    let mut s = BakeSettings::preset(&args.preset)?;
+fn settings_from(args: &BakeArgs, quiet: bool) -> Result<BakeSettings, Error> {
+    let mut s = match args.target_error {
+        Some(e) => {
+            if !(e > 0.0 && e.is_finite()) {
+                return Err(Error::Settings(format!("--target-error must be > 0, got {e}")));
+            }
+            let (rows, source) = match &args.trade_data {
+                Some(p) => (trade::read_csv(p)?, p.display().to_string()),
+                None => (trade::parse_csv(BUILTIN_TRADE).map_err(Error::Settings)?, "the built-in cornell_mesh trade table".to_string()),
+            };
+            let (row, met) = trade::pick(&rows, e).ok_or_else(|| Error::Settings("--target-error: the trade data has no rows".into()))?;
+            if !quiet {
+                let how = if met { "the cheapest measured" } else { "no measured setting reaches that; the most accurate" };
+                println!(
+                    "target error {:.2} %: {how} is '{} = {}' ({}), {:.2} % in {:.1} s in {source}",
+                    100.0 * e,
+                    row.sweep,
+                    row.label,
+                    row.settings,
+                    100.0 * row.net,
+                    row.seconds
+                );
+            }
+            trade::settings_of(&row.settings)?
+        }
+        None => BakeSettings::preset(&args.preset)?,
+    };
     for pair in &args.set {
         s.set_pair(pair)?;
     }
@@ -106,7 +171,7 @@ fn settings_from(args: &BakeArgs) -> Result<BakeSettings, Error> {
 }
 
 fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quiet: bool) -> Result<(), Error> {
-    let settings = settings_from(args)?;
+    let settings = settings_from(args, quiet)?;
     let (mut scene, import) = match scene_bytes {
         Some(b) => gltf_import::load_bytes(b, None, &scene_path.display().to_string())?,
         None => gltf_import::load(scene_path)?,
@@ -191,10 +256,30 @@ fn main() {
                 seed: None,
                 gltf: Some("out/scene.glb".into()),
                 gltf_mode: "lightmap".into(),
+                target_error: None,
+                trade_data: None,
             };
             run_bake(Some(BUNDLED_SCENE), Path::new("scenes/cornell_box.glb (bundled)"), &args, cli.quiet)
         }
         Some(Command::Bake { scene, args }) => run_bake(None, scene, args, cli.quiet),
+        Some(Command::Trade { scene, reference, out, resolution, quick, cycles_blend, cycles_samples, threads }) => {
+            let a = trade::TradeArgs {
+                scene: scene.clone(),
+                reference: reference.clone(),
+                out: out.clone(),
+                resolution: *resolution,
+                quick: *quick,
+                cycles_blend: cycles_blend.clone(),
+                cycles_samples: cycles_samples.clone(),
+                quiet: cli.quiet,
+            };
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().map_err(|e| Error::Settings(e.to_string()));
+            pool.and_then(|p| p.install(|| trade::run(&a))).map(|rows| {
+                if !cli.quiet {
+                    println!("{} rows -> {}/trade.csv, trade.md, trade.png", rows.len(), a.out.display());
+                }
+            })
+        }
     });
     match outcome {
         Ok(Ok(())) => {}

@@ -29,3 +29,4 @@ pub mod gather;
 pub use bake::{bake, BakeOutput, ObjectMaps, Report};
 pub use settings::BakeSettings;
 pub mod output;
+pub mod compare;

@@ -10,8 +10,12 @@ use crate::photon::PhotonMap;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// Precompute at one stored photon in this many.
+/// Precompute at one stored photon in this many (Christensen's choice)...
 pub const PRECOMPUTE_EVERY: usize = 4;
+/// ...within a budget of photons visited by all the estimates together: with many nearest
+/// photons per estimate (the thesis used 5000) each estimate is smooth and wide, so fewer of
+/// them are needed.
+pub const PRECOMPUTE_BUDGET: usize = 40_000_000;
 /// A precomputed point serves a hit only if their normals agree this well (cos 37°).
 pub const NORMAL_AGREEMENT: f32 = 0.8;
 
@@ -50,13 +54,15 @@ pub struct IrradianceMap {
 }
 
 impl IrradianceMap {
-    /// Precomputes irradiance at every [`PRECOMPUTE_EVERY`]-th traced photon, with `k` photons
-    /// per estimate within `max_dist`.
+    /// Precomputes irradiance at every [`PRECOMPUTE_EVERY`]-th traced photon (fewer when `k` is
+    /// large, see [`PRECOMPUTE_BUDGET`]), with `k` photons per estimate within `max_dist`.
     pub fn build(global: &PhotonMap, traced: &[TracedPhoton], k: usize, max_dist: f32) -> IrradianceMap {
         let est = Estimate { k, max_dist, kinds: KindMask::ALL, cone_filter: false };
+        let points_wanted = (traced.len() / PRECOMPUTE_EVERY).min((PRECOMPUTE_BUDGET / k.max(1)).max(5000)).max(1);
+        let stride = traced.len().div_ceil(points_wanted).max(PRECOMPUTE_EVERY);
         let points: Vec<IrradiancePoint> = traced
             .par_iter()
-            .step_by(PRECOMPUTE_EVERY)
+            .step_by(stride)
             .map_init(NearestHeap::new, |heap, ph| {
                 let n = ph.normal();
                 let e = irradiance(global, ph.pos, n, &est, heap);

@@ -55,6 +55,7 @@ impl Event {
         (self.0 >> 32) as u32
     }
     #[inline(always)]
+    #[cfg(test)]
     fn pos(self) -> f32 {
         unordered(self.pos_key())
     }

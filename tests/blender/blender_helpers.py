@@ -1,8 +1,12 @@
 """Scene builders and snapshots for the add-on tests (bpy data API, no operators)."""
 import math
+import os
 
 import bpy
 import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.dirname(os.path.abspath(__file__))))
+SCRIPTS = os.path.join(ROOT, "scripts")
 
 
 def principled(name, color=(0.8, 0.8, 0.8), **inputs):
