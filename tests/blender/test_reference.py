@@ -72,6 +72,4 @@ def test_outdoor_production_through_blender_bake_matches_cycles(reference, tmp_p
     assert "using the installed extension" in r.stdout
     assert sorted(os.listdir(out)) == ["Block.lightmap.exr", "Ground.lightmap.exr", "report.json"]
     net = _score(reference, "outdoor", str(out))
-    if net > TARGET:
-        pytest.xfail(f"outdoor net={net:.4f} > {TARGET}: the engine lights Block's bottom face, which lies on the "
-                     "ground plane (z = 0), with the sky where Cycles has 0; reported to the engine owner")
+    assert net <= TARGET

@@ -216,7 +216,13 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
     let direct = for_items(texels.len(), progress, "direct", |i| {
         let (first, count) = texels[i];
         let mut rng = Rng::for_item(settings.seed, DOMAIN_DIRECT, i as u64);
-        direct_irradiance(&rs, &lights, &layout.samples[first..first + count], settings.direct_samples, scope, &mut rng)
+        let points = &layout.samples[first..first + count];
+        let open: Vec<_> = points.iter().filter(|s| !s.sealed).copied().collect();
+        if open.is_empty() {
+            return Vec3::ZERO;
+        }
+        // Sealed points are dark: the texel's mean counts them as zero.
+        direct_irradiance(&rs, &lights, &open, settings.direct_samples, scope, &mut rng) * (open.len() as f32 / points.len() as f32)
     })?;
     timer.lap(&mut report, "direct");
 
@@ -224,7 +230,7 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
     let indirect: Vec<Vec3> = match settings.indirect {
         IndirectMethod::PhotonDensity => {
             let est = Estimate { k: settings.num_nearest, max_dist, kinds: KindMask::INDIRECT, cone_filter: false };
-            for_samples_heap(&layout, progress, "indirect", |s, heap| irradiance(&maps.global, s.p, s.ns, &est, heap))?
+            for_samples_heap(&layout, progress, "indirect", |s, heap| if s.sealed { Vec3::ZERO } else { irradiance(&maps.global, s.p, s.ns, &est, heap) })?
         }
         IndirectMethod::FinalGather => {
             let irr = IrradianceMap::build(&maps.global, &maps.global_traced, settings.num_nearest, max_dist);
@@ -258,7 +264,7 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
     let caustic: Option<Vec<Vec3>> = match &maps.caustic {
         Some(cmap) if !cmap.is_empty() => {
             let est = Estimate { k: settings.caustic_num_nearest, max_dist: caustic_max_dist, kinds: KindMask::CAUSTIC, cone_filter: true };
-            Some(for_samples_heap(&layout, progress, "caustics", |s, heap| irradiance(cmap, s.p, s.ns, &est, heap))?)
+            Some(for_samples_heap(&layout, progress, "caustics", |s, heap| if s.sealed { Vec3::ZERO } else { irradiance(cmap, s.p, s.ns, &est, heap) })?)
         }
         _ => None,
     };

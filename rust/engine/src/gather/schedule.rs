@@ -75,7 +75,7 @@ fn cover(
 ) {
     for chunk in points.chunks(BATCH) {
         let needed: Vec<&(u64, SamplePoint)> =
-            chunk.par_iter().filter(|(_, s)| lookup(ctx, cache, s).is_none()).collect();
+            chunk.par_iter().filter(|(_, s)| !s.sealed && lookup(ctx, cache, s).is_none()).collect();
         let made: Vec<(Record, u32, f32)> = needed
             .par_iter()
             .map_init(NearestHeap::new, |heap, (key, s)| {
@@ -158,11 +158,11 @@ pub fn indirect_cached(
             .par_iter()
             .flat_map_iter(|t| {
                 let centre = &layout.samples[(t.first + t.count / 2) as usize];
-                let fallback = lookup(ctx, &cache, centre).unwrap_or(Vec3::ZERO);
+                let fallback = if centre.sealed { Vec3::ZERO } else { lookup(ctx, &cache, centre).unwrap_or(Vec3::ZERO) };
                 let cache = &cache;
                 layout.samples[t.first as usize..(t.first + t.count) as usize]
                     .iter()
-                    .map(move |s| lookup(ctx, cache, s).unwrap_or(fallback))
+                    .map(move |s| if s.sealed { Vec3::ZERO } else { lookup(ctx, cache, s).unwrap_or(fallback) })
             })
             .collect();
         out.extend(part);
@@ -190,7 +190,11 @@ pub fn indirect_every_texel(
             .map_init(NearestHeap::new, |heap, (i, (first, count))| {
                 let key = (ci * BATCH + i) as u64;
                 let mut rng = Rng::for_item(seed, DOMAIN_GATHER, key);
-                let g = gather(ctx, &layout.samples[first + count / 2], params, &mut rng, heap);
+                let s = &layout.samples[first + count / 2];
+                if s.sealed {
+                    return (Vec3::ZERO, 0);
+                }
+                let g = gather(ctx, s, params, &mut rng, heap);
                 (g.e, g.rays)
             })
             .collect();

@@ -22,6 +22,9 @@ pub struct SamplePoint {
     pub texel_world: f32,
     /// Material texture coordinates here (for the base colour).
     pub uv: Vec2,
+    /// Another object's surface lies on this point face to face (a block resting on the
+    /// ground, the floor under it): no light reaches it.
+    pub sealed: bool,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -215,7 +218,24 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
         }
         layout.objects.push(ObjectLayout { object: o as u32, name: mesh.name.clone(), resolution: mesh.resolution, texels });
     }
+    mark_sealed(rs, &mut layout.samples);
     layout
+}
+
+/// Finds sample points sealed by contact: a short probe from just in front of the point back
+/// through it finds a surface of another object at the same place facing the other way. Rays
+/// leaving such a point would start behind that surface (the self-intersection offset carries
+/// them past it) and see whatever lies beyond: the sky under a block standing on the ground.
+fn mark_sealed(rs: &RenderScene, samples: &mut [SamplePoint]) {
+    use rayon::prelude::*;
+    samples.par_iter_mut().for_each(|s| {
+        let mesh = rs.tris[s.prim as usize].mesh;
+        let reach = s.offset * 3.0;
+        let ray = crate::geometry::Ray::segment(s.p + s.ng * (2.0 * s.offset), -s.ng, 2.0 * reach);
+        if let Some(h) = rs.tree.intersect_filtered(&ray, |p| rs.tris[p as usize].mesh != mesh) {
+            s.sealed = rs.tris[h.prim as usize].ng.dot(s.ng) < -0.99;
+        }
+    });
 }
 
 fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SamplePoint {
@@ -229,7 +249,7 @@ fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SampleP
     let uv_area = 0.5 * (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs();
     let texel_world = if uv_area > 0.0 { (a.area / uv_area).sqrt() } else { 0.0 };
     let tex_uv = a.uv[0] * b.x + a.uv[1] * b.y + a.uv[2] * b.z;
-    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world, uv: tex_uv }
+    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world, uv: tex_uv, sealed: false }
 }
 
 #[cfg(test)]

@@ -134,8 +134,23 @@ impl KdTree {
         .is_some()
     }
 
+    /// The closest hit on a triangle that `keep(prim)` accepts.
+    pub fn intersect_filtered(&self, ray: &Ray, keep: impl Fn(u32) -> bool) -> Option<RayHit> {
+        let pre = RayPrecomp::new(ray.dir);
+        match pre.kz {
+            0 => self.walk_filtered::<false, 0>(ray, &pre, &keep),
+            1 => self.walk_filtered::<false, 1>(ray, &pre, &keep),
+            _ => self.walk_filtered::<false, 2>(ray, &pre, &keep),
+        }
+    }
+
     #[inline(always)]
     fn walk<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp) -> Option<RayHit> {
+        self.walk_filtered::<ANY, KZ>(ray, pre, &|_| true)
+    }
+
+    #[inline(always)]
+    fn walk_filtered<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp, keep: &impl Fn(u32) -> bool) -> Option<RayHit> {
         let mut w = Walk::start(self, ray)?;
         let mut stack: Stack = [MaybeUninit::uninit(); STACK];
         let mut best: Option<RayHit> = None;
@@ -149,6 +164,9 @@ impl KdTree {
             let (first, count) = (node.first_prim() as usize, node.prim_count() as usize);
             for (tri, &p) in self.leaf_tris[first..first + count].iter().zip(&self.prims[first..first + count]) {
                 if let Some(h) = intersect_triangle_kz::<KZ>(ray.origin, pre, w.best_t, tri[0], tri[1], tri[2]) {
+                    if !keep(p) {
+                        continue;
+                    }
                     w.best_t = h.t;
                     best = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: p });
                     if ANY {
