@@ -34,9 +34,6 @@ pub struct ObjectMaps {
     pub caustics: Option<Vec<Vec3>>,
     /// Texels with at least one sample point.
     pub texels: usize,
-    /// Base colour (texture included) at each texel's centre, row-major like the maps; what
-    /// an unlit export multiplies the lightmap by.
-    pub albedo: Vec<Vec3>,
     /// Lightmap UVs xatlas made for this object (it had none), per triangle corner, image
     /// convention; the scene's mesh was re-indexed to match.
     pub generated_uvs: Option<Vec<[glam::Vec2; 3]>>,
@@ -276,7 +273,6 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
     for obj in &layout.objects {
         let n = obj.resolution as usize;
         let mut light = vec![Vec3::ZERO; n * n];
-        let mut albedo = vec![Vec3::ZERO; n * n];
         let mut filled = vec![false; n * n];
         let mut caus = caustic.as_ref().map(|_| vec![Vec3::ZERO; n * n]);
         for t in &obj.texels {
@@ -286,16 +282,12 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
             let sum: Vec3 = range.clone().map(|j| indirect[j]).sum();
             light[i] = (direct[texel_index] + sum / k) / PI;
             texel_index += 1;
-            let centre = &layout.samples[(t.first + t.count / 2) as usize];
-            albedo[i] = rs.materials[rs.tris[centre.prim as usize].material as usize].color(&rs.textures, centre.uv);
             if let (Some(c), Some(cs)) = (caus.as_mut(), caustic.as_ref()) {
                 c[i] = range.map(|j| cs[j]).sum::<Vec3>() / (k * PI);
             }
             filled[i] = true;
         }
         let mut cfilled = filled.clone();
-        let mut afilled = filled.clone();
-        dilate(&mut albedo, &mut afilled, n, settings.dilation);
         dilate(&mut light, &mut filled, n, settings.dilation);
         if let Some(c) = caus.as_mut() {
             dilate(c, &mut cfilled, n, settings.dilation);
@@ -314,7 +306,6 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
             lightmap: light,
             caustics: caus,
             texels: obj.texels.len(),
-            albedo,
             generated_uvs,
         });
     }

@@ -367,6 +367,63 @@ fn read_exr<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'p
     PyArray::from_vec(py, flat).reshape([h, w, 3])
 }
 
+/// Adds lightmaps to an exported glTF (e.g. Blender's own export) the way the CLI's
+/// `--gltf` does: per node named in `lightmaps` (`name → (H, W, 3)` lightmap + caustics, row 0
+/// at the top), a texture through `MOZ_lightmap` (mode "lightmap") or an unlit base colour of
+/// albedo × lightmap (mode "unlit"), materials and meshes duplicated where shared. `texcoords`
+/// gives, per node, which TEXCOORD_n holds its lightmap UVs (default 1). Writes `output` as
+/// .glb (through a temporary file) and returns the report (per texture: intensity and the
+/// 8-bit quantisation error).
+#[pyfunction]
+#[pyo3(signature = (input, output, lightmaps, mode="lightmap", texcoords=None))]
+fn gltf_add_lightmaps(
+    py: Python<'_>,
+    input: std::path::PathBuf,
+    output: std::path::PathBuf,
+    lightmaps: &Bound<'_, PyDict>,
+    mode: &str,
+    texcoords: Option<&Bound<'_, PyDict>>,
+) -> PyResult<Py<PyAny>> {
+    use photonbake::output::gltf_export::{attach, GltfMode, NodeLightmap};
+    let mode = GltfMode::parse(mode).ok_or_else(|| PyValueError::new_err(format!("mode must be 'lightmap' or 'unlit', got '{mode}'")))?;
+    let bytes = std::fs::read(&input).map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("{}: {e}", input.display())))?;
+    // Node names → indices, from the file's JSON.
+    let (doc, _) = photonbake::output::gltf_export::parse_json(&bytes, &input.display().to_string()).map_err(to_py)?;
+    let mut items = Vec::new();
+    for (k, v) in lightmaps.iter() {
+        let name: String = k.extract()?;
+        let owner = format!("lightmap '{name}'");
+        let node = doc["nodes"].as_array().and_then(|nodes| nodes.iter().position(|n| n.get("name").and_then(|x| x.as_str()) == Some(name.as_str()) && n.get("mesh").is_some()));
+        let Some(node) = node else {
+            return Err(PyValueError::new_err(format!("{}: no node named '{name}' with a mesh", input.display())));
+        };
+        let shape: Vec<usize> = v.getattr("shape").and_then(|s| s.extract()).map_err(|_| PyValueError::new_err(format!("{owner}: must be an (N, N, 3) array")))?;
+        if shape.len() != 3 || shape[2] != 3 || shape[0] != shape[1] || shape[0] == 0 {
+            return Err(PyValueError::new_err(format!("{owner}: must have shape (N, N, 3), got {shape:?}")));
+        }
+        let flat = v.call_method1("reshape", ((shape[0] * shape[1], 3),))?;
+        let px = float_rows(&owner, "lightmap", &flat, 3)?;
+        let texcoord = match texcoords.and_then(|t| t.get_item(&name).ok().flatten()) {
+            Some(t) => t.extract::<u32>()?,
+            None => 1,
+        };
+        items.push(NodeLightmap {
+            node,
+            name,
+            resolution: shape[0] as u32,
+            values: px.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
+            texcoord,
+            reindex: None,
+        });
+    }
+    let src = input.display().to_string();
+    let base = input.parent().map(|p| p.to_path_buf());
+    let (glb, report) = py.detach(|| attach(&bytes, base.as_deref(), &src, &items, mode)).map_err(to_py)?;
+    photonbake::output::write_atomic(&output, |tmp| std::fs::write(tmp, &glb).map_err(|e| photonbake::Error::io(tmp, e))).map_err(to_py)?;
+    let json = serde_json::to_string(&report).map_err(internal)?;
+    Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())
+}
+
 /// File-safe, unique forms of object names, in order (the names the CLI's outputs use).
 #[pyfunction]
 fn safe_names(names: Vec<String>) -> Vec<String> {
@@ -398,6 +455,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(write_exr, m)?)?;
     m.add_function(wrap_pyfunction!(read_exr, m)?)?;
     m.add_function(wrap_pyfunction!(safe_names, m)?)?;
+    m.add_function(wrap_pyfunction!(gltf_add_lightmaps, m)?)?;
     m.add("Cancelled", m.py().get_type::<Cancelled>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     let _ = PyTuple::empty(m.py());

@@ -20,8 +20,6 @@ pub struct SamplePoint {
     pub prim: u32,
     /// World-space length of one texel edge here, metres.
     pub texel_world: f32,
-    /// Material texture coordinates here (for the base colour).
-    pub uv: Vec2,
     /// Another object's surface lies on this point face to face (a block resting on the
     /// ground, the floor under it): no light reaches it.
     pub sealed: bool,
@@ -248,8 +246,7 @@ fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SampleP
     }
     let uv_area = 0.5 * (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs();
     let texel_world = if uv_area > 0.0 { (a.area / uv_area).sqrt() } else { 0.0 };
-    let tex_uv = a.uv[0] * b.x + a.uv[1] * b.y + a.uv[2] * b.z;
-    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world, uv: tex_uv, sealed: false }
+    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world, sealed: false }
 }
 
 #[cfg(test)]

@@ -57,6 +57,11 @@ fn err(src: &str, msg: impl std::fmt::Display) -> Error {
     Error::file(src, msg.to_string())
 }
 
+/// The JSON of a `.glb` or `.gltf`, and the GLB's binary chunk.
+pub fn parse_json(bytes: &[u8], src: &str) -> Result<(Value, Option<Vec<u8>>)> {
+    parse_container(bytes, src)
+}
+
 /// Splits a GLB into its JSON and BIN chunks, or reads a `.gltf` JSON file.
 fn parse_container(bytes: &[u8], src: &str) -> Result<(Value, Option<Vec<u8>>)> {
     if bytes.len() >= 12 && &bytes[0..4] == b"glTF" {
@@ -291,14 +296,60 @@ fn encode(values: &[Vec3], scale: f32) -> (Vec<u8>, f64) {
 
 /// Writes the baked glTF for the scene imported from `input`.
 pub fn export_file(input: &Path, scene: &Scene, maps: &[ObjectMaps], out: &Path, mode: GltfMode) -> Result<ExportReport> {
+    // (Written through a temporary file and a rename.)
     let bytes = std::fs::read(input).map_err(|e| Error::file(input, format!("cannot read: {e}")))?;
     let (glb, report) = export_bytes(&bytes, input.parent(), &input.display().to_string(), scene, maps, mode)?;
     super::write_atomic(out, |tmp| std::fs::write(tmp, &glb).map_err(|e| Error::io(tmp, e)))?;
     Ok(report)
 }
 
-/// The baked glTF as GLB bytes; `base` resolves a `.gltf`'s external buffers and images.
+/// One baked object to attach to a glTF file.
+pub struct NodeLightmap<'a> {
+    /// Index of the glTF node carrying the mesh.
+    pub node: usize,
+    pub name: String,
+    pub resolution: u32,
+    /// Lightmap + caustic map, row-major, row 0 at the top (texel = E/π).
+    pub values: Vec<Vec3>,
+    /// Which TEXCOORD_n of the node's primitives holds the lightmap UVs.
+    pub texcoord: u32,
+    /// For meshes whose UVs the bake generated: the re-indexed engine mesh and its provenance,
+    /// to write new vertices and `TEXCOORD_1` (then `texcoord` must be 1).
+    pub reindex: Option<(&'a crate::scene::Mesh, &'a crate::scene::MeshSource)>,
+}
+
+/// The baked glTF of a scene imported from these bytes, as GLB bytes; `base` resolves a
+/// `.gltf`'s external buffers and images.
 pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene, maps: &[ObjectMaps], mode: GltfMode) -> Result<(Vec<u8>, ExportReport)> {
+    let mut items = Vec::new();
+    let mut warnings = Vec::new();
+    for m in maps {
+        let mesh = &scene.meshes[m.object as usize];
+        let Some(source) = &mesh.source else {
+            warnings.push(format!("object '{}': not from this file; left out of the glTF", m.name));
+            continue;
+        };
+        let values = match &m.caustics {
+            Some(c) => m.lightmap.iter().zip(c).map(|(a, b)| *a + *b).collect(),
+            None => m.lightmap.clone(),
+        };
+        items.push(NodeLightmap {
+            node: source.node,
+            name: m.name.clone(),
+            resolution: m.resolution,
+            values,
+            texcoord: 1,
+            reindex: m.generated_uvs.as_ref().map(|_| (mesh, source)),
+        });
+    }
+    let (glb, mut report) = attach(bytes, base, src, &items, mode)?;
+    report.warnings.splice(0..0, warnings);
+    Ok((glb, report))
+}
+
+/// Attaches lightmaps to the nodes of a glTF file (the input's content kept) and returns the
+/// result as GLB bytes. Shared by the CLI and, through the binding, Blender's export.
+pub fn attach(bytes: &[u8], base: Option<&Path>, src: &str, items: &[NodeLightmap], mode: GltfMode) -> Result<(Vec<u8>, ExportReport)> {
     let (mut doc, glb_bin) = parse_container(bytes, src)?;
     let mut report = ExportReport::default();
     // 1. All buffers into one, images into buffer views.
@@ -373,46 +424,47 @@ pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene,
     let original = bin.data.clone();
     let sampler = push(&mut doc, "samplers", json!({ "magFilter": 9729, "minFilter": 9729, "wrapS": 33071, "wrapT": 33071 }));
     add_extension_used(&mut doc, if mode == GltfMode::Lightmap { "MOZ_lightmap" } else { "KHR_materials_unlit" });
-    for m in maps {
-        let mesh = &scene.meshes[m.object as usize];
-        let Some(source) = &mesh.source else {
-            report.warnings.push(format!("object '{}': not from this file; left out of the glTF", m.name));
+    for item in items {
+        let node = item.node;
+        let Some(mesh_ref) = doc.get("nodes").and_then(|n| n.get(node)).and_then(|n| n.get("mesh")).and_then(Value::as_u64) else {
+            report.warnings.push(format!("object '{}': node {node} has no mesh; left out", item.name));
             continue;
         };
-        // The lightmap texture (caustics summed in).
-        let values: Vec<Vec3> = match &m.caustics {
-            Some(c) => m.lightmap.iter().zip(c).map(|(a, b)| *a + *b).collect(),
-            None => m.lightmap.clone(),
-        };
+        let source_mesh = mesh_ref as usize;
+        if item.values.len() != (item.resolution * item.resolution) as usize {
+            return Err(err(src, format!("object '{}': lightmap has {} texels, expected {}²", item.name, item.values.len(), item.resolution)));
+        }
+        // The node's mesh: re-indexed for generated UVs, its own copy when others use it too.
+        let mut mesh_index = source_mesh;
+        let mut mesh_json = doc["meshes"][mesh_index].clone();
+        if let Some((mesh, source)) = item.reindex {
+            mesh_json["primitives"] = Value::Array(reindexed_primitives(&mut doc, &mut bin, &original, mesh, source, src)?);
+        }
+        // The lightmap texture (caustics are already summed into `values`).
         let (rgb, intensity, quant) = match mode {
             GltfMode::Lightmap => {
-                let peak = values.iter().map(|v| v.max_element()).fold(0.0f32, f32::max);
+                let peak = item.values.iter().map(|v| v.max_element()).fold(0.0f32, f32::max);
                 let scale = if peak > 0.0 && peak.is_finite() { peak } else { 1.0 };
-                let (rgb, rel) = encode(&values, scale);
+                let (rgb, rel) = encode(&item.values, scale);
                 (rgb, scale, rel)
             }
             GltfMode::Unlit => {
-                let shaded: Vec<Vec3> = values.iter().zip(&m.albedo).map(|(v, a)| *v * *a).collect();
+                let albedo = albedo_in_lightmap_space(&doc, &bin.data, &mesh_json, item.texcoord, item.resolution, src)?;
+                let shaded: Vec<Vec3> = item.values.iter().zip(&albedo).map(|(v, a)| *v * *a).collect();
                 let (rgb, rel) = encode(&shaded, 1.0);
                 (rgb, 1.0, rel)
             }
         };
-        let png = png_bytes(m.resolution, m.resolution, &rgb, src)?;
+        let png = png_bytes(item.resolution, item.resolution, &rgb, src)?;
         let view = bin.view(&mut doc, &png, None, None);
-        let image = push(&mut doc, "images", json!({ "name": format!("{}_lightmap", m.name), "bufferView": view, "mimeType": "image/png" }));
-        let texture = push(&mut doc, "textures", json!({ "name": format!("{}_lightmap", m.name), "sampler": sampler, "source": image }));
-        report.textures.push(ExportedTexture { object: m.name.clone(), intensity, quantization_rel_rmse: quant });
-
-        // The node's mesh: its own copy when others use it too (or its vertices change).
-        let node = source.node;
-        let mut mesh_index = source.mesh;
-        let mut mesh_json = doc["meshes"][mesh_index].clone();
-        if m.generated_uvs.is_some() {
-            mesh_json["primitives"] = Value::Array(reindexed_primitives(&mut doc, &mut bin, &original, mesh, source, src)?);
-        }
-        if mesh_users[source.mesh] > 1 {
+        let image = push(&mut doc, "images", json!({ "name": format!("{}_lightmap", item.name), "bufferView": view, "mimeType": "image/png" }));
+        let texture = push(&mut doc, "textures", json!({ "name": format!("{}_lightmap", item.name), "sampler": sampler, "source": image }));
+        report.textures.push(ExportedTexture { object: item.name.clone(), intensity, quantization_rel_rmse: quant });
+        let m = item;
+        let texcoord = item.texcoord;
+        if mesh_users[source_mesh] > 1 {
             mesh_index = push(&mut doc, "meshes", mesh_json.clone());
-            mesh_users[source.mesh] -= 1;
+            mesh_users[source_mesh] -= 1;
             doc["nodes"][node]["mesh"] = json!(mesh_index);
         }
         // Materials of its own where they are shared.
@@ -432,7 +484,7 @@ pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene,
                     match mode {
                         GltfMode::Lightmap => {
                             let ext = mat.as_object_mut().unwrap().entry("extensions").or_insert_with(|| json!({}));
-                            ext["MOZ_lightmap"] = json!({ "index": texture, "texCoord": 1, "intensity": intensity });
+                            ext["MOZ_lightmap"] = json!({ "index": texture, "texCoord": texcoord, "intensity": intensity });
                         }
                         GltfMode::Unlit => {
                             // Unlit replaces the shading model: the other material extensions
@@ -441,7 +493,7 @@ pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene,
                             let pbr = mat.as_object_mut().unwrap().entry("pbrMetallicRoughness").or_insert_with(|| json!({}));
                             let alpha = pbr.get("baseColorFactor").and_then(|f| f.get(3)).and_then(Value::as_f64).unwrap_or(1.0);
                             pbr["baseColorFactor"] = json!([1.0, 1.0, 1.0, alpha]);
-                            pbr["baseColorTexture"] = json!({ "index": texture, "texCoord": 1 });
+                            pbr["baseColorTexture"] = json!({ "index": texture, "texCoord": texcoord });
                             pbr["metallicFactor"] = json!(0.0);
                             pbr.as_object_mut().unwrap().remove("metallicRoughnessTexture");
                             let o = mat.as_object_mut().unwrap();
@@ -496,6 +548,107 @@ pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene,
     out.extend_from_slice(&0x004E4942u32.to_le_bytes());
     out.extend_from_slice(&bin.data);
     Ok((out, report))
+}
+
+/// Float elements of an accessor (float, or normalised unsigned bytes/shorts).
+fn accessor_floats(doc: &Value, data: &[u8], index: usize, src: &str) -> Result<Vec<Vec<f32>>> {
+    let (elements, acc) = accessor_elements(doc, data, index, src)?;
+    let ct = acc["componentType"].as_u64().unwrap_or(5126);
+    Ok(elements
+        .iter()
+        .map(|e| match ct {
+            5126 => e.chunks_exact(4).map(|c| f32::from_le_bytes([c[0], c[1], c[2], c[3]])).collect(),
+            5121 => e.iter().map(|&b| b as f32 / 255.0).collect(),
+            5123 => e.chunks_exact(2).map(|c| u16::from_le_bytes([c[0], c[1]]) as f32 / 65535.0).collect(),
+            _ => vec![0.0; e.len()],
+        })
+        .collect())
+}
+
+fn primitive_indices(doc: &Value, data: &[u8], prim: &Value, vertices: usize, src: &str) -> Result<Vec<u32>> {
+    let Some(ai) = prim.get("indices").and_then(Value::as_u64) else {
+        return Ok((0..vertices as u32).collect());
+    };
+    let (elements, acc) = accessor_elements(doc, data, ai as usize, src)?;
+    Ok(elements
+        .iter()
+        .map(|e| match acc["componentType"].as_u64() {
+            Some(5121) => e[0] as u32,
+            Some(5123) => u16::from_le_bytes([e[0], e[1]]) as u32,
+            _ => u32::from_le_bytes([e[0], e[1], e[2], e[3]]),
+        })
+        .collect())
+}
+
+/// The base colour texture of a material, decoded to linear RGB.
+fn decode_texture(doc: &Value, data: &[u8], texture: usize) -> Option<crate::scene::Texture> {
+    let source = doc["textures"].get(texture)?.get("source")?.as_u64()? as usize;
+    let view = doc["images"].get(source)?.get("bufferView")?.as_u64()? as usize;
+    let bv = doc["bufferViews"].get(view)?;
+    let off = bv["byteOffset"].as_u64().unwrap_or(0) as usize;
+    let len = bv["byteLength"].as_u64()? as usize;
+    let img = image::load_from_memory(data.get(off..off + len)?).ok()?.to_rgb8();
+    let texels = img.pixels().map(|p| Vec3::new(srgb_to_linear(p[0] as f32 / 255.0), srgb_to_linear(p[1] as f32 / 255.0), srgb_to_linear(p[2] as f32 / 255.0))).collect();
+    Some(crate::scene::Texture { name: String::new(), width: img.width(), height: img.height(), texels })
+}
+
+/// Base colour (factor × texture) at every texel of a mesh's lightmap (`TEXCOORD_<texcoord>`),
+/// read from the glTF itself, dilated into the gutter: what an unlit export multiplies by.
+fn albedo_in_lightmap_space(doc: &Value, data: &[u8], mesh_json: &Value, texcoord: u32, res: u32, src: &str) -> Result<Vec<Vec3>> {
+    use glam::Vec2;
+    let n = res as usize;
+    let mut albedo = vec![Vec3::ZERO; n * n];
+    let mut filled = vec![false; n * n];
+    for prim in mesh_json["primitives"].as_array().cloned().unwrap_or_default() {
+        let attrs = &prim["attributes"];
+        let Some(lm_acc) = attrs.get(format!("TEXCOORD_{texcoord}")).and_then(Value::as_u64) else { continue };
+        let lm = accessor_floats(doc, data, lm_acc as usize, src)?;
+        let mat = prim.get("material").and_then(Value::as_u64).and_then(|k| doc["materials"].get(k as usize)).cloned().unwrap_or(Value::Null);
+        let pbr = &mat["pbrMetallicRoughness"];
+        let f = pbr.get("baseColorFactor").and_then(Value::as_array).map(|a| Vec3::new(a[0].as_f64().unwrap_or(1.0) as f32, a[1].as_f64().unwrap_or(1.0) as f32, a[2].as_f64().unwrap_or(1.0) as f32)).unwrap_or(Vec3::ONE);
+        let tex = pbr.get("baseColorTexture");
+        let texture = tex.and_then(|t| t.get("index")).and_then(Value::as_u64).and_then(|i| decode_texture(doc, data, i as usize));
+        let uv_set = tex.and_then(|t| t.get("texCoord")).and_then(Value::as_u64).unwrap_or(0);
+        let uvs = match (&texture, attrs.get(format!("TEXCOORD_{uv_set}")).and_then(Value::as_u64)) {
+            (Some(_), Some(a)) => Some(accessor_floats(doc, data, a as usize, src)?),
+            _ => None,
+        };
+        let idx = primitive_indices(doc, data, &prim, lm.len(), src)?;
+        for t in idx.chunks_exact(3) {
+            if t.iter().any(|&i| i as usize >= lm.len()) {
+                continue;
+            }
+            let p: [Vec2; 3] = [0, 1, 2].map(|k| Vec2::new(lm[t[k] as usize][0], lm[t[k] as usize][1]) * res as f32);
+            let lo = p[0].min(p[1]).min(p[2]).floor().max(Vec2::ZERO);
+            let hi = p[0].max(p[1]).max(p[2]).ceil().min(Vec2::splat(res as f32));
+            let den = (p[1] - p[0]).perp_dot(p[2] - p[0]);
+            if den == 0.0 {
+                continue;
+            }
+            for y in lo.y as usize..hi.y as usize {
+                for x in lo.x as usize..hi.x as usize {
+                    let q = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+                    let l1 = (q - p[0]).perp_dot(p[2] - p[0]) / den;
+                    let l2 = (p[1] - p[0]).perp_dot(q - p[0]) / den;
+                    let l0 = 1.0 - l1 - l2;
+                    if l0 < -1e-6 || l1 < -1e-6 || l2 < -1e-6 {
+                        continue;
+                    }
+                    let c = match (&texture, &uvs) {
+                        (Some(tx), Some(uv)) => {
+                            let at = |k: usize| Vec2::new(uv[t[k] as usize][0], uv[t[k] as usize][1]);
+                            f * tx.sample(at(0) * l0 + at(1) * l1 + at(2) * l2)
+                        }
+                        _ => f,
+                    };
+                    albedo[y * n + x] = c;
+                    filled[y * n + x] = true;
+                }
+            }
+        }
+    }
+    crate::lightmap::dilate::dilate(&mut albedo, &mut filled, n, 8);
+    Ok(albedo)
 }
 
 /// New primitives for a mesh xatlas unwrapped: per original primitive, its triangles on the

@@ -89,3 +89,9 @@ def read_exr(path: str) -> npt.NDArray[np.float32]:
     """Reads an RGB(A) EXR as (H, W, 3) float32, row 0 at the top."""
 def safe_names(names: Sequence[str]) -> list[str]:
     """File-safe, unique forms of object names (the names the CLI's output files use)."""
+def gltf_add_lightmaps(input: str, output: str, lightmaps: dict[str, npt.NDArray[np.float32]], mode: str = "lightmap", texcoords: Optional[dict[str, int]] = None) -> dict[str, Any]:
+    """Adds lightmaps to a glTF (e.g. Blender's own export) as the CLI's --gltf does: per node
+    named in `lightmaps` ((N, N, 3) lightmap + caustics, row 0 at the top) a MOZ_lightmap texture
+    (mode "lightmap") or an unlit base colour of albedo × lightmap (mode "unlit"); `texcoords`
+    gives per node the TEXCOORD_n of its lightmap UVs (default 1). Writes `output` (.glb) and
+    returns the report: per texture its intensity and 8-bit quantisation error."""
