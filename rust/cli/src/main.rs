@@ -96,6 +96,9 @@ enum Command {
         /// Worker threads.
         #[arg(long)]
         threads: Option<usize>,
+        /// Only these sweeps (comma-separated name prefixes, e.g. "preset,no cache").
+        #[arg(long, value_delimiter = ',')]
+        only: Vec<String>,
     },
 }
 
@@ -262,7 +265,7 @@ fn main() {
             run_bake(Some(BUNDLED_SCENE), Path::new("scenes/cornell_box.glb (bundled)"), &args, cli.quiet)
         }
         Some(Command::Bake { scene, args }) => run_bake(None, scene, args, cli.quiet),
-        Some(Command::Trade { scene, reference, out, resolution, quick, cycles_blend, cycles_samples, threads }) => {
+        Some(Command::Trade { scene, reference, out, resolution, quick, cycles_blend, cycles_samples, threads, only }) => {
             let a = trade::TradeArgs {
                 scene: scene.clone(),
                 reference: reference.clone(),
@@ -272,6 +275,7 @@ fn main() {
                 cycles_blend: cycles_blend.clone(),
                 cycles_samples: cycles_samples.clone(),
                 quiet: cli.quiet,
+                only: only.clone(),
             };
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().map_err(|e| Error::Settings(e.to_string()));
             pool.and_then(|p| p.install(|| trade::run(&a))).map(|rows| {

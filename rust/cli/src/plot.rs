@@ -12,10 +12,10 @@ pub struct Series {
     pub line: bool,
 }
 
-const W: u32 = 960;
+const W: u32 = 1040;
 const H: u32 = 640;
 const LEFT: u32 = 80;
-const RIGHT: u32 = 230;
+const RIGHT: u32 = 300;
 const TOP: u32 = 40;
 const BOTTOM: u32 = 60;
 

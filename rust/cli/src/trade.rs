@@ -93,6 +93,8 @@ pub struct TradeArgs {
     pub cycles_blend: Option<PathBuf>,
     pub cycles_samples: Vec<u32>,
     pub quiet: bool,
+    /// Only the sweeps whose names start with one of these (all when empty).
+    pub only: Vec<String>,
 }
 
 fn csv_field(s: &str) -> String {
@@ -168,7 +170,10 @@ pub fn run(a: &TradeArgs) -> Result<Vec<Row>, Error> {
     let (scene0, _) = gltf_import::load(&a.scene)?;
     let outdoor = scene0.world.is_some() || scene0.lights.iter().any(|l| matches!(l.kind, photonbake::scene::LightKind::Sun { .. }));
     let mut rows = Vec::new();
-    let plan = plan(a.quick, outdoor);
+    let plan: Vec<_> = plan(a.quick, outdoor)
+        .into_iter()
+        .filter(|(sweep, _, _)| a.only.is_empty() || a.only.iter().any(|o| sweep.starts_with(o.as_str())))
+        .collect();
     for (i, (sweep, label, spec)) in plan.iter().enumerate() {
         let settings = settings_of(spec)?;
         let mut scene = scene0.clone();
@@ -300,7 +305,7 @@ fn write_outputs(a: &TradeArgs, rows: &[Row]) -> Result<(), Error> {
     let mut series: Vec<Series> = Vec::new();
     for (k, s) in sweeps.iter().enumerate() {
         let pts: Vec<(f64, f64)> = rows.iter().filter(|r| &r.sweep == s).map(|r| (r.seconds, r.net)).collect();
-        series.push(Series { name: s.chars().take(26).collect(), color: palette[k % palette.len()], points: pts, line: s == "cycles" || s == "preset" });
+        series.push(Series { name: s.chars().take(34).collect(), color: palette[k % palette.len()], points: pts, line: s == "cycles" || s == "preset" });
     }
     let cycles: Vec<&Row> = rows.iter().filter(|r| r.sweep == "cycles" && r.net > 0.0).collect();
     if !cycles.is_empty() {
@@ -308,7 +313,7 @@ fn write_outputs(a: &TradeArgs, rows: &[Row]) -> Result<(), Error> {
         let c = cycles.iter().map(|r| r.net * r.seconds.sqrt()).sum::<f64>() / cycles.len() as f64;
         let (lo, hi) = rows.iter().fold((f64::INFINITY, 0.0f64), |(a, b), r| (a.min(r.seconds), b.max(r.seconds)));
         let pts: Vec<(f64, f64)> = (0..=40).map(|i| lo * (hi * 100.0 / lo).powf(i as f64 / 40.0)).map(|t| (t, c / t.sqrt())).collect();
-        series.push(Series { name: "Cycles, ∝ 1/√t".into(), color: [120, 120, 120], points: pts, line: true });
+        series.push(Series { name: "Cycles fit: error ~ 1/sqrt(t)".into(), color: [120, 120, 120], points: pts, line: true });
     }
     plot::write(&a.out.join("trade.png"), &format!("photonbake speed/accuracy on {scene_name}"), &series).map_err(Error::Scene)?;
     Ok(())
@@ -334,7 +339,7 @@ mod tests {
             Row { sweep: "cycles".into(), label: "16 spp".into(), settings: "samples=16".into(), seconds: 1.0, net: 0.01, rel_rmse: 0.01, bias: 0.0, records: 0, texels: 0, gather_rays: 0 },
         ];
         let dir = std::env::temp_dir().join(format!("pb-trade-{}", std::process::id()));
-        let args = TradeArgs { scene: "s.glb".into(), reference: dir.clone(), out: dir.clone(), resolution: 16, quick: true, cycles_blend: None, cycles_samples: vec![], quiet: true };
+        let args = TradeArgs { scene: "s.glb".into(), reference: dir.clone(), out: dir.clone(), resolution: 16, quick: true, cycles_blend: None, cycles_samples: vec![], quiet: true, only: vec![] };
         write_outputs(&args, &rows).unwrap();
         let back = read_csv(&dir.join("trade.csv")).unwrap();
         assert_eq!(back.len(), 4);

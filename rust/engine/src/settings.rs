@@ -127,7 +127,7 @@ impl BakeSettings {
         let base = BakeSettings {
             photons: 200_000,
             max_dist: None,
-            num_nearest: 100,
+            num_nearest: 60,
             caustic_photons: 200_000,
             caustic_max_dist: None,
             caustic_num_nearest: 80,

@@ -10,8 +10,9 @@ use crate::photon::PhotonMap;
 use glam::Vec3;
 use rayon::prelude::*;
 
-/// Precompute at one stored photon in this many (Christensen's choice)...
-pub const PRECOMPUTE_EVERY: usize = 4;
+/// Precompute at one stored photon in this many (Christensen used 4; with 80 photons per
+/// estimate the estimates overlap so much that 16 loses nothing measurable and costs a quarter)...
+pub const PRECOMPUTE_EVERY: usize = 16;
 /// ...within a budget of photons visited by all the estimates together: with many nearest
 /// photons per estimate (the thesis used 5000) each estimate is smooth and wide, so fewer of
 /// them are needed.

@@ -50,7 +50,7 @@ pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut 
     let kinds = est.kinds;
     map.knn(p, est.k, est.max_dist, heap, |ph: &Photon, d: Vec3, d2: f32| {
         // Only photons of the wanted kinds, arriving from the front.
-        if !kinds.has(ph.kind()) || ph.direction().dot(n) >= 0.0 {
+        if !kinds.has(ph.kind()) || ph.direction_unnormalized().dot(n) >= 0.0 {
             return None;
         }
         let dn = d.dot(n);

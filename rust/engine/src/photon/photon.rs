@@ -79,11 +79,18 @@ pub fn oct_encode(d: Vec3) -> Vec2 {
 }
 
 pub fn oct_decode(p: Vec2) -> Vec3 {
+    oct_decode_unnormalized(p).normalize()
+}
+
+/// [`oct_decode`] without the final normalisation: a vector of the right direction but not
+/// unit length, enough for side tests.
+#[inline]
+fn oct_decode_unnormalized(p: Vec2) -> Vec3 {
     let z = 1.0 - p.x.abs() - p.y.abs();
     let t = (-z).max(0.0);
     let x = p.x + if p.x >= 0.0 { -t } else { t };
     let y = p.y + if p.y >= 0.0 { -t } else { t };
-    Vec3::new(x, y, z).normalize()
+    Vec3::new(x, y, z)
 }
 
 fn quantize8(x: f32) -> u8 {
@@ -115,6 +122,13 @@ impl Photon {
     #[inline]
     pub fn direction(&self) -> Vec3 {
         oct_decode(Vec2::new(dequantize8(self.dir[0]), dequantize8(self.dir[1])))
+    }
+
+    /// The incoming direction scaled arbitrarily: enough to tell which side it arrived from,
+    /// without the normalisation of [`Photon::direction`].
+    #[inline]
+    pub fn direction_unnormalized(&self) -> Vec3 {
+        oct_decode_unnormalized(Vec2::new(dequantize8(self.dir[0]), dequantize8(self.dir[1])))
     }
 
     #[inline]
