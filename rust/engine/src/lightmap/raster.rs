@@ -53,14 +53,15 @@ pub struct LightmapLayout {
 }
 
 /// Barycentrics of `p` in the 2D triangle `(a, b, c)`; `None` for a degenerate triangle.
+/// Twice the signed UV area of a triangle, when it is non-zero and finite (a triangle that
+/// can hold texels).
+fn usable_uv_area(a: Vec2, b: Vec2, c: Vec2) -> Option<f32> {
+    Some((b - a).perp_dot(c - a)).filter(|d| *d != 0.0 && d.is_finite())
+}
+
 fn barycentric(p: Vec2, a: Vec2, b: Vec2, c: Vec2) -> Option<Vec3> {
-    let v0 = b - a;
-    let v1 = c - a;
-    let den = v0.perp_dot(v1);
-    if den == 0.0 || !den.is_finite() {
-        return None;
-    }
-    let v2 = p - a;
+    let den = usable_uv_area(a, b, c)?;
+    let (v0, v1, v2) = (b - a, c - a, p - a);
     let l1 = v2.perp_dot(v1) / den;
     let l2 = v0.perp_dot(v2) / den;
     Some(Vec3::new(1.0 - l1 - l2, l1, l2))
@@ -130,7 +131,7 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
         let mut degenerate = 0usize;
         for (t, uv) in uvs.iter().enumerate() {
             let [a, b, c] = *uv;
-            if (b - a).perp_dot(c - a) == 0.0 {
+            if usable_uv_area(a, b, c).is_none() {
                 degenerate += 1;
                 continue;
             }
@@ -145,7 +146,7 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
             }
         }
         if degenerate > 0 {
-            warnings.push(format!("mesh '{}': {degenerate} triangle(s) have zero lightmap-UV area and get no texels", mesh.name));
+            warnings.push(format!("mesh '{}': {degenerate} triangle(s) have zero or non-finite lightmap-UV area and get no texels", mesh.name));
         }
         pairs.sort_unstable();
         let mut texels = Vec::new();

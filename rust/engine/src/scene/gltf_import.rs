@@ -4,6 +4,7 @@
 //! metallic-roughness model with the transmission, IOR, specular and emissive-strength
 //! extensions.
 
+use super::gltf_accessor;
 use super::units::{punctual_watts, spot_from_cones, sun_irradiance};
 use super::{Light, LightKind, Material, Mesh, MeshSource, PrimitiveRange, Scene, Texture, DEFAULT_RESOLUTION};
 use crate::error::{Error, Result};
@@ -29,11 +30,12 @@ pub fn load_bytes(bytes: &[u8], base: Option<&Path>, source: &str) -> Result<(Sc
     // The gltf crate validates the document; a panic inside it on hostile input is turned into
     // an error, never a crash.
     let parsed = std::panic::catch_unwind(|| -> std::result::Result<_, String> {
-        let gltf = gltf::Gltf::from_slice(bytes).map_err(|e| format!("not a valid glTF file: {e}"))?;
-        let buffers = gltf::import_buffers(&gltf.document, base, gltf.blob.clone())
-            .map_err(|e| format!("cannot load buffers: {e}"))?;
-        let images = gltf::import_images(&gltf.document, base, &buffers);
-        Ok((gltf.document, buffers, images))
+        let unchecked = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| format!("not a valid glTF file: {e}"))?;
+        check_attribute_indices(unchecked.document.as_json())?;
+        let document = gltf::Document::from_json(unchecked.document.into_json()).map_err(|e| format!("not a valid glTF file: {e}"))?;
+        let buffers = gltf::import_buffers(&document, base, unchecked.blob).map_err(|e| format!("cannot load buffers: {e}"))?;
+        let images = gltf::import_images(&document, base, &buffers);
+        Ok((document, buffers, images))
     });
     let (doc, buffers, images) = match parsed {
         Ok(Ok(x)) => x,
@@ -45,6 +47,21 @@ pub fn load_bytes(bytes: &[u8], base: Option<&Path>, source: &str) -> Result<(Sc
         Ok(r) => r,
         Err(_) => Err(Error::file(source, "malformed glTF (accessor data out of range)")),
     }
+}
+
+/// The gltf crate's validator indexes the POSITION accessor before checking that it exists;
+/// every attribute and index accessor reference is checked here first.
+fn check_attribute_indices(root: &gltf::json::Root) -> std::result::Result<(), String> {
+    let n = root.accessors.len();
+    for (m, mesh) in root.meshes.iter().enumerate() {
+        for (p, prim) in mesh.primitives.iter().enumerate() {
+            let refs = prim.attributes.values().chain(prim.indices.as_ref());
+            if let Some(bad) = refs.map(|i| i.value()).find(|&i| i >= n) {
+                return Err(format!("mesh {m} primitive {p} refers to accessor {bad}, but the file has {n}"));
+            }
+        }
+    }
+    Ok(())
 }
 
 struct Pending {
@@ -190,6 +207,20 @@ fn convert(
                 if prim.mode() != gltf::mesh::Mode::Triangles {
                     report.warnings.push(format!("mesh '{name}': a primitive in mode {:?} is skipped (only triangles are baked)", prim.mode()));
                     continue;
+                }
+                // The reader trusts the document; check every accessor it will walk first.
+                use gltf::mesh::Semantic;
+                let checks = [
+                    (prim.get(&Semantic::Positions), gltf_accessor::POSITION),
+                    (prim.get(&Semantic::Normals), gltf_accessor::NORMAL),
+                    (prim.get(&Semantic::TexCoords(0)), gltf_accessor::TEXCOORD),
+                    (prim.get(&Semantic::TexCoords(1)), gltf_accessor::TEXCOORD),
+                    (prim.indices(), gltf_accessor::INDICES),
+                ];
+                for (acc, expected) in checks {
+                    if let Some(acc) = acc {
+                        gltf_accessor::check(&acc, buffers, expected).map_err(|m| Error::file(source, format!("mesh '{name}': {m}")))?;
+                    }
                 }
                 let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
                 let Some(pos) = reader.read_positions() else {

@@ -2,6 +2,7 @@
 //! (metres, watts). Every importer (glTF, the Python binding) fills one of these; [`validate`]
 //! checks it before a bake.
 
+mod gltf_accessor;
 pub mod gltf_import;
 pub mod units;
 mod validate;
