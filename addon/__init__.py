@@ -3,15 +3,16 @@
 Logic that needs no bpy lives in `params`, `naming`, `convert` and `node_walk`; the bpy side is
 `properties` (scene.photonbake, obj.photonbake), `extract` (depsgraph → photonbake.Scene),
 `operators` (the bake), `apply` (files → images, UV layers), `preview` (the "Show baked lighting"
-toggle) and `panels`.
+toggle), `export` (the baked glTF export) and `panels`.
 """
 import bpy
 
-from . import operators, panels, properties
+from . import export, operators, panels, properties
 
 classes = (
     *properties.classes,
     *operators.classes,
+    *export.classes,
     *panels.classes,
 )
 

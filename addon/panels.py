@@ -1,10 +1,12 @@
-"""The Render properties panel (preset, parameters, Bake, progress, the preview toggle, the last
-bake's report) and the Object properties panel (per-object lightmap settings and results)."""
+"""The Render properties panel (preset, parameters, Bake, progress, the preview toggle, Export Baked
+glTF, the last bake's report) and the Object properties panel (per-object lightmap settings and
+results)."""
 import json
 
 import bpy
 
 from . import extract, params, properties
+from .export import PHOTONBAKE_OT_export_gltf
 from .operators import PHOTONBAKE_OT_bake_lightmaps
 
 MAX_WARNINGS_SHOWN = 8
@@ -40,9 +42,14 @@ class PHOTONBAKE_PT_render(bpy.types.Panel):
             layout.label(text="Press Esc to cancel", icon="INFO")
         else:
             row.operator(PHOTONBAKE_OT_bake_lightmaps.bl_idname, icon="RENDER_STILL")
+        baked = any(o.photonbake.lightmap is not None for o in scene.objects)
         row = layout.row()
-        row.enabled = any(o.photonbake.lightmap is not None for o in scene.objects)
+        row.enabled = baked
         row.prop(s, "show_baked", icon="SHADING_TEXTURE")
+        if not state["running"]:
+            row = layout.row()
+            row.enabled = baked
+            row.operator(PHOTONBAKE_OT_export_gltf.bl_idname, icon="EXPORT")
         if s.last_report and not state["running"]:
             try:
                 report = json.loads(s.last_report)

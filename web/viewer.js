@@ -9,6 +9,8 @@
 //   shading=lambert|standard  material used for lightmapped surfaces (see moz_lightmap.js)
 //   camera=x,y,z&target=x,y,z initial camera (default: framed from +z; a closed room
 //                             seen from outside is entered through its front wall)
+//   fov=50                    vertical field of view in degrees (default 50; 70 when the
+//                             default framing enters a room)
 //
 // No lights and no environment: the lightmaps carry all the light.
 //
@@ -57,7 +59,9 @@ document.body.appendChild( renderer.domElement );
 const scene = new THREE.Scene();
 scene.background = new THREE.Color( 0x333333 );
 
-const camera = new THREE.PerspectiveCamera( 50, window.innerWidth / window.innerHeight, 0.01, 1000 );
+const fovParam = Number( params.get( 'fov' ) );
+const userFov = fovParam > 0 && fovParam < 180 ? fovParam : null;
+const camera = new THREE.PerspectiveCamera( userFov ?? 50, window.innerWidth / window.innerHeight, 0.01, 1000 );
 camera.position.set( 0, 1, 4 );
 
 const controls = new OrbitControls( camera, renderer.domElement );
@@ -114,7 +118,7 @@ function frame( object ) {
 	if ( hit && hit.face && hit.face.normal.clone().transformDirection( hit.object.matrixWorld ).z < 0 ) {
 
 		pos = hit.point.clone().add( new THREE.Vector3( 0, 0, - 0.01 * size ) );
-		camera.fov = 70; // a room seen from its wall needs a wider view
+		camera.fov = userFov ?? 70; // a room seen from its wall needs a wider view
 		camera.updateProjectionMatrix();
 
 	}

@@ -12,7 +12,8 @@ import pytest
 import build_extension
 
 EXPECTED_FILES = {"__init__.py", "blender_manifest.toml", "params.py", "naming.py", "convert.py", "node_walk.py",
-                  "properties.py", "extract.py", "apply.py", "operators.py", "panels.py", "preview.py"}
+                  "properties.py", "extract.py", "apply.py", "operators.py", "panels.py", "preview.py",
+                  "export.py"}
 
 
 def test_zip_has_the_files_at_its_root_and_the_real_wheel_name(extension_zip):

@@ -8,20 +8,26 @@ import blender_helpers as h
 
 
 class Layout:
-    """Records every prop/operator/label/progress call; sub-layouts record into the same log."""
+    """Records every prop/operator/label/progress call; sub-layouts record into the same log.
+    `enabled[i]` is whether the layout of `log[i]` was enabled (set on it before the call)."""
 
-    def __init__(self, log=None):
+    def __init__(self, log=None, enabled=None):
         self.log = [] if log is None else log
+        self.enabled_log = [] if enabled is None else enabled
 
     def __getattr__(self, name):
         if name in ("row", "column", "box", "split", "column_flow", "grid_flow"):
-            return lambda *a, **k: Layout(self.log)
+            return lambda *a, **k: Layout(self.log, self.enabled_log)
         if name in ("prop", "operator", "label", "progress", "prop_search", "separator"):
             def record(*args, **kw):
                 self.log.append((name, args, kw))
+                self.enabled_log.append(self.__dict__.get("enabled", True))
                 return SimpleNamespace()
             return record
         raise AttributeError(name)
+
+    def operator_enabled(self, idname):
+        return [e for (kind, a, k), e in zip(self.log, self.enabled_log) if kind == "operator" and a[0] == idname]
 
     def __setattr__(self, name, value):
         object.__setattr__(self, name, value)
@@ -49,7 +55,19 @@ def test_render_panel_shows_parameters_only_for_custom(mod):
     s.preset = "CUSTOM"
     layout = _draw(panel, bpy.context)
     assert set(mod.params.PARAM_KEYS) <= set(layout.props())
-    assert "export" not in " ".join(str(e) for e in layout.log).lower()
+    assert not any("export" in str(p).lower() for p in layout.props())  # no export settings among the parameters
+
+
+def test_render_panel_export_button_is_enabled_once_something_is_baked(mod):
+    panel = bpy.types.PHOTONBAKE_PT_render
+    ob = h.plane("P")
+    layout = _draw(panel, bpy.context)
+    assert ("operator", ("photonbake.export_gltf",), {"icon": "EXPORT"}) in layout.log
+    assert layout.operator_enabled("photonbake.export_gltf") == [False]
+    ob.photonbake.lightmap = bpy.data.images.new("P_lightmap", 4, 4, float_buffer=True)
+    layout = _draw(panel, bpy.context)
+    assert layout.operator_enabled("photonbake.export_gltf") == [True]
+    assert bpy.types.PHOTONBAKE_OT_export_gltf.bl_label == "Export Baked glTF"
 
 
 def test_render_panel_shows_progress_while_baking_and_the_last_report(mod):

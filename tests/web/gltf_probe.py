@@ -483,6 +483,61 @@ def triangle_centroids(gl: Gltf, node_name: str):
     return out
 
 
+def planar_faces(gl: Gltf, node_name: str, digits: int = 3):
+    """[(world centre, world normal, area)] of the node's planar faces, largest
+    first: triangles grouped by plane (normal and offset rounded to `digits`),
+    the centre being the area-weighted centroid of the group, or, when that
+    falls outside the group (an L-shaped face), the centroid of its largest
+    triangle.  The centres of a Cornell box's walls and of its boxes' sides."""
+    groups = {}
+    for _, _, tris, wpos in world_triangles(gl, node_name):
+        for a, b, c in tris:
+            A, B, C = wpos[a], wpos[b], wpos[c]
+            n = np.cross(B - A, C - A)
+            area = 0.5 * np.linalg.norm(n)
+            if area <= 0:
+                continue
+            n = n / (2 * area)
+            key = (tuple(np.round(n, digits) + 0.0), round(float(n @ A), digits) + 0.0)
+            g = groups.setdefault(key, {"area": 0.0, "moment": np.zeros(3), "normal": n, "tris": []})
+            g["area"] += area
+            g["moment"] += area * (A + B + C) / 3
+            g["tris"].append((area, (A, B, C)))
+    out = []
+    for g in groups.values():
+        centre = g["moment"] / g["area"]
+        if not any(_inside(centre, tri) for _, tri in g["tris"]):
+            A, B, C = max(g["tris"], key=lambda t: t[0])[1]
+            centre = (A + B + C) / 3
+        out.append((centre, g["normal"], g["area"]))
+    out.sort(key=lambda t: -t[2])
+    return out
+
+
+def _inside(p, tri, eps=1e-6) -> bool:
+    A, B, C = tri
+    n = np.cross(B - A, C - A)
+    if abs(np.dot(p - A, n)) > 1e-4 * np.linalg.norm(n):
+        return False
+    return all(np.dot(np.cross(Q - P, p - P), n) >= -eps for P, Q in ((A, B), (B, C), (C, A)))
+
+
+def sealed(gl: Gltf, node_name: str, point, normal, max_distance: float = 1e-4) -> bool:
+    """Whether another node's surface lies on the point facing it (a box's
+    bottom on the floor): such a point is never seen from anywhere."""
+    normal = np.asarray(normal, np.float64)
+    for n in gl.json.get("nodes", []):
+        if "mesh" not in n or n.get("name") in (None, node_name):
+            continue
+        try:
+            hit = locate(gl, n["name"], point, max_distance)
+        except ValueError:
+            continue
+        if float(np.dot(hit.world_normal, normal)) < -0.9:
+            return True
+    return False
+
+
 # --------------------------------------------------------------------------
 # the expected colour
 # --------------------------------------------------------------------------
