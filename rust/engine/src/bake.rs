@@ -82,6 +82,18 @@ pub struct Report {
     pub texels: usize,
     pub sample_points: usize,
     pub leak_guard_moved: usize,
+    pub memory: MemoryReport,
+}
+
+/// The memory estimate made before the bake, and what the process actually held.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct MemoryReport {
+    pub estimate_bytes: u64,
+    pub estimate: crate::memory::MemoryEstimate,
+    /// `memory_limit` (0: none).
+    pub limit_bytes: u64,
+    /// Peak resident set of the whole process at the end of the bake (Linux only).
+    pub peak_rss_bytes: Option<u64>,
 }
 
 /// A small insertion-ordered string map that serialises as a JSON object.
@@ -146,11 +158,83 @@ const DOMAIN_DIRECT: u64 = 0xD1EC;
 
 /// Bakes `scene` with `settings`. The scene is validated (and repaired) first.
 pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> Result<BakeOutput> {
-    let mut timer = Timer { start: Instant::now(), phase: Instant::now() };
-    let mut report = Report { settings: Some(settings.clone()), threads: rayon::current_num_threads(), ..Default::default() };
+    let start = Instant::now();
     settings.validate()?;
     let v = scene.validate()?;
-    report.warnings.extend(v.warnings);
+    // The bake runs with every emitter divided by the brightest one, and the maps are scaled
+    // back at the end: no threshold inside ever sees an absolute power, so a 1e-6 W and a
+    // 1e9 W version of a scene make the same decisions and maps that differ by the factor alone.
+    let emitters = EmitterValues::of(scene);
+    let norm = emitters.brightest();
+    emitters.scaled(1.0 / norm).apply(scene);
+    let result = bake_validated(scene, settings, progress, v.warnings, start);
+    emitters.apply(scene);
+    let mut out = result?;
+    if norm != 1.0 {
+        for m in &mut out.maps {
+            m.lightmap.iter_mut().chain(m.caustics.iter_mut().flatten()).for_each(|v| *v *= norm);
+        }
+        for (i, m) in out.maps.iter().enumerate() {
+            if m.lightmap.iter().any(|v| !v.is_finite()) {
+                return Err(crate::Error::Scene(format!("object '{}': its lighting exceeds the range of 32-bit floats (object {i})", m.name)));
+            }
+        }
+    }
+    Ok(out)
+}
+
+/// The emitted quantities of a scene: light powers, material emission, the world colour.
+struct EmitterValues {
+    lights: Vec<f32>,
+    emission: Vec<Vec3>,
+    world: Option<Vec3>,
+}
+
+impl EmitterValues {
+    fn of(scene: &Scene) -> Self {
+        Self {
+            lights: scene.lights.iter().map(|l| l.power).collect(),
+            emission: scene.materials.iter().map(|m| m.emission).collect(),
+            world: scene.world.map(|w| w.color),
+        }
+    }
+
+    /// The largest emitted value (in whatever unit each emitter has), 1 when there is none.
+    fn brightest(&self) -> f32 {
+        let m = self
+            .lights
+            .iter()
+            .copied()
+            .chain(self.emission.iter().map(|e| e.max_element()))
+            .chain(self.world.map(|w| w.max_element()))
+            .fold(0.0f32, f32::max);
+        if m > 0.0 && m.is_finite() {
+            m
+        } else {
+            1.0
+        }
+    }
+
+    fn scaled(&self, k: f32) -> Self {
+        Self { lights: self.lights.iter().map(|p| p * k).collect(), emission: self.emission.iter().map(|e| *e * k).collect(), world: self.world.map(|w| w * k) }
+    }
+
+    fn apply(&self, scene: &mut Scene) {
+        scene.lights.iter_mut().zip(&self.lights).for_each(|(l, p)| l.power = *p);
+        scene.materials.iter_mut().zip(&self.emission).for_each(|(m, e)| m.emission = *e);
+        if let (Some(w), Some(c)) = (scene.world.as_mut(), self.world) {
+            w.color = c;
+        }
+    }
+}
+
+fn bake_validated(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, warnings: Vec<String>, start: Instant) -> Result<BakeOutput> {
+    let mut timer = Timer { start, phase: Instant::now() };
+    let mut report = Report { settings: Some(settings.clone()), threads: rayon::current_num_threads(), warnings, ..Default::default() };
+    // Refused before any work when it would not fit.
+    let estimate = crate::memory::MemoryEstimate::of(scene, settings);
+    estimate.check(settings.memory_limit)?;
+    report.memory = MemoryReport { estimate_bytes: estimate.total, estimate, limit_bytes: settings.memory_limit, peak_rss_bytes: None };
     progress.update("prepare", 0.0)?;
     // Objects to light but without lightmap UVs are unwrapped with xatlas.
     let diffuse: Vec<bool> = {
@@ -315,6 +399,7 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
         }
     }
     timer.lap(&mut report, "images");
+    report.memory.peak_rss_bytes = crate::memory::peak_rss_bytes();
     report.seconds_total = timer.start.elapsed().as_secs_f64();
     progress.update("done", 1.0)?;
     Ok(BakeOutput { maps: out, report })

@@ -30,3 +30,4 @@ pub use bake::{bake, BakeOutput, ObjectMaps, Report};
 pub use settings::BakeSettings;
 pub mod output;
 pub mod compare;
+pub mod memory;

@@ -593,7 +593,13 @@ impl LightSet {
         let mut emitters = Vec::new();
         for l in &scene.lights {
             let c = l.color * l.power;
-            let e = match &l.kind {
+            let mut kind = l.kind.clone();
+            // In the render scene's local frame.
+            match &mut kind {
+                LightKind::Point { position, .. } | LightKind::Spot { position, .. } | LightKind::Area { position, .. } => *position -= rs.origin,
+                LightKind::Sun { .. } => {}
+            }
+            let e = match &kind {
                 LightKind::Point { position, radius } => {
                     Emitter { name: l.name.clone(), kind: EmitterKind::Point { position: *position, intensity: c / (4.0 * PI), radius: *radius }, flux: c }
                 }

@@ -45,6 +45,10 @@ pub struct SurfaceHit {
 
 /// Immutable, shared by all stages of a bake.
 pub struct RenderScene {
+    /// The scene's coordinates minus this are what the render scene holds: the centre of the
+    /// scene's bounds, so that offsets and intersection precision follow the scene's extent,
+    /// not its distance from the origin (a room 10 km away renders like one at the origin).
+    pub origin: Vec3,
     pub tree: KdTree,
     pub tris: Vec<TriangleAttributes>,
     /// First prim of each object: object `o`'s triangle `t` is prim `mesh_offsets[o] + t`.
@@ -61,11 +65,34 @@ pub struct RenderScene {
     pub has_specular: bool,
 }
 
+/// The centre of the scene's bounds, rounded to a power-of-two grid at least the scene's
+/// extent, so that subtracting it loses no bits of a vertex; a scene that already contains or
+/// nearly contains the origin is not moved at all.
+fn local_origin(scene: &Scene) -> Vec3 {
+    let mut b = Aabb::EMPTY;
+    for m in &scene.meshes {
+        for p in &m.positions {
+            b.grow(*p);
+        }
+    }
+    if !(b.min.x <= b.max.x) {
+        return Vec3::ZERO;
+    }
+    let c = b.center();
+    let extent = (b.max - b.min).max_element().max(f32::MIN_POSITIVE);
+    if c.abs().max_element() <= extent {
+        return Vec3::ZERO;
+    }
+    let grid = 2f32.powi(extent.log2().ceil() as i32);
+    (c / grid).round() * grid
+}
+
 impl RenderScene {
     /// Flattens a validated scene. Warnings from the material reduction are appended.
     pub fn build(scene: &Scene, params: &KdTreeParams, warnings: &mut Vec<String>) -> RenderScene {
         let materials = reduce_materials(scene, warnings);
         let n: usize = scene.triangle_count();
+        let origin = local_origin(scene);
         let mut verts = Vec::with_capacity(n);
         let mut tris = Vec::with_capacity(n);
         let mut surface_area = 0.0f64;
@@ -73,7 +100,7 @@ impl RenderScene {
         for (mi, m) in scene.meshes.iter().enumerate() {
             mesh_offsets.push(tris.len() as u32);
             for (ti, t) in m.indices.iter().enumerate() {
-                let p = t.map(|i| m.positions[i as usize]);
+                let p = t.map(|i| m.positions[i as usize] - origin);
                 let cross = (p[1] - p[0]).cross(p[2] - p[0]);
                 let area = 0.5 * cross.length();
                 let mut ng = cross.normalize_or_zero();
@@ -113,6 +140,7 @@ impl RenderScene {
         let sphere_radius = (bounds.diagonal() * 0.5).max(1e-6);
         let has_specular = tris.iter().any(|t| materials[t.material as usize].is_specular());
         RenderScene {
+            origin,
             tree,
             tris,
             mesh_offsets,

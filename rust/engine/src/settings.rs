@@ -67,6 +67,9 @@ pub struct BakeSettings {
     /// Write 32-bit float EXRs instead of half floats.
     pub exr_float: bool,
     pub seed: u64,
+    /// Refuse a bake whose estimated peak memory exceeds this many bytes (0: no limit). Set
+    /// with a size such as `4G` or `512M`.
+    pub memory_limit: u64,
 }
 
 impl Default for BakeSettings {
@@ -79,7 +82,7 @@ impl Default for BakeSettings {
 pub const PRESETS: [&str; 4] = ["draft", "preview", "production", "ultra"];
 
 /// `(key, description)` of every settable parameter.
-pub const KEYS: [(&str, &str); 23] = [
+pub const KEYS: [(&str, &str); 24] = [
     ("photons", "integer >= 0"),
     ("max_dist", "metres > 0, or auto"),
     ("num_nearest", "integer >= 1"),
@@ -102,6 +105,7 @@ pub const KEYS: [(&str, &str); 23] = [
     ("dilation", "integer in 0..=64"),
     ("exr_float", "true or false"),
     ("seed", "integer >= 0"),
+    ("memory_limit", "bytes with an optional K/M/G/T suffix, or 0/none for no limit"),
     ("preset", "draft, preview, production or ultra (resets every key)"),
 ];
 
@@ -147,6 +151,7 @@ impl BakeSettings {
             dilation: 4,
             exr_float: false,
             seed: 0,
+            memory_limit: 0,
         };
         Ok(match name.to_ascii_lowercase().as_str() {
             "draft" => base,
@@ -227,6 +232,11 @@ impl BakeSettings {
             "dilation" => self.dilation = parse_num(key, v, "an integer")?,
             "exr_float" => self.exr_float = parse_bool(key, v)?,
             "seed" => self.seed = parse_num(key, v, "an integer >= 0")?,
+            "memory_limit" => {
+                self.memory_limit = crate::memory::parse_bytes(v).ok_or_else(|| {
+                    Error::Settings(format!("memory_limit: expected a size such as 4G, 512M or 0 (no limit), got '{v}'"))
+                })?
+            }
             "preset" => *self = BakeSettings::preset(v)?,
             _ => {
                 let valid: Vec<&str> = KEYS.iter().map(|k| k.0).collect();

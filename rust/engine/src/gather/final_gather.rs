@@ -147,6 +147,9 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
     let mut rays = 0u32;
     let mut batches = 0u32;
     let mut previous = Vec3::ZERO;
+    // Specular bounces draw from a stream per ray, so a ray that rounds differently (a scaled
+    // or moved scene) changes only itself, not the jitter of the rays after it.
+    let path_seed = ((rng.next_u32() as u64) << 32) | rng.next_u32() as u64;
     loop {
         for j in 0..m {
             for k in 0..n {
@@ -164,7 +167,8 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
                     continue;
                 }
                 let ray = RenderScene::spawn(s.p, s.ng, s.offset, dir);
-                let (li, d) = incoming(ctx, &ray, rng, heap);
+                let mut path_rng = Rng::new(path_seed, (rays + idx as u32) as u64);
+                let (li, d) = incoming(ctx, &ray, &mut path_rng, heap);
                 l[idx] = li;
                 r[idx] = d;
                 if d.is_finite() && d > 0.0 {

@@ -198,6 +198,9 @@ fn run_pass(
     Ok((out, stats))
 }
 
+/// Domain bits that separate per-path streams from the batch's light-selection stream.
+const PATH_STREAMS: u64 = 0x9A7_0000;
+
 fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: Pass, targets: &[Target], batch: usize) -> Batch {
     let domain = if pass == Pass::Global { 0x9107 } else { 0xCA05 };
     let mut rng = Rng::for_item(params.seed, domain, batch as u64);
@@ -209,12 +212,15 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
         let (li, _) = sample_prefix_sum(&lights.power_cdf, u.min(0.999_999_9));
         emitted[li] += 1;
         let e = &lights.emitters[li];
+        // Each path draws from its own stream, so a path that rounds differently (a scaled or
+        // moved scene) changes only itself, not the rest of its batch.
+        let mut path_rng = Rng::for_item(params.seed, domain ^ PATH_STREAMS, (batch * BATCH_PATHS + j) as u64);
         let ray = match pass {
-            Pass::Global => e.emit(rs, [rng.next_f32(), rng.next_f32(), rng.next_f32(), rng.next_f32(), rng.next_f32()]),
-            Pass::Caustic => e.emit_towards(rs, targets, [0; 6].map(|_| rng.next_f32())),
+            Pass::Global => e.emit(rs, [0; 5].map(|_| path_rng.next_f32())),
+            Pass::Caustic => e.emit_towards(rs, targets, [0; 6].map(|_| path_rng.next_f32())),
         };
         if let Some(ray) = ray {
-            trace_path(rs, params, pass, li as u16, ray, &mut rng, &mut photons);
+            trace_path(rs, params, pass, li as u16, ray, &mut path_rng, &mut photons);
         }
     }
     Batch { photons, emitted }

@@ -1,0 +1,186 @@
+//! An estimate of a bake's peak memory, made before the bake starts, so that a bake too large
+//! for the machine is refused with a clear message instead of being killed by the system.
+//!
+//! The estimate is an upper bound built from the sizes of the structures each stage holds at
+//! the same time: the scene, the kd-tree (while it is being built, its peak), the photon maps,
+//! the texels' sample points and results, and the irradiance cache. It assumes every texel of
+//! every map is covered (real charts cover 50–80 %), so it errs high; `report.json` records
+//! it beside the measured peak resident set so the two can be compared.
+
+use crate::error::{Error, Result};
+use crate::gather::cache::Record;
+use crate::gather::irradiance_points::IrradiancePoint;
+use crate::lightmap::raster::{SamplePoint, Texel};
+use crate::photon::trace::TracedPhoton;
+use crate::photon::Photon;
+use crate::render_scene::TriangleAttributes;
+use crate::scene::Scene;
+use crate::settings::{BakeSettings, IndirectMethod};
+use glam::Vec3;
+use serde::Serialize;
+use std::mem::size_of;
+
+/// Bytes per triangle of the kd-tree build beyond the triangle itself: event keys (6 per
+/// triangle per level of the sweep), clipped bounds, side flags and the final leaf lists with
+/// their duplicates. Measured peak on 0.1–2 M triangle scenes was below 170; this keeps a margin.
+const KD_BUILD_BYTES_PER_TRIANGLE: usize = 240;
+
+/// The executable, the thread pool and allocator slack: what a bake of an empty scene holds.
+const BASE_BYTES: usize = 48 << 20;
+
+/// Where the estimated peak goes, bytes.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct MemoryEstimate {
+    /// The scene as loaded: vertices, indices, textures.
+    pub scene: u64,
+    /// Per-triangle render data and the kd-tree while it is built.
+    pub kdtree: u64,
+    /// Global and caustic photon maps, the traced photons kept for precomputation, and the
+    /// precomputed irradiance points.
+    pub photons: u64,
+    /// Sample points, their per-stage results and the output images.
+    pub texels: u64,
+    /// Irradiance-cache records (final gather only).
+    pub cache: u64,
+    /// Everything, plus the program's own base.
+    pub total: u64,
+}
+
+impl MemoryEstimate {
+    /// Estimates the peak of baking `scene` (validated) with `settings`.
+    pub fn of(scene: &Scene, settings: &BakeSettings) -> MemoryEstimate {
+        let mut e = MemoryEstimate::default();
+        let tris: usize = scene.meshes.iter().map(|m| m.indices.len()).sum();
+        let verts: usize = scene.meshes.iter().map(|m| m.positions.len()).sum();
+        // Positions, normals, UVs and lightmap UVs (xatlas may add them), indices, materials.
+        let vertex_bytes = size_of::<Vec3>() * 2 + 8 * 2;
+        let texture_bytes: usize = scene.textures.iter().map(|t| t.texels.len() * size_of::<Vec3>()).sum();
+        e.scene = (verts * vertex_bytes + tris * (12 + 4) + texture_bytes) as u64;
+        e.kdtree = (tris * (size_of::<TriangleAttributes>() + KD_BUILD_BYTES_PER_TRIANGLE)) as u64;
+
+        // Traced photons are collected in a growing vector (up to twice their size while it
+        // grows), then copied into the 20-byte map with an index per photon for its build.
+        let per_traced = 2 * size_of::<TracedPhoton>() + size_of::<Photon>() + 8;
+        let specular = scene.materials.iter().any(|m| m.metallic > 0.0 || m.transmission > 0.0);
+        let caustic = if specular { settings.caustic_photons } else { 0 };
+        let mut photons = settings.photons * per_traced + caustic * per_traced;
+        if settings.indirect == IndirectMethod::FinalGather {
+            photons += settings.photons / crate::gather::irradiance_points::PRECOMPUTE_EVERY * 2 * size_of::<IrradiancePoint>();
+        }
+        e.photons = photons as u64;
+
+        // Per sample point: the point, its direct/indirect/caustic results; per texel: the
+        // texel, the (texel, triangle) candidate pairs and four image planes.
+        let ss = settings.supersampling.max(1) as usize;
+        let per_point = size_of::<SamplePoint>() + 3 * size_of::<Vec3>();
+        let per_texel = size_of::<Texel>() + 2 * 8 + size_of::<Vec3>() + 4 * (size_of::<Vec3>() + 1);
+        let texels: usize = scene.meshes.iter().filter(|m| m.bake).map(|m| (m.resolution as usize).pow(2)).sum();
+        // Partly covered texels sample a 3×3 grid; allow for them at low supersampling.
+        let points_per_texel = (ss * ss).max(2);
+        e.texels = (texels * (points_per_texel * per_point + per_texel)) as u64;
+        if settings.indirect == IndirectMethod::FinalGather && settings.irradiance_cache {
+            // Records are a fraction of the points (≤ 10 % in production); bound it at 1/4.
+            e.cache = (texels * points_per_texel / 4 * (size_of::<Record>() + 8)) as u64;
+        }
+        e.total = e.scene + e.kdtree + e.photons + e.texels + e.cache + BASE_BYTES as u64;
+        e
+    }
+
+    /// Refuses the bake when the estimate exceeds `limit` bytes (0: no limit).
+    pub fn check(&self, limit: u64) -> Result<()> {
+        if limit == 0 || self.total <= limit {
+            return Ok(());
+        }
+        Err(Error::Memory(format!(
+            "the bake needs an estimated {} (kd-tree {}, photons {}, texels {}, cache {}) but the memory limit is {}; \
+             lower photons, caustic_photons, resolution or supersampling, or raise memory_limit",
+            format_bytes(self.total),
+            format_bytes(self.kdtree),
+            format_bytes(self.photons),
+            format_bytes(self.texels),
+            format_bytes(self.cache),
+            format_bytes(limit)
+        )))
+    }
+}
+
+/// `1.5 GiB`, `820 MiB`, `12 KiB`.
+pub fn format_bytes(b: u64) -> String {
+    const UNITS: [&str; 5] = ["B", "KiB", "MiB", "GiB", "TiB"];
+    let mut v = b as f64;
+    let mut u = 0;
+    while v >= 1024.0 && u < UNITS.len() - 1 {
+        v /= 1024.0;
+        u += 1;
+    }
+    if u == 0 {
+        format!("{b} B")
+    } else if v < 10.0 {
+        format!("{v:.2} {}", UNITS[u])
+    } else {
+        format!("{v:.0} {}", UNITS[u])
+    }
+}
+
+/// Parses a size: a number of bytes with an optional K, M, G or T suffix (binary: 1K = 1024),
+/// `0` or `none` for no limit.
+pub fn parse_bytes(s: &str) -> Option<u64> {
+    let t = s.trim();
+    if t.eq_ignore_ascii_case("none") {
+        return Some(0);
+    }
+    let t = t.trim_end_matches(['b', 'B']).trim_end_matches(['i', 'I']);
+    let (num, shift) = match t.chars().last()?.to_ascii_uppercase() {
+        'K' => (&t[..t.len() - 1], 10),
+        'M' => (&t[..t.len() - 1], 20),
+        'G' => (&t[..t.len() - 1], 30),
+        'T' => (&t[..t.len() - 1], 40),
+        _ => (t, 0),
+    };
+    let v: f64 = num.trim().parse().ok()?;
+    let bytes = v * (1u64 << shift) as f64;
+    (v.is_finite() && v >= 0.0 && bytes < u64::MAX as f64).then_some(bytes as u64)
+}
+
+/// The process' peak resident set so far, bytes (Linux `VmHWM`; `None` elsewhere).
+pub fn peak_rss_bytes() -> Option<u64> {
+    let status = std::fs::read_to_string("/proc/self/status").ok()?;
+    let line = status.lines().find(|l| l.starts_with("VmHWM:"))?;
+    let kib: u64 = line.trim_start_matches("VmHWM:").trim().trim_end_matches("kB").trim().parse().ok()?;
+    Some(kib * 1024)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::testing::{closed_box, soup_scene};
+
+    #[test]
+    fn sizes_parse_with_binary_suffixes() {
+        assert_eq!(parse_bytes("4G"), Some(4 << 30));
+        assert_eq!(parse_bytes("512MiB"), Some(512 << 20));
+        assert_eq!(parse_bytes("1.5k"), Some(1536));
+        assert_eq!(parse_bytes("1000"), Some(1000));
+        assert_eq!(parse_bytes("none"), Some(0));
+        assert_eq!(parse_bytes("-1G"), None);
+        assert_eq!(parse_bytes("lots"), None);
+        assert_eq!(parse_bytes(""), None);
+        assert_eq!(format_bytes(3 << 30), "3.00 GiB");
+    }
+
+    #[test]
+    fn the_estimate_grows_with_photons_and_resolution_and_the_limit_refuses() {
+        let scene = soup_scene("Box", &closed_box(glam::Vec3::ZERO, glam::Vec3::ONE, 4), Default::default(), 32);
+        let s = BakeSettings::preset("draft").unwrap();
+        let base = MemoryEstimate::of(&scene, &s);
+        let more_photons = MemoryEstimate::of(&scene, &BakeSettings { photons: s.photons * 10, ..s.clone() });
+        assert!(more_photons.photons > 9 * base.photons && more_photons.total > base.total);
+        let mut big = scene.clone();
+        big.meshes.iter_mut().for_each(|m| m.resolution *= 4);
+        let bigger = MemoryEstimate::of(&big, &s);
+        assert!(bigger.texels > 15 * base.texels);
+        assert!(base.check(0).is_ok() && base.check(base.total).is_ok());
+        let err = base.check(base.total - 1).unwrap_err().to_string();
+        assert!(err.contains("memory limit") && err.contains("photons"), "{err}");
+    }
+}
