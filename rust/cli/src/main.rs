@@ -59,6 +59,9 @@ struct BakeArgs {
     /// Trade data for --target-error (a trade.csv); default: the built-in cornell_mesh table.
     #[arg(long, value_name = "trade.csv")]
     trade_data: Option<PathBuf>,
+    /// Refuse the bake when its estimated peak memory exceeds SIZE (e.g. 4G, 512M).
+    #[arg(long, value_name = "SIZE")]
+    memory_limit: Option<String>,
 }
 
 #[derive(Subcommand)]
@@ -170,6 +173,9 @@ fn settings_from(args: &BakeArgs, quiet: bool) -> Result<BakeSettings, Error> {
     if let Some(seed) = args.seed {
         s.seed = seed;
     }
+    if let Some(limit) = &args.memory_limit {
+        s.set("memory_limit", limit).map_err(|e| Error::Settings(format!("--memory-limit: {e}")))?;
+    }
     Ok(s)
 }
 
@@ -183,6 +189,10 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         for m in &mut scene.meshes {
             m.resolution = r;
         }
+    }
+    if !quiet {
+        let e = photonbake::memory::MemoryEstimate::of(&scene, &settings);
+        println!("estimated peak memory {}", photonbake::memory::format_bytes(e.total));
     }
     let bars = Bars { multi: MultiProgress::new(), current: Mutex::new(None) };
     let sink: Option<&dyn ProgressSink> = if quiet { None } else { Some(&bars) };
@@ -237,6 +247,9 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         for p in written {
             println!("  {}", p.display());
         }
+        if let Some(peak) = r.memory.peak_rss_bytes {
+            println!("peak memory {} (estimated {})", photonbake::memory::format_bytes(peak), photonbake::memory::format_bytes(r.memory.estimate_bytes));
+        }
     }
     Ok(())
 }
@@ -261,6 +274,7 @@ fn main() {
                 gltf_mode: "lightmap".into(),
                 target_error: None,
                 trade_data: None,
+                memory_limit: None,
             };
             run_bake(Some(BUNDLED_SCENE), Path::new("scenes/cornell_box.glb (bundled)"), &args, cli.quiet)
         }
