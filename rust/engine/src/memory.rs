@@ -22,11 +22,12 @@ use std::mem::size_of;
 
 /// Bytes per triangle of the kd-tree build beyond the triangle itself: event keys (6 per
 /// triangle per level of the sweep), clipped bounds, side flags and the final leaf lists with
-/// their duplicates. Measured peak on 0.1–2 M triangle scenes was below 170; this keeps a margin.
+/// their duplicates, and the scene's own copy of the vertices. (Measured on 0.2–2 M triangle
+/// terrains by `scripts/bench_memory.py`: 325 B per triangle in all, this estimate ~370.)
 const KD_BUILD_BYTES_PER_TRIANGLE: usize = 240;
 
 /// The executable, the thread pool and allocator slack: what a bake of an empty scene holds.
-const BASE_BYTES: usize = 48 << 20;
+const BASE_BYTES: usize = 24 << 20;
 
 /// Where the estimated peak goes, bytes.
 #[derive(Clone, Debug, Default, PartialEq, Serialize)]
@@ -58,9 +59,9 @@ impl MemoryEstimate {
         e.scene = (verts * vertex_bytes + tris * (12 + 4) + texture_bytes) as u64;
         e.kdtree = (tris * (size_of::<TriangleAttributes>() + KD_BUILD_BYTES_PER_TRIANGLE)) as u64;
 
-        // Traced photons are collected in a growing vector (up to twice their size while it
-        // grows), then copied into the 20-byte map with an index per photon for its build.
-        let per_traced = 2 * size_of::<TracedPhoton>() + size_of::<Photon>() + 8;
+        // Traced photons are kept (for the irradiance precomputation) beside the 20-byte map,
+        // with an index per photon while the map is built. (Measured: 53 B per photon.)
+        let per_traced = size_of::<TracedPhoton>() + size_of::<Photon>() + 8;
         let specular = scene.materials.iter().any(|m| m.metallic > 0.0 || m.transmission > 0.0);
         let caustic = if specular { settings.caustic_photons } else { 0 };
         let mut photons = settings.photons * per_traced + caustic * per_traced;
@@ -75,12 +76,12 @@ impl MemoryEstimate {
         let per_point = size_of::<SamplePoint>() + 3 * size_of::<Vec3>();
         let per_texel = size_of::<Texel>() + 2 * 8 + size_of::<Vec3>() + 4 * (size_of::<Vec3>() + 1);
         let texels: usize = scene.meshes.iter().filter(|m| m.bake).map(|m| (m.resolution as usize).pow(2)).sum();
-        // Partly covered texels sample a 3×3 grid; allow for them at low supersampling.
-        let points_per_texel = (ss * ss).max(2);
-        e.texels = (texels * (points_per_texel * per_point + per_texel)) as u64;
+        // Partly covered texels sample up to a 3×3 grid: allow an eighth more points.
+        let points = texels * ss * ss * 9 / 8;
+        e.texels = (points * per_point + texels * per_texel) as u64;
         if settings.indirect == IndirectMethod::FinalGather && settings.irradiance_cache {
             // Records are a fraction of the points (≤ 10 % in production); bound it at 1/4.
-            e.cache = (texels * points_per_texel / 4 * (size_of::<Record>() + 8)) as u64;
+            e.cache = (points / 4 * (size_of::<Record>() + 8)) as u64;
         }
         e.total = e.scene + e.kdtree + e.photons + e.texels + e.cache + BASE_BYTES as u64;
         e
