@@ -73,6 +73,32 @@ fn inside(b: Vec3) -> bool {
     b.x >= INSIDE_EPS && b.y >= INSIDE_EPS && b.z >= INSIDE_EPS
 }
 
+/// Area of the part of triangle `(a, b, c)` inside the square `[0, n]²` (Sutherland–Hodgman).
+fn area_inside_square(tri: [Vec2; 3], n: f32) -> f32 {
+    let mut poly: Vec<Vec2> = tri.to_vec();
+    // Each edge of the square as (axis, bound, keep-below).
+    for (axis, bound, below) in [(0usize, 0.0f32, false), (0, n, true), (1, 0.0, false), (1, n, true)] {
+        let keep = |p: Vec2| if below { p[axis] <= bound } else { p[axis] >= bound };
+        let mut out = Vec::with_capacity(poly.len() + 1);
+        for i in 0..poly.len() {
+            let (p, q) = (poly[i], poly[(i + 1) % poly.len()]);
+            if keep(p) {
+                out.push(p);
+            }
+            if keep(p) != keep(q) {
+                let t = (bound - p[axis]) / (q[axis] - p[axis]);
+                out.push(p + (q - p) * t);
+            }
+        }
+        poly = out;
+        if poly.is_empty() {
+            return 0.0;
+        }
+    }
+    let twice: f32 = (0..poly.len()).map(|i| poly[i].perp_dot(poly[(i + 1) % poly.len()])).sum();
+    0.5 * twice.abs()
+}
+
 /// The closest point of the triangle in barycentric terms: clamp and renormalise.
 fn clamp_barycentric(b: Vec3) -> Vec3 {
     let c = b.max(Vec3::ZERO);
@@ -129,11 +155,18 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
         // Candidate triangles per texel (CSR), and the owner of each texel centre.
         let mut pairs: Vec<(u32, u32)> = Vec::new();
         let mut degenerate = 0usize;
+        let (mut uv_area, mut uv_area_outside) = (0.0f64, 0.0f64);
         for (t, uv) in uvs.iter().enumerate() {
             let [a, b, c] = *uv;
-            if usable_uv_area(a, b, c).is_none() {
+            let Some(twice_area) = usable_uv_area(a, b, c) else {
                 degenerate += 1;
                 continue;
+            };
+            let area = 0.5 * twice_area.abs();
+            uv_area += area as f64;
+            let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
+            if lo.min_element() < 0.0 || hi.max_element() > n as f32 {
+                uv_area_outside += (area - area_inside_square(*uv, n as f32)).max(0.0) as f64;
             }
             let lo = a.min(b).min(c).floor().max(Vec2::ZERO);
             let hi = a.max(b).max(c).ceil().min(Vec2::splat(n as f32));
@@ -148,6 +181,14 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
         if degenerate > 0 {
             warnings.push(format!("mesh '{}': {degenerate} triangle(s) have zero or non-finite lightmap-UV area and get no texels", mesh.name));
         }
+        if uv_area_outside > 1e-6 * uv_area {
+            warnings.push(format!(
+                "mesh '{}': {:.1} % of its lightmap-UV area lies outside [0, 1] and gets no texels",
+                mesh.name,
+                100.0 * uv_area_outside / uv_area
+            ));
+        }
+        let mut overlapping = 0usize;
         pairs.sort_unstable();
         let mut texels = Vec::new();
         let mut i = 0;
@@ -165,6 +206,18 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
                 let [a, b, c] = uvs[t as usize];
                 barycentric(center, a, b, c).is_some_and(inside)
             });
+            // Two triangles strictly over the same texel centre: overlapping UVs (a shared
+            // edge through the centre is not an overlap).
+            let strictly_over = candidates
+                .iter()
+                .filter(|&&t| {
+                    let [a, b, c] = uvs[t as usize];
+                    barycentric(center, a, b, c).is_some_and(|b| b.min_element() > 1e-4)
+                })
+                .count();
+            if strictly_over > 1 {
+                overlapping += 1;
+            }
             let first = layout.samples.len() as u32;
             let place = |t: u32, bary: Vec3, layout: &mut LightmapLayout| {
                 layout.samples.push(sample_point(rs, first_prim as u32 + t, bary, &uvs[t as usize]));
@@ -215,6 +268,13 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
             let count = layout.samples.len() as u32 - first;
             texels.push(Texel { x: x as u32, y: y as u32, first, count, covered: owner.is_some() });
         }
+        if overlapping > 0 {
+            warnings.push(format!(
+                "mesh '{}': {overlapping} texel(s) ({:.1} % of its texels) are covered by more than one triangle (overlapping lightmap UVs); each takes the light of one of them",
+                mesh.name,
+                100.0 * overlapping as f64 / texels.len().max(1) as f64
+            ));
+        }
         layout.objects.push(ObjectLayout { object: o as u32, name: mesh.name.clone(), resolution: mesh.resolution, texels });
     }
     mark_sealed(rs, &mut layout.samples);
@@ -253,6 +313,40 @@ fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SampleP
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn clipped_area_of_a_triangle_against_the_map() {
+        let tri = [Vec2::new(-2.0, 0.0), Vec2::new(2.0, 0.0), Vec2::new(-2.0, 4.0)];
+        // Half of the 8-unit triangle has x < 0; the part in [0, 4]² is the corner triangle 2×2/2.
+        assert!((area_inside_square(tri, 4.0) - 2.0).abs() < 1e-5);
+        let inside = [Vec2::new(1.0, 1.0), Vec2::new(3.0, 1.0), Vec2::new(1.0, 3.0)];
+        assert!((area_inside_square(inside, 4.0) - 2.0).abs() < 1e-6);
+        assert_eq!(area_inside_square([Vec2::new(5.0, 5.0), Vec2::new(6.0, 5.0), Vec2::new(5.0, 6.0)], 4.0), 0.0);
+    }
+
+    #[test]
+    fn uvs_outside_the_map_and_overlapping_uvs_are_warned_about_with_their_share() {
+        use crate::testing::soup_scene;
+        use glam::Vec3;
+        // Two quads side by side in space; the second's UVs half outside, then both on one UV square.
+        let quad = |x: f32| [[Vec3::new(x, 0.0, 0.0), Vec3::new(x + 1.0, 0.0, 0.0), Vec3::new(x + 1.0, 0.0, 1.0)], [Vec3::new(x, 0.0, 0.0), Vec3::new(x + 1.0, 0.0, 1.0), Vec3::new(x, 0.0, 1.0)]];
+        let tris: Vec<[Vec3; 3]> = quad(0.0).into_iter().chain(quad(2.0)).collect();
+        let uv_quad = |u: f32| [Vec2::new(u, 0.0), Vec2::new(u + 0.5, 0.0), Vec2::new(u + 0.5, 1.0), Vec2::new(u, 0.0), Vec2::new(u + 0.5, 1.0), Vec2::new(u, 1.0)];
+        let run = |second: f32| {
+            let mut scene = soup_scene("Plane", &tris, Default::default(), 16);
+            scene.meshes[0].lightmap_uvs = Some(uv_quad(0.0).into_iter().chain(uv_quad(second)).collect());
+            scene.lights.push(crate::scene::Light { name: "Sun".into(), kind: crate::scene::LightKind::Sun { direction: -Vec3::Y, angle: 0.0 }, color: Vec3::ONE, power: 1.0 });
+            let rs = RenderScene::build(&scene, &Default::default(), &mut Vec::new());
+            let mut w = Vec::new();
+            rasterize(&scene, &rs, 1, &mut w);
+            w
+        };
+        assert!(run(0.5).is_empty(), "{:?}", run(0.5));
+        let w = run(0.75);
+        assert!(w.iter().any(|w| w.contains("'Plane'") && w.contains("25.0 % of its lightmap-UV area lies outside")), "{w:?}");
+        let w = run(0.0);
+        assert!(w.iter().any(|w| w.contains("'Plane'") && w.contains("(100.0 % of its texels) are covered by more than one triangle")), "{w:?}");
+    }
 
     #[test]
     fn texel_overlap_and_barycentrics() {
