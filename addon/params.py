@@ -71,7 +71,14 @@ PARAMS = (
     Param("dilation", "int", "Dilation", "Texels of gutter filled around each chart", "Texels", 0, 64),
     Param("exr_float", "bool", "32-bit EXR", "Write 32-bit float EXRs instead of half floats", "Output"),
     Param("seed", "int", "Seed", "Seed of every random sequence of the bake", "Output", 0, 2**31 - 1),
+    Param("memory_limit", "memory", "Memory Limit",
+          "Refuse a bake whose estimated peak memory exceeds this many GiB, with a message, instead of "
+          "running out of memory (0: no limit). Applies to every preset", "Output", 0.0, None, 256.0, 1),
 )
+
+#: Parameters that belong to the machine, not to the quality: they apply to every preset and a
+#: preset change leaves them alone.
+MACHINE_KEYS = ("memory_limit",)
 
 PARAM_KEYS = tuple(p.key for p in PARAMS)
 GROUPS = tuple(dict.fromkeys(p.group for p in PARAMS))
@@ -87,6 +94,8 @@ def by_key(key: str) -> Param:
 def engine_to_property(key: str, value: Any) -> Any:
     """An engine setting as the scene property stores it."""
     p = by_key(key)
+    if p.kind == "memory":
+        return float(value) / 2**30
     if p.kind == "radius":
         return 0.0 if value is None else float(value)
     if p.kind == "enum":
@@ -101,6 +110,8 @@ def engine_to_property(key: str, value: Any) -> Any:
 def property_to_engine(key: str, value: Any) -> Any:
     """A scene property value as a `photonbake.bake()` override."""
     p = by_key(key)
+    if p.kind == "memory":
+        return str(int(round(max(float(value), 0.0) * 2**30)))
     if p.kind == "radius":
         return "auto" if value <= 0.0 else float(value)
     if p.kind == "enum":
@@ -121,7 +132,7 @@ def preset_values(preset: str, settings_of=None) -> dict:
         import photonbake
         settings_of = photonbake.preset_settings
     engine = settings_of(preset.lower())
-    return {k: engine_to_property(k, engine[k]) for k in PARAM_KEYS}
+    return {k: engine_to_property(k, engine[k]) for k in PARAM_KEYS if k not in MACHINE_KEYS}
 
 
 def _ordered(overrides: dict, base: dict) -> dict:
@@ -142,7 +153,8 @@ def bake_arguments(preset: str, values: dict, settings_of=None) -> tuple:
     if preset not in PRESETS:
         raise ValueError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
     if preset != "CUSTOM":
-        return preset.lower(), {}
+        machine = {k: property_to_engine(k, values[k]) for k in MACHINE_KEYS if values.get(k)}
+        return preset.lower(), machine
     if settings_of is None:
         import photonbake
         settings_of = photonbake.preset_settings

@@ -39,7 +39,7 @@ def _param_annotations() -> dict:
     defaults = params.preset_values(params.DEFAULT_PRESET)
     out = {}
     for p in params.PARAMS:
-        d = defaults[p.key]
+        d = defaults[p.key] if p.key in defaults else params.engine_to_property(p.key, 0)
         common = dict(name=p.label, description=p.description, default=d)
         if p.kind == "int":
             kw = dict(min=int(p.min))
@@ -48,6 +48,8 @@ def _param_annotations() -> dict:
             if p.soft_max is not None:
                 kw["soft_max"] = int(p.soft_max)
             out[p.key] = IntProperty(**common, **kw)
+        elif p.kind == "memory":
+            out[p.key] = FloatProperty(**common, min=0.0, soft_max=float(p.soft_max), precision=p.precision, step=100)
         elif p.kind in ("float", "radius"):
             kw = dict(min=float(p.min), precision=p.precision, step=0.1 if p.kind == "float" else 1)
             if p.max is not None:

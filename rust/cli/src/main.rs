@@ -201,7 +201,11 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         .num_threads(args.threads.unwrap_or(0))
         .build()
         .map_err(|e| Error::Settings(format!("--threads: {e}")))?;
-    let mut result = pool.install(|| photonbake::bake(&mut scene, &settings, &progress))?;
+    // Scene errors name the object; the file is named here.
+    let mut result = pool.install(|| photonbake::bake(&mut scene, &settings, &progress)).map_err(|e| match e {
+        Error::Scene(m) => Error::file(scene_path, m),
+        other => other,
+    })?;
     result.report.warnings.splice(0..0, import.warnings);
     let mut written = photonbake::output::write_outputs(&args.out, &mut result, settings.exr_float)?;
     if let Some(out) = &args.gltf {

@@ -78,7 +78,10 @@ def bake(
 ) -> BakeResult:
     """Bakes the scene with a preset (draft, preview, production, ultra) and overrides
     (e.g. photons=2000000). The GIL is released while baking; `progress(phase, fraction)` may
-    return False to cancel (raises Cancelled)."""
+    return False to cancel (raises Cancelled). `memory_limit="4G"` (bytes, or a K/M/G/T size)
+    refuses a bake whose estimated peak memory is larger with MemoryError, before it starts;
+    `report["memory"]` holds the estimate and the measured peak. Invalid input raises
+    ValueError naming the object."""
 
 def presets() -> list[str]: ...
 def preset_settings(preset: str = "production") -> dict[str, Any]: ...
