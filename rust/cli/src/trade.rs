@@ -67,6 +67,14 @@ pub fn plan(quick: bool, outdoor: bool) -> Vec<(String, String, String)> {
     for (rays, max) in [("50", "100"), ("100", "400"), ("200", "800"), ("200", "3200")] {
         add("no cache (gather every texel)", format!("{rays} rays/batch, ≤{max}"), format!("irradiance_cache=false;gather_rays={rays};max_gather_rays={max}"));
     }
+    // Tighter gathers, so that one of them reaches production's error.
+    for (rays, max, eps) in [("400", "6400", "0.002"), ("800", "12800", "0.001")] {
+        add(
+            "no cache (gather every texel)",
+            format!("{rays} rays/batch, ≤{max}, gather_eps {eps}"),
+            format!("irradiance_cache=false;gather_rays={rays};max_gather_rays={max};gather_eps={eps}"),
+        );
+    }
     let a = if outdoor { "0.01" } else { "0.1" };
     add(
         "thesis",
@@ -289,6 +297,7 @@ fn write_outputs(a: &TradeArgs, rows: &[Row]) -> Result<(), Error> {
             if r.sweep == "cycles" { "–".into() } else { r.gather_rays.to_string() },
         );
     }
+    md.push_str(&equal_error_summary(rows));
     let path = a.out.join("trade.md");
     photonbake::output::write_atomic(&path, |tmp| std::fs::write(tmp, md.as_bytes()).map_err(|e| Error::io(tmp, e)))?;
     // Plot: one series per sweep, Cycles as a line with its 1/√t extrapolation.
@@ -317,6 +326,44 @@ fn write_outputs(a: &TradeArgs, rows: &[Row]) -> Result<(), Error> {
     }
     plot::write(&a.out.join("trade.png"), &format!("photonbake speed/accuracy on {scene_name}"), &series).map_err(Error::Scene)?;
     Ok(())
+}
+
+/// The comparisons at equal error that the trade is for: the cache against gathering at every
+/// texel, production against Cycles (whose error falls as 1/√t), draft against production.
+fn equal_error_summary(rows: &[Row]) -> String {
+    let find = |sweep: &str, label: &str| rows.iter().find(|r| r.sweep == sweep && r.label == label && r.net.is_finite());
+    let Some(prod) = find("preset", "production") else {
+        return String::new();
+    };
+    let mut out = format!("\n**At equal error** (production: {:.2} % in {:.2} s):\n\n", 100.0 * prod.net, prod.seconds);
+    let no_cache: Vec<&Row> = rows.iter().filter(|r| r.sweep.starts_with("no cache") && r.net.is_finite()).collect();
+    match no_cache.iter().filter(|r| r.net <= prod.net).min_by(|a, b| a.seconds.total_cmp(&b.seconds)) {
+        Some(r) => {
+            let _ = writeln!(out, "- gathering at every texel reaches it at {} ({:.2} %) in {:.2} s: the cache is {:.1}× faster;", r.label, 100.0 * r.net, r.seconds, r.seconds / prod.seconds);
+        }
+        None => {
+            if let Some(r) = no_cache.iter().min_by(|a, b| a.net.total_cmp(&b.net)) {
+                let _ = writeln!(
+                    out,
+                    "- gathering at every texel never reaches it here: its best, {}, is {:.2} % in {:.2} s ({:.1}× production's time at a higher error);",
+                    r.label,
+                    100.0 * r.net,
+                    r.seconds,
+                    r.seconds / prod.seconds
+                );
+            }
+        }
+    }
+    let cycles: Vec<&Row> = rows.iter().filter(|r| r.sweep == "cycles" && r.net > 0.0).collect();
+    if !cycles.is_empty() {
+        let c = cycles.iter().map(|r| r.net * r.seconds.sqrt()).sum::<f64>() / cycles.len() as f64;
+        let t = (c / prod.net).powi(2);
+        let _ = writeln!(out, "- Cycles, from its runs here and error ∝ 1/√t (error·√t = {c:.3}), needs {t:.0} s: production is {:.0}× faster;", t / prod.seconds);
+    }
+    if let Some(d) = find("preset", "draft") {
+        let _ = writeln!(out, "- draft is {:.1}× faster than production, at {:.2} %.", prod.seconds / d.seconds, 100.0 * d.net);
+    }
+    out
 }
 
 #[cfg(test)]
