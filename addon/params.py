@@ -152,14 +152,14 @@ def bake_arguments(preset: str, values: dict, settings_of=None) -> tuple:
     parameter overridden by the stored values."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
+    machine = {k: property_to_engine(k, values[k]) for k in MACHINE_KEYS if values.get(k)}
     if preset != "CUSTOM":
-        machine = {k: property_to_engine(k, values[k]) for k in MACHINE_KEYS if values.get(k)}
         return preset.lower(), machine
     if settings_of is None:
         import photonbake
         settings_of = photonbake.preset_settings
-    overrides = {k: property_to_engine(k, values[k]) for k in PARAM_KEYS}
-    return CUSTOM_BASE, _ordered(overrides, settings_of(CUSTOM_BASE))
+    overrides = {k: property_to_engine(k, values[k]) for k in PARAM_KEYS if k not in MACHINE_KEYS}
+    return CUSTOM_BASE, {**_ordered(overrides, settings_of(CUSTOM_BASE)), **machine}
 
 
 def parse_set(pairs) -> dict:

@@ -104,3 +104,17 @@ def test_parse_set(mod):
             mod.params.parse_set([bad])
     with pytest.raises(ValueError, match="unknown preset"):
         mod.params.bake_arguments("FAST", {})
+
+
+def test_memory_limit_applies_to_every_preset_and_refuses_a_bake_that_would_not_fit(mod):
+    assert mod.params.bake_arguments("DRAFT", {"memory_limit": 2.0}) == ("draft", {"memory_limit": str(2 << 30)})
+    h.small_scene()
+    s = bpy.context.scene.photonbake
+    s.memory_limit = 3.0
+    s.preset = "PREVIEW"
+    assert s.memory_limit == 3.0, "a preset change keeps the machine's memory limit"
+    s.memory_limit = 1e-6  # about 1 KiB
+    images = len(bpy.data.images)
+    with pytest.raises(MemoryError, match="memory limit"):
+        mod.operators.bake_scene(bpy.context)
+    assert len(bpy.data.images) == images
