@@ -325,13 +325,8 @@ class PHOTONBAKE_OT_export_gltf(bpy.types.Operator, ExportHelper):
 
     @classmethod
     def poll(cls, context):
-        from .operators import _ACTIVE
-        if context.scene is None:
-            return False
-        if _ACTIVE:
-            cls.poll_message_set("A bake is running")
-            return False
-        return True
+        from .operators import poll_idle
+        return poll_idle(cls, context)
 
     def execute(self, context):
         if not self.filepath:

@@ -190,6 +190,16 @@ def _cancel_all(*_args):
             op.stale = True
 
 
+def poll_idle(cls, context) -> bool:
+    """Poll of the operators that need a scene and no bake running (one bake at a time)."""
+    if context.scene is None:
+        return False
+    if _ACTIVE:
+        cls.poll_message_set("A bake is running")
+        return False
+    return True
+
+
 class PHOTONBAKE_OT_bake_lightmaps(bpy.types.Operator):
     """Bake lightmaps and caustic maps of every visible mesh with photon mapping"""
     bl_idname = "photonbake.bake_lightmaps"
@@ -203,12 +213,7 @@ class PHOTONBAKE_OT_bake_lightmaps(bpy.types.Operator):
 
     @classmethod
     def poll(cls, context):
-        if context.scene is None:
-            return False
-        if _ACTIVE:
-            cls.poll_message_set("A bake is running")
-            return False
-        return True
+        return poll_idle(cls, context)
 
     def _report_result(self, info: BakeInfo):
         for w in info.warnings:
