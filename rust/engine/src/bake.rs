@@ -175,7 +175,7 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
             m.lightmap.iter_mut().chain(m.caustics.iter_mut().flatten()).for_each(|v| *v *= norm);
         }
         for (i, m) in out.maps.iter().enumerate() {
-            if m.lightmap.iter().any(|v| !v.is_finite()) {
+            if m.lightmap.iter().chain(m.caustics.iter().flatten()).any(|v| !v.is_finite()) {
                 return Err(crate::Error::Scene(format!("object '{}': its lighting exceeds the range of 32-bit floats (object {i})", m.name)));
             }
         }

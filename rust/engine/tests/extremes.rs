@@ -119,7 +119,7 @@ fn scaled_and_translated_scenes_bake_the_same_lightmaps() {
 #[test]
 fn lightmaps_scale_linearly_with_power_from_a_microwatt_to_a_gigawatt() {
     let s = settings("production", &["photons=100000", "caustic_photons=0"]);
-    let bake_at = |watts: f32| {
+    let bake_at = |watts: f32| -> BakeOutput {
         // The bundled box's emissive quad becomes a point light of `watts` just below it.
         let mut scene = cornell(16);
         let emitter = scene.materials.iter().position(|m| m.emission.max_element() > 0.0).unwrap() as u32;
@@ -138,6 +138,13 @@ fn lightmaps_scale_linearly_with_power_from_a_microwatt_to_a_gigawatt() {
         let e = map_error(&one, &out, 1.0 / watts);
         println!("{watts:e} W: relative RMSE of map/W against the 1 W map {:.2e}", e);
         assert!(e < 1e-3, "{watts} W: lightmap/W differs from the 1 W bake by {:.4} %", 100.0 * e);
+    }
+    // Beyond f32: a clear error naming the object, never an infinite texel.
+    let mut scene = cornell(16);
+    scene.materials.iter_mut().for_each(|m| m.emission *= 1e37);
+    match bake(&mut scene, &s, &Progress::none()) {
+        Ok(out) => assert!(all_finite(&out)),
+        Err(e) => assert!(e.to_string().contains("exceeds the range of 32-bit floats"), "{e}"),
     }
 }
 
