@@ -196,3 +196,107 @@ def test_python_light_inside_a_closed_mesh_is_a_warning():
     w = "\n".join(r.report["warnings"])
     assert "light 'Buried' is inside the closed mesh 'Solid'" in w, w
     assert "'Lamp'" not in w
+
+
+def patch_glb_binary(src: Path, dst: Path, patches) -> Path:
+    """`src` with `(accessor, element, component, value)` written into its binary chunk."""
+    b = bytearray(src.read_bytes())
+    n = struct.unpack("<I", b[12:16])[0]
+    doc = json.loads(b[20:20 + n])
+    bin_start = 20 + n + 8
+    for accessor, element, component, value in patches:
+        acc = doc["accessors"][accessor]
+        view = doc["bufferViews"][acc["bufferView"]]
+        fmt, size = {5126: ("<f", 4), 5123: ("<H", 2), 5125: ("<I", 4)}[acc["componentType"]]
+        width = {"SCALAR": 1, "VEC2": 2, "VEC3": 3}[acc["type"]]
+        at = bin_start + view.get("byteOffset", 0) + acc.get("byteOffset", 0) + (element * width + component) * size
+        struct.pack_into(fmt, b, at, value)
+    dst.write_bytes(bytes(b))
+    return dst
+
+
+def cube_glb(path: Path) -> Path:
+    """A closed 1 m cube with outward faces (a solid), a floor under it and a point light inside it."""
+    c = [[x, y, z] for x in (-0.5, 0.5) for y in (0.5, 1.5) for z in (-0.5, 0.5)]
+    faces = [(0, 1, 3, 2), (4, 6, 7, 5), (0, 4, 5, 1), (2, 3, 7, 6), (0, 2, 6, 4), (1, 5, 7, 3)]
+    cube = [i for a, b_, c_, d in faces for i in (a, b_, c_, a, c_, d)]
+    floor = [[-3, 0, -3], [3, 0, -3], [3, 0, 3], [-3, 0, 3]]
+    pos = np.array(c + floor, np.float32)
+    idx = np.array(cube + [8, 10, 9, 8, 11, 10], np.uint32)
+    uv = np.zeros((len(pos), 2), np.float32)
+    uv[8:] = [[0, 0], [1, 0], [1, 1], [0, 1]]
+    blobs = [pos.tobytes(), uv.tobytes(), idx.tobytes()]
+    views, offset = [], 0
+    for blob in blobs:
+        views.append({"buffer": 0, "byteOffset": offset, "byteLength": len(blob)})
+        offset += len(blob)
+    doc = {
+        "asset": {"version": "2.0"},
+        "extensionsUsed": ["KHR_lights_punctual"],
+        "extensions": {"KHR_lights_punctual": {"lights": [{"type": "point", "intensity": 100.0, "name": "Buried"},
+                                                          {"type": "point", "intensity": 100.0, "name": "Lamp"}]}},
+        "scene": 0,
+        "scenes": [{"nodes": [0, 1, 2]}],
+        "nodes": [{"name": "Block", "mesh": 0},
+                  {"name": "Buried", "translation": [0, 1, 0], "extensions": {"KHR_lights_punctual": {"light": 0}}},
+                  {"name": "Lamp", "translation": [2, 2, 0], "extensions": {"KHR_lights_punctual": {"light": 1}}}],
+        "meshes": [{"name": "Block", "primitives": [{"attributes": {"POSITION": 0, "TEXCOORD_1": 1}, "indices": 2, "material": 0}]}],
+        "materials": [{"name": "grey", "pbrMetallicRoughness": {"baseColorFactor": [0.5, 0.5, 0.5, 1], "metallicFactor": 0}}],
+        "buffers": [{"byteLength": offset}],
+        "bufferViews": views,
+        "accessors": [
+            {"bufferView": 0, "componentType": 5126, "count": len(pos), "type": "VEC3", "min": pos.min(0).tolist(), "max": pos.max(0).tolist()},
+            {"bufferView": 1, "componentType": 5126, "count": len(uv), "type": "VEC2"},
+            {"bufferView": 2, "componentType": 5125, "count": len(idx), "type": "SCALAR"},
+        ],
+    }
+    js = json.dumps(doc).encode()
+    js += b" " * (-len(js) % 4)
+    binary = b"".join(blobs)
+    path.write_bytes(struct.pack("<III", 0x46546C67, 2, 28 + len(js) + len(binary)) + struct.pack("<II", len(js), 0x4E4F534A) + js
+                     + struct.pack("<II", len(binary), 0x004E4942) + binary)
+    return path
+
+
+def test_cli_non_finite_vertex_data_is_an_error_naming_the_file_and_mesh(cli, tmp_path):
+    scene = patch_glb_binary(POINT_PLANE, tmp_path / "nan.glb", [(0, 2, 1, float("nan"))])
+    one_line_error(run(cli, "bake", scene, "--out", tmp_path / "out", "--preset", "draft"), "nan.glb", "'Plane'", "non-finite")
+
+
+def test_cli_repairable_problems_are_warnings_with_their_share(cli, tmp_path):
+    # Lightmap UVs (accessor 3) moved half a map to the right; the second triangle (indices
+    # accessor 4, elements 3..5) made degenerate.
+    moved = [(3, v, 0, u) for v, u in enumerate([0.5, 1.5, 1.5, 0.5])]
+    cases = {
+        "outside": (moved, "of its lightmap-UV area lies outside [0, 1]"),
+        "degenerate": ([(4, 4, 0, 0), (4, 5, 0, 0)], "dropped 1 degenerate triangle(s) of 2"),
+    }
+    for name, (patches, needle) in cases.items():
+        scene = patch_glb_binary(POINT_PLANE, tmp_path / f"{name}.glb", patches)
+        r = run(cli, "bake", scene, "--out", tmp_path / name, "--preset", "draft")
+        assert r.returncode == 0, r.stderr
+        assert "'Plane'" in r.stderr and needle in r.stderr, r.stderr
+    # Both triangles on the same UV triangle: every texel of the plane is covered twice.
+    b = POINT_PLANE.read_bytes()
+    doc = json.loads(b[20:20 + struct.unpack("<I", b[12:16])[0]])
+    view = doc["bufferViews"][doc["accessors"][3]["bufferView"]]
+    uv = struct.unpack_from("<8f", b, 20 + struct.unpack("<I", b[12:16])[0] + 8 + view["byteOffset"])
+    idx_view = doc["bufferViews"][doc["accessors"][4]["bufferView"]]
+    tri = struct.unpack_from("<6H", b, 20 + struct.unpack("<I", b[12:16])[0] + 8 + idx_view["byteOffset"])
+    # Fold the quad along its diagonal: the second triangle's own corner takes the UV of the
+    # first's, so both triangles cover the same half of the map.
+    (own_first,) = set(tri[:3]) - set(tri[3:])
+    (own_second,) = set(tri[3:]) - set(tri[:3])
+    patches = [(3, own_second, 0, uv[2 * own_first]), (3, own_second, 1, uv[2 * own_first + 1])]
+    scene = patch_glb_binary(POINT_PLANE, tmp_path / "overlap.glb", patches)
+    r = run(cli, "bake", scene, "--out", tmp_path / "overlap", "--preset", "draft")
+    assert r.returncode == 0, r.stderr
+    assert "'Plane'" in r.stderr and "covered by more than one triangle" in r.stderr, r.stderr
+
+
+def test_cli_light_inside_a_closed_mesh_is_a_warning_naming_both(cli, tmp_path):
+    scene = cube_glb(tmp_path / "buried.glb")
+    r = run(cli, "bake", scene, "--out", tmp_path / "out", "--preset", "draft")
+    assert r.returncode == 0, r.stderr
+    assert "light 'Buried' is inside the closed mesh 'Block'" in r.stderr, r.stderr
+    assert "'Lamp'" not in r.stderr, r.stderr
