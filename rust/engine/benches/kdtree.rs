@@ -103,6 +103,16 @@ fn main() {
         }
         println!("kdtree_build_1M triangles={} median_s={:.3} runs={:?}", tris.len(), median(runs.clone()), runs.iter().map(|r| format!("{r:.3}")).collect::<Vec<_>>());
         println!("  {:?}", stats.unwrap());
+        // The same build on two threads (the root's children in parallel): the same tree.
+        let pool2 = rayon::ThreadPoolBuilder::new().num_threads(2).build().unwrap();
+        let mut runs2 = Vec::new();
+        for _ in 0..5 {
+            let input = tris.clone();
+            let t = Instant::now();
+            let _tree = pool2.install(|| KdTree::build(input, &params()));
+            runs2.push(t.elapsed().as_secs_f64());
+        }
+        println!("kdtree_build_1M threads=2 median_s={:.3} runs={:?}", median(runs2.clone()), runs2.iter().map(|r| format!("{r:.3}")).collect::<Vec<_>>());
     }
     if "rays".contains(filter.as_str()) || filter.is_empty() {
         let (tris, rays) = room_and_rays();

@@ -21,10 +21,11 @@ use serde::Serialize;
 use std::mem::size_of;
 
 /// Bytes per triangle of the kd-tree build beyond the triangle itself: event keys (6 per
-/// triangle per level of the sweep), clipped bounds, side flags and the final leaf lists with
-/// their duplicates, and the scene's own copy of the vertices. (Measured on 0.2–2 M triangle
-/// terrains by `scripts/bench_memory.py`: 325 B per triangle in all, this estimate ~370.)
-const KD_BUILD_BYTES_PER_TRIANGLE: usize = 240;
+/// triangle per level of the sweep), clipped bounds, side flags, the final leaf lists with their
+/// duplicates, the scene's own copy of the vertices, and the second working set of the root's
+/// children built in parallel. (Measured on 0.2–2 M triangle terrains by
+/// `scripts/bench_memory.py`: 440 B per triangle in all on two threads, 325 on one.)
+const KD_BUILD_BYTES_PER_TRIANGLE: usize = 360;
 
 /// The executable, the thread pool and allocator slack: what a bake of an empty scene holds.
 const BASE_BYTES: usize = 24 << 20;

@@ -23,6 +23,12 @@ const START: u64 = 2;
 /// Largest triangle count an event can name (30 bits).
 pub(super) const MAX_TRIANGLES: usize = 1 << 30;
 
+/// The root's two children are built in parallel (on more than one thread) when both hold at
+/// least this many triangles. Splitting deeper levels too was no faster on two cores and costs
+/// ~100 MB per level for 2M triangles: each parallel subtree works on its own copy of its lists.
+const PARALLEL_MIN_TRIANGLES: usize = 20_000;
+const PARALLEL_MAX_DEPTH: u32 = 1;
+
 /// One event, `ordered(pos) << 32 | kind << 30 | tri`: sorting the keys sorts by position,
 /// then end < planar < start at equal positions (the sweep relies on this order).
 #[derive(Clone, Copy, Debug, PartialEq, Eq, PartialOrd, Ord)]
@@ -161,7 +167,7 @@ fn push_events(list: &mut Vec<Event>, tri: u32, b: &Aabb, k: usize) {
     }
 }
 
-impl Builder<'_> {
+impl<'a> Builder<'a> {
     /// Builds the subtree of `lists` into the (already allocated) node `slot`.
     fn build_node(&mut self, slot: usize, lists: Lists, n: usize, bounds: Aabb, depth: u32) {
         self.max_depth_reached = self.max_depth_reached.max(depth);
@@ -189,9 +195,78 @@ impl Builder<'_> {
         self.nodes.push(KdNode::PLACEHOLDER);
         self.nodes.push(KdNode::PLACEHOLDER);
         self.nodes[slot] = KdNode::interior(split.axis, split.pos, children as u32);
-        self.build_node(children, left, n_left, left_bounds, depth + 1);
-        self.build_node(children + 1, right, n_right, right_bounds, depth + 1);
+        if depth < PARALLEL_MAX_DEPTH && n_left.min(n_right) >= PARALLEL_MIN_TRIANGLES && rayon::current_num_threads() > 1 {
+            // Each child in a builder of its own (this arena lets go of their lists meanwhile);
+            // their nodes and primitives are appended in order afterwards, so the tree is the
+            // one a single thread builds, node for node.
+            let (mut sub_left, mut sub_right) = (self.sub_builder(&left), self.sub_builder(&right));
+            let (own_left, own_right) = (sub_left.own_lists(&left), sub_right.own_lists(&right));
+            self.arena.truncate(mark);
+            let ((), ()) = rayon::join(
+                || sub_left.build_node(0, own_left, n_left, left_bounds, depth + 1),
+                || sub_right.build_node(0, own_right, n_right, right_bounds, depth + 1),
+            );
+            self.append_subtree(children, sub_left);
+            self.append_subtree(children + 1, sub_right);
+        } else {
+            self.build_node(children, left, n_left, left_bounds, depth + 1);
+            self.build_node(children + 1, right, n_right, right_bounds, depth + 1);
+        }
         self.arena.truncate(mark);
+    }
+
+    /// A builder for one subtree, owning a copy of its event lists (`lists`, in this arena).
+    fn sub_builder(&self, lists: &Lists) -> Builder<'a> {
+        let events: usize = lists.iter().map(|r| r.len()).sum();
+        // As much room as the root's arena has, relatively: its recursion never reallocates.
+        let mut arena = Vec::with_capacity(events * 3);
+        for r in lists {
+            arena.extend_from_slice(&self.arena[r.clone()]);
+        }
+        Builder {
+            tris: self.tris,
+            params: self.params,
+            // The root's slot and a pad, so that child pairs start at even indices as here.
+            nodes: vec![KdNode::PLACEHOLDER, KdNode::PLACEHOLDER],
+            prims: Vec::new(),
+            side: vec![SIDE_BOTH; self.side.len()],
+            arena,
+            fresh: Default::default(),
+            straddlers: Vec::new(),
+            right_scratch: Vec::new(),
+            max_depth: self.max_depth,
+            max_depth_reached: 0,
+        }
+    }
+
+    /// Where `lists` (ranges of the parent's arena) sit in this sub-builder's own arena.
+    fn own_lists(&self, lists: &Lists) -> Lists {
+        let mut start = 0;
+        lists.clone().map(|r| {
+            let own = start..start + r.len();
+            start = own.end;
+            own
+        })
+    }
+
+    /// Appends a sub-builder's subtree, whose root belongs in `slot`: its nodes after ours
+    /// (child indices shifted), its primitives after ours (leaf offsets shifted).
+    fn append_subtree(&mut self, slot: usize, sub: Builder<'a>) {
+        let node_shift = self.nodes.len() as u32 - 2;
+        let prim_shift = self.prims.len() as u32;
+        debug_assert!(node_shift % 2 == 0);
+        let shift = |n: KdNode| {
+            if n.is_leaf() {
+                KdNode::leaf(n.first_prim() + prim_shift, n.prim_count())
+            } else {
+                KdNode::interior(n.axis(), n.split(), n.children() + node_shift)
+            }
+        };
+        assert!(self.nodes.len() + sub.nodes.len() < MAX_NODE_FIELD as usize, "kd-tree exceeds 2^30 nodes");
+        self.nodes[slot] = shift(sub.nodes[0]);
+        self.nodes.extend(sub.nodes[2..].iter().map(|n| shift(*n)));
+        self.prims.extend_from_slice(&sub.prims);
+        self.max_depth_reached = self.max_depth_reached.max(sub.max_depth_reached);
     }
 
     fn make_leaf(&mut self, lists: &Lists) -> KdNode {

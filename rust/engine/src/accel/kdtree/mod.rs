@@ -180,7 +180,8 @@ impl KdTree {
             return Err(format!("{} nodes reachable of {}", visited, self.nodes.len()));
         }
         // Completeness: a triangle must be in every leaf it overlaps in more than the leaf's
-        // boundary (touching along a face is the neighbour's business).
+        // boundary (touching along a face is the neighbour's business). A part thinner than a
+        // few ulps of the coordinates is a touch too: clipping rounds.
         for (b, f, c) in &leaf_regions {
             let members = &self.prims[*f as usize..(*f + *c) as usize];
             for (ti, t) in self.tris.iter().enumerate() {
@@ -188,9 +189,11 @@ impl KdTree {
                 if cb.is_empty() {
                     continue;
                 }
-                let required = (0..3).all(|k| cb.min[k] < cb.max[k] || (cb.min[k] > b.min[k] && cb.min[k] < b.max[k]));
+                let magnitude = t.iter().fold(b.min.abs().max(b.max.abs()), |m, v| m.max(v.abs())).max_element();
+                let tol = magnitude * (16.0 * f32::EPSILON);
+                let required = (0..3).all(|k| cb.max[k] - cb.min[k] > tol || (cb.min[k] > b.min[k] && cb.min[k] < b.max[k]));
                 if required && !members.contains(&(ti as u32)) {
-                    return Err(format!("triangle {ti} overlaps the leaf at {b:?} but is not in it"));
+                    return Err(format!("triangle {ti} overlaps the leaf at {b:?} (its part there: {cb:?}) but is not in it"));
                 }
             }
         }

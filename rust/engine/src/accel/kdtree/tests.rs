@@ -169,3 +169,17 @@ fn params_validate_rejects_nonsense() {
     let bad = KdTreeParams { intersection_cost: f32::NAN, ..Default::default() };
     assert!(bad.validate().is_err());
 }
+
+#[test]
+fn a_tree_built_on_two_threads_is_the_tree_built_on_one() {
+    // Large enough that the top levels build their children in parallel.
+    let mut tris = random_soup(11, 60_000);
+    tris.extend(closed_box(Vec3::ZERO, 6.0, 60));
+    let on = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| KdTree::build(tris.clone(), &KdTreeParams::default()))
+    };
+    let (one, two) = (on(1), on(2));
+    assert!(one.nodes == two.nodes && one.prims == two.prims && one.max_depth == two.max_depth);
+    assert!(one.nodes.len() > 10_000);
+}
