@@ -256,7 +256,7 @@ fn bake_validated(scene: &mut Scene, settings: &BakeSettings, progress: &Progres
     let rs = RenderScene::build(scene, &Default::default(), &mut report.warnings);
     report.triangles = rs.tris.len();
     let lights = LightSet::build(scene, &rs);
-    report.warnings.extend(crate::lights::enclosure_warnings(scene, &rs));
+    report.warnings.extend(crate::lights::enclosure_warnings(&lights, scene, &rs));
     timer.lap(&mut report, "kdtree");
 
     let (max_dist, caustic_max_dist) = settings.resolve_radii(rs.surface_area, rs.bounds.diagonal());

@@ -724,19 +724,16 @@ const ENCLOSURE_PROBES: usize = 64;
 /// One warning per point, spot or area light that sits inside a closed mesh: every probe ray
 /// from it hits the back face of one and the same mesh, so its light stays inside that mesh
 /// (a bulb modelled inside a solid lamp shade, a light left inside a wall).
-pub fn enclosure_warnings(scene: &Scene, rs: &RenderScene) -> Vec<String> {
+pub fn enclosure_warnings(lights: &LightSet, scene: &Scene, rs: &RenderScene) -> Vec<String> {
     let mut warnings = Vec::new();
-    for l in &scene.lights {
-        let (position, facing) = match &l.kind {
-            LightKind::Point { position, .. } => (*position, None),
-            LightKind::Spot { position, direction, .. } => (*position, Some(direction.normalize_or_zero())),
-            LightKind::Area { position, axis_x, axis_y, .. } => (*position, Some(-axis_x.cross(*axis_y).normalize_or_zero())),
-            LightKind::Sun { .. } => continue,
+    // The light set's emitters: already in the render scene's frame, lights of no power left out.
+    for e in &lights.emitters {
+        let (p, facing) = match &e.kind {
+            EmitterKind::Point { position, .. } => (*position, None),
+            EmitterKind::Spot { position, axis, .. } => (*position, Some(*axis)),
+            EmitterKind::Area { center, normal, .. } => (*center, Some(*normal)),
+            EmitterKind::Sun { .. } | EmitterKind::Mesh { .. } | EmitterKind::World { .. } => continue,
         };
-        if !(l.power > 0.0) {
-            continue;
-        }
-        let p = position - rs.origin;
         let mut enclosing: Option<u32> = None;
         let mut enclosed = true;
         for i in 0..ENCLOSURE_PROBES {
@@ -764,7 +761,7 @@ pub fn enclosure_warnings(scene: &Scene, rs: &RenderScene) -> Vec<String> {
         if let (true, Some(m)) = (enclosed, enclosing) {
             warnings.push(format!(
                 "light '{}' is inside the closed mesh '{}' (it sees only the inside of its surfaces); its light stays inside",
-                l.name, scene.meshes[m as usize].name
+                e.name, scene.meshes[m as usize].name
             ));
         }
     }
@@ -787,7 +784,7 @@ mod enclosure_tests {
         let light = |name: &str, x: f32| Light { name: name.into(), kind: LightKind::Point { position: Vec3::new(x, 0.0, 0.0), radius: 0.0 }, color: Vec3::ONE, power: 10.0 };
         scene.lights = vec![light("InRoom", -2.0), light("InBall", 2.0)];
         let rs = RenderScene::build(&scene, &Default::default(), &mut Vec::new());
-        let w = enclosure_warnings(&scene, &rs);
+        let w = enclosure_warnings(&LightSet::build(&scene, &rs), &scene, &rs);
         assert_eq!(w.len(), 1, "{w:?}");
         assert!(w[0].contains("'InBall'") && w[0].contains("'Ball'"), "{w:?}");
     }

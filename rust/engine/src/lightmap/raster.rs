@@ -164,12 +164,12 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
             };
             let area = 0.5 * twice_area.abs();
             uv_area += area as f64;
-            let (lo, hi) = (a.min(b).min(c), a.max(b).max(c));
-            if lo.min_element() < 0.0 || hi.max_element() > n as f32 {
+            let (uv_lo, uv_hi) = (a.min(b).min(c), a.max(b).max(c));
+            if uv_lo.min_element() < 0.0 || uv_hi.max_element() > n as f32 {
                 uv_area_outside += (area - area_inside_square(*uv, n as f32)).max(0.0) as f64;
             }
-            let lo = a.min(b).min(c).floor().max(Vec2::ZERO);
-            let hi = a.max(b).max(c).ceil().min(Vec2::splat(n as f32));
+            let lo = uv_lo.floor().max(Vec2::ZERO);
+            let hi = uv_hi.ceil().min(Vec2::splat(n as f32));
             for y in lo.y as usize..hi.y as usize {
                 for x in lo.x as usize..hi.x as usize {
                     if overlaps_texel(a, b, c, x as f32, y as f32) {
@@ -202,19 +202,20 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
             i = j;
             let (x, y) = (texel as usize % n, texel as usize / n);
             let center = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-            let owner = candidates.iter().copied().find(|&t| {
+            // The first triangle under the texel centre owns it; two strictly under it are
+            // overlapping UVs (a shared edge through the centre is not an overlap).
+            let (mut owner, mut strictly_over) = (None, 0usize);
+            for &t in &candidates {
                 let [a, b, c] = uvs[t as usize];
-                barycentric(center, a, b, c).is_some_and(inside)
-            });
-            // Two triangles strictly over the same texel centre: overlapping UVs (a shared
-            // edge through the centre is not an overlap).
-            let strictly_over = candidates
-                .iter()
-                .filter(|&&t| {
-                    let [a, b, c] = uvs[t as usize];
-                    barycentric(center, a, b, c).is_some_and(|b| b.min_element() > 1e-4)
-                })
-                .count();
+                if let Some(bary) = barycentric(center, a, b, c) {
+                    if owner.is_none() && inside(bary) {
+                        owner = Some(t);
+                    }
+                    if bary.min_element() > 1e-4 {
+                        strictly_over += 1;
+                    }
+                }
+            }
             if strictly_over > 1 {
                 overlapping += 1;
             }
