@@ -6,6 +6,7 @@ use crate::gather::cache::CacheParams;
 use crate::gather::direct::{direct_irradiance, DirectScope};
 use crate::gather::final_gather::{GatherContext, GatherParams};
 use crate::gather::irradiance_points::IrradianceMap;
+use crate::gather::photon_density::indirect_density;
 use crate::gather::schedule::{indirect_cached, indirect_every_texel};
 use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
 use crate::lights::LightSet;
@@ -265,6 +266,7 @@ fn bake_validated(scene: &mut Scene, settings: &BakeSettings, progress: &Progres
         caustic_photons: if rs.has_specular { settings.caustic_photons } else { 0 },
         max_depth: settings.max_depth,
         seed: settings.seed,
+        direct_in_global_map: settings.indirect == IndirectMethod::FinalGather,
     };
     let maps = trace_photons(&rs, &lights, &trace, progress)?;
     report.warnings.extend(maps.warnings.iter().cloned());
@@ -312,7 +314,7 @@ fn bake_validated(scene: &mut Scene, settings: &BakeSettings, progress: &Progres
     let indirect: Vec<Vec3> = match settings.indirect {
         IndirectMethod::PhotonDensity => {
             let est = Estimate { k: settings.num_nearest, max_dist, kinds: KindMask::INDIRECT, cone_filter: false };
-            for_samples_heap(&layout, progress, "indirect", |s, heap| if s.sealed { Vec3::ZERO } else { irradiance(&maps.global, s.p, s.ns, &est, heap) })?
+            indirect_density(&maps.global, &layout, &est, progress)?.0
         }
         IndirectMethod::FinalGather => {
             let irr = IrradianceMap::build(&maps.global, &maps.global_traced, settings.num_nearest, max_dist);

@@ -154,7 +154,11 @@ impl BakeSettings {
             memory_limit: 0,
         };
         Ok(match name.to_ascii_lowercase().as_str() {
-            "draft" => base,
+            // Half the caustic photons: caustic paths are the dearest to trace (most of those
+            // aimed at a specular object store nothing), and fewer photons only widen the
+            // caustic estimate's disc (it still holds `caustic_num_nearest`): blurrier
+            // caustics, not noisier ones.
+            "draft" => BakeSettings { caustic_photons: 100_000, ..base },
             "preview" => BakeSettings {
                 photons: 4_000_000,
                 num_nearest: 300,

@@ -1,5 +1,5 @@
 //! Estimators at texel sample points: exact direct light ([`direct`]), and indirect light
-//! either from a photon density estimate or from the final gather ([`final_gather`]) reading
+//! either from a photon density estimate ([`photon_density`]) or from the final gather ([`final_gather`]) reading
 //! precomputed irradiance ([`irradiance_points`]), interpolated by the irradiance cache
 //! ([`cache`]) over texels visited coarse to fine ([`schedule`]).
 
@@ -7,4 +7,5 @@ pub mod cache;
 pub mod direct;
 pub mod final_gather;
 pub mod irradiance_points;
+pub mod photon_density;
 pub mod schedule;

@@ -127,9 +127,7 @@ pub fn indirect_cached(
             .filter(|(x, y, _, _)| x % s == 0 && y % s == 0 && (s == stride || x % (2 * s) != 0 || y % (2 * s) != 0))
             .map(|(_, _, k, p)| (*k, *p))
             .collect();
-        let before = stats.gathers;
         cover(ctx, params, &mut cache, &pts, seed, &mut stats);
-        if std::env::var("PB_DEBUG").is_ok() { eprintln!("stride {s}: {} candidates, {} records", pts.len(), stats.gathers - before); }
         level += 1;
         progress.update("gather", level as f32 / levels as f32)?;
         if s == 1 {

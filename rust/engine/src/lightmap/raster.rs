@@ -43,6 +43,7 @@ pub struct ObjectLayout {
     pub object: u32,
     pub name: String,
     pub resolution: u32,
+    /// In row-major order (by y, then x), each texel once.
     pub texels: Vec<Texel>,
 }
 

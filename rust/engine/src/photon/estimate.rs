@@ -43,8 +43,14 @@ pub struct Estimate {
 
 /// Irradiance (W/m²) at `p` on a surface with unit normal `n`.
 pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut NearestHeap) -> Vec3 {
+    irradiance_and_radius(map, p, n, est, heap).0
+}
+
+/// [`irradiance`] and the radius (metres) of the disc it averaged over: the farthest of the
+/// `k` photons, or `max_dist` when fewer (or none) were found; 0 for an empty map.
+pub fn irradiance_and_radius(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut NearestHeap) -> (Vec3, f32) {
     if map.is_empty() || est.k == 0 {
-        return Vec3::ZERO;
+        return (Vec3::ZERO, 0.0);
     }
     let flat = DISC_FLATTENING * DISC_FLATTENING - 1.0;
     let kinds = est.kinds;
@@ -57,7 +63,7 @@ pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut 
         Some(d2 + flat * dn * dn)
     });
     if heap.is_empty() {
-        return Vec3::ZERO;
+        return (Vec3::ZERO, est.max_dist);
     }
     // Full heap: the disc reaches the farthest photon found; its radius is measured in space,
     // not in the flattened metric (which only decides which photons belong to this surface),
@@ -80,7 +86,7 @@ pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut 
         (est.max_dist * est.max_dist, u32::MAX)
     };
     if !(r2 > 0.0) {
-        return Vec3::ZERO;
+        return (Vec3::ZERO, 0.0);
     }
     let mut sum = Vec3::ZERO;
     if est.cone_filter {
@@ -92,13 +98,13 @@ pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut 
             let w = 1.0 - d / (CONE_K * r);
             sum += photons[i as usize].power() * w.max(0.0);
         }
-        sum / ((1.0 - 2.0 / (3.0 * CONE_K)) * PI * r2)
+        (sum / ((1.0 - 2.0 / (3.0 * CONE_K)) * PI * r2), r)
     } else {
         for &(_, i) in heap.items() {
             if i != edge {
                 sum += photons[i as usize].power();
             }
         }
-        sum / (PI * r2)
+        (sum / (PI * r2), r2.sqrt())
     }
 }

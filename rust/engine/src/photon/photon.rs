@@ -47,15 +47,26 @@ pub fn decode_rgbe(e: [u8; 4]) -> Vec3 {
     if e[3] == 0 && e[0] == 0 && e[1] == 0 && e[2] == 0 {
         return Vec3::ZERO;
     }
-    let f = (2.0f32).powi(e[3] as i32 - 128 - 8);
+    let f = exp2i(e[3] as i32 - 128 - 8);
     // +0.5: the centre of the quantisation interval, so rounding is unbiased on average.
     Vec3::new((e[0] as f32 + 0.5) * f, (e[1] as f32 + 0.5) * f, (e[2] as f32 + 0.5) * f)
+}
+
+/// 2^k, exactly: built from its bits where that is a normal float (this sits in every photon
+/// lookup, and `powi` on f32 is a library call).
+#[inline]
+fn exp2i(k: i32) -> f32 {
+    if (-126..=127).contains(&k) {
+        f32::from_bits(((k + 127) as u32) << 23)
+    } else {
+        2.0f32.powi(k)
+    }
 }
 
 fn frexp(x: f32) -> (f32, i32) {
     // x = mantissa · 2^exp, mantissa in [0.5, 1).
     let e = x.log2().floor() as i32 + 1;
-    let mut m = x / (2.0f32).powi(e);
+    let mut m = x / exp2i(e);
     let mut e = e;
     if m >= 1.0 {
         m *= 0.5;
@@ -177,6 +188,13 @@ mod tests {
             assert_eq!(p.light() as usize, (i as usize % 5000).min(LIGHT_OVERFLOW as usize));
         }
         assert_eq!(decode_rgbe(encode_rgbe(Vec3::ZERO)), Vec3::ZERO);
+    }
+
+    #[test]
+    fn exp2i_is_powi_over_the_whole_exponent_range() {
+        for k in -160..=140 {
+            assert_eq!(exp2i(k).to_bits(), 2.0f32.powi(k).to_bits(), "2^{k}");
+        }
     }
 
     #[test]

@@ -32,6 +32,11 @@ pub struct TraceParams {
     /// Bounces per path.
     pub max_depth: u32,
     pub seed: u64,
+    /// Whether the global map keeps the photons that came straight from a light. The final
+    /// gather's irradiance estimates read them; a density estimate of indirect light alone does
+    /// not (direct light is computed exactly), and without them its searches visit half as many
+    /// photons. Either way they are traced and count towards `photons`.
+    pub direct_in_global_map: bool,
 }
 
 /// A photon while tracing: full-precision power (scaled once tracing ends) and the surface
@@ -78,7 +83,8 @@ pub struct PassStats {
 /// The maps and how they were made.
 pub struct PhotonMaps {
     pub global: PhotonMap,
-    /// Traced global photons (scaled power, with normals), kept for irradiance precomputation.
+    /// Traced global photons (scaled power, with normals), kept for irradiance precomputation;
+    /// empty unless [`TraceParams::direct_in_global_map`].
     pub global_traced: Vec<TracedPhoton>,
     pub caustic: Option<PhotonMap>,
     pub global_stats: PassStats,
@@ -131,9 +137,12 @@ pub fn trace_photons(rs: &RenderScene, lights: &LightSet, params: &TraceParams, 
     } else {
         (None, PassStats::default())
     };
-    let global_map = PhotonMap::build(global.iter().map(TracedPhoton::to_photon).collect());
+    let in_global_map = |p: &&TracedPhoton| params.direct_in_global_map || p.kind != PathKind::Direct;
+    let global_map = PhotonMap::build(global.iter().filter(in_global_map).map(TracedPhoton::to_photon).collect());
     let caustic_map = caustic.map(|c| PhotonMap::build(c.iter().map(TracedPhoton::to_photon).collect()));
-    Ok(PhotonMaps { global: global_map, global_traced: global, caustic: caustic_map, global_stats, caustic_stats, warnings })
+    // The traced photons (with their normals) only serve the gather's irradiance precomputation.
+    let global_traced = if params.direct_in_global_map { global } else { Vec::new() };
+    Ok(PhotonMaps { global: global_map, global_traced, caustic: caustic_map, global_stats, caustic_stats, warnings })
 }
 
 #[allow(clippy::too_many_arguments)]

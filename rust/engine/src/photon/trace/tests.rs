@@ -23,7 +23,7 @@ fn closed_sphere_irradiance_matches_the_thesis_formula() {
     // two points of a sphere is dA/(4πR²); with the direct part the mean is Φ/(4πR²)/(1−ρ).
     let rho = 0.5;
     let (_, rs, ls) = sphere_scene(rho);
-    let params = TraceParams { photons: 300_000, caustic_photons: 0, max_depth: 64, seed: 1 };
+    let params = TraceParams { photons: 300_000, caustic_photons: 0, max_depth: 64, seed: 1, direct_in_global_map: true };
     let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
     assert!(maps.caustic.is_none(), "no specular surface, no caustic map");
     let light = Vec3::new(0.1, 0.05, -0.1);
@@ -53,9 +53,30 @@ fn closed_sphere_irradiance_matches_the_thesis_formula() {
 }
 
 #[test]
+fn a_global_map_without_direct_photons_gives_the_same_indirect_estimate() {
+    let (_, rs, ls) = sphere_scene(0.5);
+    let params = TraceParams { photons: 40_000, caustic_photons: 0, max_depth: 20, seed: 3, direct_in_global_map: true };
+    let all = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    let indirect_only = trace_photons(&rs, &ls, &TraceParams { direct_in_global_map: false, ..params }, &Progress::none()).unwrap();
+    assert_eq!(all.global_stats.stored, indirect_only.global_stats.stored, "direct photons still count towards `photons`");
+    let direct = all.global.photons().iter().filter(|p| p.kind() == PathKind::Direct).count();
+    assert!(direct > 0);
+    assert_eq!(indirect_only.global.len(), all.global.len() - direct);
+    assert!(indirect_only.global.photons().iter().all(|p| p.kind() != PathKind::Direct));
+    assert!(indirect_only.global_traced.is_empty());
+    let est = Estimate { k: 50, max_dist: 0.5, kinds: KindMask::INDIRECT, cone_filter: false };
+    let (mut heap, mut rng) = (NearestHeap::new(), Rng::new(5, 5));
+    for _ in 0..50 {
+        let d = crate::sampling::uniform_sphere(rng.next_2d());
+        let (a, b) = (irradiance(&all.global, d * 0.9999, -d, &est, &mut heap), irradiance(&indirect_only.global, d * 0.9999, -d, &est, &mut heap));
+        assert!((a - b).abs().max_element() <= a.max_element() * 1e-5, "{a} vs {b}");
+    }
+}
+
+#[test]
 fn tracing_is_the_same_bytes_on_one_and_two_threads() {
     let (_, rs, ls) = sphere_scene(0.7);
-    let params = TraceParams { photons: 50_000, caustic_photons: 0, max_depth: 20, seed: 9 };
+    let params = TraceParams { photons: 50_000, caustic_photons: 0, max_depth: 20, seed: 9, direct_in_global_map: true };
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| trace_photons(&rs, &ls, &params, &Progress::none()).unwrap())
@@ -77,7 +98,7 @@ fn a_light_that_reaches_nothing_stores_nothing() {
     s.validate().unwrap();
     let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
     let ls = LightSet::build(&s, &rs);
-    let maps = trace_photons(&rs, &ls, &TraceParams { photons: 10_000, caustic_photons: 0, max_depth: 8, seed: 1 }, &Progress::none()).unwrap();
+    let maps = trace_photons(&rs, &ls, &TraceParams { photons: 10_000, caustic_photons: 0, max_depth: 8, seed: 1, direct_in_global_map: true }, &Progress::none()).unwrap();
     assert_eq!(maps.global.len(), 0);
     assert!(maps.warnings.iter().any(|w| w.contains("no photon")), "{:?}", maps.warnings);
     assert!(maps.global_stats.emitted <= (PILOT_BATCHES * BATCH_PATHS) as u64);
