@@ -9,7 +9,7 @@
 //! integers, and all event lists live in one arena used as a stack: a node's children are
 //! written after it and dropped when its subtree is done, so the build allocates almost nothing.
 
-use super::clip::conservative_clipped_bounds;
+use super::clip::conservative_split_bounds;
 use super::node::{KdNode, MAX_NODE_FIELD};
 use super::KdTreeParams;
 use crate::geometry::Aabb;
@@ -106,7 +106,8 @@ struct Builder<'a> {
     /// Scratch for straddlers' new events, per axis and side.
     fresh: [[Vec<Event>; 3]; 2],
     straddlers: Vec<u32>,
-    right_scratch: Vec<Event>,
+    /// Scratch for the parent's events of each side while a node's lists are split.
+    parts: [Vec<Event>; 2],
     max_depth: u32,
     max_depth_reached: u32,
 }
@@ -147,7 +148,7 @@ pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) ->
         arena,
         fresh: Default::default(),
         straddlers: Vec::new(),
-        right_scratch: Vec::new(),
+        parts: Default::default(),
         max_depth,
         max_depth_reached: 0,
     };
@@ -155,6 +156,28 @@ pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) ->
     b.nodes.push(KdNode::leaf(0, 0)); // padding after the root, never reached
     b.build_node(0, lists, live, *bounds, 0);
     BuiltTree { nodes: b.nodes, prims: b.prims, max_depth_reached: b.max_depth_reached }
+}
+
+/// Appends the merge of two sorted lists; `b` (a node's straddlers) is usually short or empty.
+#[inline]
+fn merge_into(dst: &mut Vec<Event>, a: &[Event], b: &[Event]) {
+    if b.is_empty() {
+        dst.extend_from_slice(a);
+        return;
+    }
+    dst.reserve(a.len() + b.len());
+    let (mut i, mut j) = (0usize, 0usize);
+    while i < a.len() && j < b.len() {
+        if b[j] < a[i] {
+            dst.push(b[j]);
+            j += 1;
+        } else {
+            dst.push(a[i]);
+            i += 1;
+        }
+    }
+    dst.extend_from_slice(&a[i..]);
+    dst.extend_from_slice(&b[j..]);
 }
 
 #[inline]
@@ -172,7 +195,9 @@ impl<'a> Builder<'a> {
     fn build_node(&mut self, slot: usize, lists: Lists, n: usize, bounds: Aabb, depth: u32) {
         self.max_depth_reached = self.max_depth_reached.max(depth);
         let leaf_cost = self.params.intersection_cost * n as f32;
-        let split = if n > 1 && depth < self.max_depth { self.find_split(&lists, n, &bounds) } else { None };
+        // No split can cost less than λ·K_T: below that, a leaf needs no sweep.
+        let worth_sweeping = leaf_cost > self.params.empty_bonus * self.params.traversal_cost;
+        let split = if n > 1 && depth < self.max_depth && worth_sweeping { self.find_split(&lists, n, &bounds) } else { None };
         let split = match split {
             Some(s) if s.cost < leaf_cost => s,
             _ => {
@@ -233,7 +258,7 @@ impl<'a> Builder<'a> {
             arena,
             fresh: Default::default(),
             straddlers: Vec::new(),
-            right_scratch: Vec::new(),
+            parts: Default::default(),
             max_depth: self.max_depth,
             max_depth_reached: 0,
         }
@@ -281,6 +306,10 @@ impl<'a> Builder<'a> {
     }
 
     /// The SAH sweep over every axis; `None` when no axis has room for a split.
+    ///
+    /// Written without data-dependent branches in the per-event work (counts indexed by the
+    /// event kind, the cost compared through `min`): event kinds come in no predictable order,
+    /// and mispredicted branches were most of this loop's time.
     fn find_split(&self, lists: &Lists, n: usize, bounds: &Aabb) -> Option<Split> {
         let p = self.params;
         let ext = bounds.extent();
@@ -300,18 +329,18 @@ impl<'a> Builder<'a> {
             }
             let ev = &self.arena[lists[k].clone()];
             let (mut nl, mut nr) = (0usize, n);
+            // Best of this axis: cost, position, planar triangles to the left.
+            let (mut best_cost, mut best_pos, mut best_left) = (f32::INFINITY, 0.0f32, true);
             let mut i = 0;
             while i < ev.len() {
                 let key = ev[i].pos_key();
-                let (mut pe, mut pp, mut ps) = (0usize, 0usize, 0usize);
+                // Events at one position, by kind: END, PLANAR, START.
+                let mut count = [0usize; 4];
                 while i < ev.len() && ev[i].pos_key() == key {
-                    match ev[i].kind() {
-                        END => pe += 1,
-                        PLANAR => pp += 1,
-                        _ => ps += 1,
-                    }
+                    count[ev[i].kind() as usize] += 1;
                     i += 1;
                 }
+                let (pe, pp, ps) = (count[END as usize], count[PLANAR as usize], count[START as usize]);
                 nr -= pp + pe;
                 let pos = unordered(key);
                 if pos > lo && pos < hi {
@@ -324,11 +353,15 @@ impl<'a> Builder<'a> {
                     let c_left = cost_of(nl + pp, nr);
                     let c_right = cost_of(nl, nr + pp);
                     let (cost, planar_left) = if c_left <= c_right { (c_left, true) } else { (c_right, false) };
-                    if best.as_ref().is_none_or(|b| cost < b.cost) {
-                        best = Some(Split { axis: k, pos, planar_left, cost });
-                    }
+                    let better = cost < best_cost;
+                    best_cost = if better { cost } else { best_cost };
+                    best_pos = if better { pos } else { best_pos };
+                    best_left = if better { planar_left } else { best_left };
                 }
                 nl += ps + pp;
+            }
+            if best_cost < best.as_ref().map_or(f32::INFINITY, |b| b.cost) {
+                best = Some(Split { axis: k, pos: best_pos, planar_left: best_left, cost: best_cost });
             }
         }
         best
@@ -339,23 +372,18 @@ impl<'a> Builder<'a> {
     /// Returns (left lists, right lists, n_left, n_right).
     fn split_events(&mut self, lists: &Lists, s: &Split, bounds: &Aabb) -> (Lists, Lists, usize, usize) {
         let split_key = ordered(if s.pos == 0.0 { 0.0 } else { s.pos });
+        // One pass over the split axis decides every triangle's side: its START comes before
+        // its END in the list, so START sets "right" or "both" and END may then make it "left".
+        // Selected, not branched on: START and END events alternate unpredictably.
         {
             let side = &mut self.side;
-            let ev = &self.arena[lists[s.axis].clone()];
-            for e in ev {
-                side[e.tri()] = SIDE_BOTH;
-            }
-            for e in ev {
+            for e in &self.arena[lists[s.axis].clone()] {
                 let t = e.tri();
                 let pk = e.pos_key();
-                match e.kind() {
-                    END if pk <= split_key => side[t] = SIDE_LEFT,
-                    START if pk >= split_key => side[t] = SIDE_RIGHT,
-                    PLANAR => {
-                        side[t] = if pk < split_key || (pk == split_key && s.planar_left) { SIDE_LEFT } else { SIDE_RIGHT }
-                    }
-                    _ => {}
-                }
+                let at_start = if pk >= split_key { SIDE_RIGHT } else { SIDE_BOTH };
+                let at_end = if pk <= split_key { SIDE_LEFT } else { side[t] };
+                let planar = if pk < split_key || (pk == split_key && s.planar_left) { SIDE_LEFT } else { SIDE_RIGHT };
+                side[t] = [at_end, planar, at_start][e.kind() as usize];
             }
         }
         self.straddlers.clear();
@@ -376,20 +404,14 @@ impl<'a> Builder<'a> {
             }
         }
         if !self.straddlers.is_empty() {
-            let mut lb = *bounds;
-            lb.max[s.axis] = s.pos;
-            let mut rb = *bounds;
-            rb.min[s.axis] = s.pos;
             for &t in &self.straddlers {
-                let tri = &self.tris[t as usize];
-                let cl = conservative_clipped_bounds(tri, &lb);
+                let (cl, cr) = conservative_split_bounds(&self.tris[t as usize], bounds, s.axis, s.pos);
                 if !cl.is_empty() {
                     for k in 0..3 {
                         push_events(&mut self.fresh[0][k], t, &cl, k);
                     }
                     n_left += 1;
                 }
-                let cr = conservative_clipped_bounds(tri, &rb);
                 if !cr.is_empty() {
                     for k in 0..3 {
                         push_events(&mut self.fresh[1][k], t, &cr, k);
@@ -403,49 +425,32 @@ impl<'a> Builder<'a> {
                 }
             }
         }
-        // Children's lists: the parent's events of their side merged with the fresh ones, both
-        // sides in one pass per axis (the right side through a scratch list, then appended).
+        // Children's lists: the parent's events of each side (split off without branching on
+        // the side, which on the other axes is a coin toss per event), merged with that side's
+        // fresh events; the left lists go to the arena directly, the right ones through scratch.
         let mut out: [Lists; 2] = [[0..0, 0..0, 0..0], [0..0, 0..0, 0..0]];
-        let mut right_scratch = std::mem::take(&mut self.right_scratch);
+        let mut parts = std::mem::take(&mut self.parts);
         for k in 0..3 {
             let src = lists[k].clone();
-            let fresh_l = std::mem::take(&mut self.fresh[0][k]);
-            let fresh_r = std::mem::take(&mut self.fresh[1][k]);
-            right_scratch.clear();
-            let start = self.arena.len();
-            let (mut jl, mut jr) = (0usize, 0usize);
-            for i in src {
-                let e = self.arena[i];
-                match self.side[e.tri()] {
-                    SIDE_LEFT => {
-                        while jl < fresh_l.len() && fresh_l[jl] < e {
-                            self.arena.push(fresh_l[jl]);
-                            jl += 1;
-                        }
-                        self.arena.push(e);
-                    }
-                    SIDE_RIGHT => {
-                        while jr < fresh_r.len() && fresh_r[jr] < e {
-                            right_scratch.push(fresh_r[jr]);
-                            jr += 1;
-                        }
-                        right_scratch.push(e);
-                    }
-                    _ => {}
-                }
+            let [part_l, part_r] = &mut parts;
+            part_l.resize(src.len(), Event(0));
+            part_r.resize(src.len(), Event(0));
+            let (mut nl, mut nr) = (0usize, 0usize);
+            for &e in &self.arena[src] {
+                let side = self.side[e.tri()];
+                part_l[nl] = e;
+                part_r[nr] = e;
+                nl += (side == SIDE_LEFT) as usize;
+                nr += (side == SIDE_RIGHT) as usize;
             }
-            self.arena.extend_from_slice(&fresh_l[jl..]);
-            right_scratch.extend_from_slice(&fresh_r[jr..]);
+            let start = self.arena.len();
+            merge_into(&mut self.arena, &part_l[..nl], &self.fresh[0][k]);
             out[0][k] = start..self.arena.len();
-            // The right list goes after the left one of the same axis; ranges are fixed up
-            // below once every axis is written.
-            let rs = self.arena.len();
-            self.arena.extend_from_slice(&right_scratch);
-            out[1][k] = rs..self.arena.len();
-            self.fresh[0][k] = fresh_l;
-            self.fresh[1][k] = fresh_r;
+            let start = self.arena.len();
+            merge_into(&mut self.arena, &part_r[..nr], &self.fresh[1][k]);
+            out[1][k] = start..self.arena.len();
         }
-        self.right_scratch = right_scratch;
+        self.parts = parts;
         let [left, right] = out;
         (left, right, n_left, n_right)
     }
