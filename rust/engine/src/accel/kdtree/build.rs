@@ -317,7 +317,7 @@ impl<'a> Builder<'a> {
         if !(area > 0.0) {
             return None;
         }
-        let inv_area = 1.0 / area;
+        let scale = 2.0 * p.intersection_cost / area;
         let mut best: Option<Split> = None;
         for k in 0..3 {
             let (a, b) = ((k + 1) % 3, (k + 2) % 3);
@@ -344,15 +344,21 @@ impl<'a> Builder<'a> {
                 nr -= pp + pe;
                 let pos = unordered(key);
                 if pos > lo && pos < hi {
-                    let pl = 2.0 * (cross + (pos - lo) * sum) * inv_area;
-                    let pr = 2.0 * (cross + (hi - pos) * sum) * inv_area;
+                    // K_T + K_I·(A_l·n_l + A_r·n_r)/A, with each child's area halved into `half`.
+                    let (half_l, half_r) = (cross + (pos - lo) * sum, cross + (hi - pos) * sum);
+                    // Counts go to f32 through i32 (they are below 2^30): one instruction,
+                    // where an unsigned 64-bit conversion is a branchy sequence.
                     let cost_of = |l: usize, r: usize| {
                         let bonus = if l == 0 || r == 0 { p.empty_bonus } else { 1.0 };
-                        bonus * (p.traversal_cost + p.intersection_cost * (pl * l as f32 + pr * r as f32))
+                        bonus * (p.traversal_cost + scale * (half_l * l as i32 as f32 + half_r * r as i32 as f32))
                     };
-                    let c_left = cost_of(nl + pp, nr);
-                    let c_right = cost_of(nl, nr + pp);
-                    let (cost, planar_left) = if c_left <= c_right { (c_left, true) } else { (c_right, false) };
+                    // Planar triangles go to the cheaper side; without any, both sides are one.
+                    let (cost, planar_left) = if pp == 0 {
+                        (cost_of(nl, nr), true)
+                    } else {
+                        let (c_left, c_right) = (cost_of(nl + pp, nr), cost_of(nl, nr + pp));
+                        if c_left <= c_right { (c_left, true) } else { (c_right, false) }
+                    };
                     let better = cost < best_cost;
                     best_cost = if better { cost } else { best_cost };
                     best_pos = if better { pos } else { best_pos };
