@@ -37,8 +37,9 @@ pub fn encode_rgbe(c: Vec3) -> [u8; 4] {
     if !(m > 1e-32) || !m.is_finite() {
         return [0; 4];
     }
-    let (mantissa, exp) = frexp(m);
-    let scale = mantissa * 256.0 / m;
+    let (_, exp) = frexp(m);
+    // mantissa · 256 / m, exactly.
+    let scale = exp2i(8 - exp);
     let q = |x: f32| ((x.max(0.0) * scale) as u32).min(255) as u8;
     [q(c.x), q(c.y), q(c.z), (exp + 128).clamp(0, 255) as u8]
 }
@@ -63,19 +64,18 @@ fn exp2i(k: i32) -> f32 {
     }
 }
 
+/// `x = mantissa · 2^exp` with the mantissa in [0.5, 1), for finite `x > 0`. Read off the
+/// float's bits (a `log2` per photon was most of the map's conversion time).
 fn frexp(x: f32) -> (f32, i32) {
-    // x = mantissa · 2^exp, mantissa in [0.5, 1).
-    let e = x.log2().floor() as i32 + 1;
-    let mut m = x / exp2i(e);
-    let mut e = e;
-    if m >= 1.0 {
-        m *= 0.5;
-        e += 1;
-    } else if m < 0.5 {
-        m *= 2.0;
-        e -= 1;
+    let bits = x.to_bits();
+    let biased = ((bits >> 23) & 0xFF) as i32;
+    if biased == 0 {
+        // Subnormal: scale into the normal range first.
+        let (m, e) = frexp(x * exp2i(64));
+        return (m, e - 64);
     }
-    (m, e)
+    let exp = biased - 126;
+    (f32::from_bits((bits & 0x807F_FFFF) | (126 << 23)), exp)
 }
 
 /// Octahedral map of a unit vector to `[-1,1]²` (Meyer et al.).
@@ -188,6 +188,15 @@ mod tests {
             assert_eq!(p.light() as usize, (i as usize % 5000).min(LIGHT_OVERFLOW as usize));
         }
         assert_eq!(decode_rgbe(encode_rgbe(Vec3::ZERO)), Vec3::ZERO);
+    }
+
+    #[test]
+    fn frexp_splits_every_kind_of_float() {
+        for x in [1.0f32, 0.5, 0.75, 3.0, 1e-30, 1e30, f32::MIN_POSITIVE, f32::MIN_POSITIVE / 3.0, 1e-40, f32::MAX] {
+            let (m, e) = frexp(x);
+            assert!((0.5..1.0).contains(&m), "{x}: {m}");
+            assert_eq!(m as f64 * 2f64.powi(e), x as f64, "{x}");
+        }
     }
 
     #[test]

@@ -138,8 +138,8 @@ pub fn trace_photons(rs: &RenderScene, lights: &LightSet, params: &TraceParams, 
         (None, PassStats::default())
     };
     let in_global_map = |p: &&TracedPhoton| params.direct_in_global_map || p.kind != PathKind::Direct;
-    let global_map = PhotonMap::build(global.iter().filter(in_global_map).map(TracedPhoton::to_photon).collect());
-    let caustic_map = caustic.map(|c| PhotonMap::build(c.iter().map(TracedPhoton::to_photon).collect()));
+    let global_map = PhotonMap::build(global.par_iter().filter(in_global_map).map(TracedPhoton::to_photon).collect());
+    let caustic_map = caustic.map(|c| PhotonMap::build(c.par_iter().map(TracedPhoton::to_photon).collect()));
     // The traced photons (with their normals) only serve the gather's irradiance precomputation.
     let global_traced = if params.direct_in_global_map { global } else { Vec::new() };
     Ok(PhotonMaps { global: global_map, global_traced, caustic: caustic_map, global_stats, caustic_stats, warnings })
@@ -164,6 +164,8 @@ fn run_pass(
     }
     let phase = if pass == Pass::Global { "photons" } else { "caustic photons" };
     let mut next_batch = 0usize;
+    // Rounds stop once `target` is passed, by less than a round's last batches.
+    out.reserve(target + target / 8);
     let max_batches = (target * MAX_PATHS_PER_PHOTON).div_ceil(BATCH_PATHS).max(PILOT_BATCHES);
     while out.len() < target && next_batch < max_batches {
         // Round size from what the batches so far stored: deterministic, thread-independent.
@@ -201,9 +203,7 @@ fn run_pass(
     }
     // Photons remember their light: divide by what that light emitted.
     let scale: Vec<f32> = stats.emitted_per_light.iter().map(|&e| if e > 0 { 1.0 / e as f32 } else { 0.0 }).collect();
-    for p in &mut out {
-        p.power *= scale[p.light as usize];
-    }
+    out.par_iter_mut().for_each(|p| p.power *= scale[p.light as usize]);
     Ok((out, stats))
 }
 
