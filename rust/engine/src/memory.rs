@@ -17,6 +17,10 @@ use crate::render_scene::TriangleAttributes;
 use crate::scene::Scene;
 use crate::settings::{BakeSettings, IndirectMethod};
 use glam::Vec3;
+
+/// The photon density estimate's lattice keeps one f32 radius per `LATTICE_STRIDE²` texels.
+const DENSITY_LATTICE_BYTES_PER_TEXEL: usize =
+    (size_of::<f32>() / (crate::gather::photon_density::LATTICE_STRIDE * crate::gather::photon_density::LATTICE_STRIDE) as usize) + 1;
 use serde::Serialize;
 use std::mem::size_of;
 
@@ -72,10 +76,11 @@ impl MemoryEstimate {
         e.photons = photons as u64;
 
         // Per sample point: the point, its direct/indirect/caustic results; per texel: the
-        // texel, the (texel, triangle) candidate pairs and four image planes.
+        // texel, the (texel, triangle) candidate pairs, four image planes and the density
+        // estimate's lattice radii.
         let ss = settings.supersampling.max(1) as usize;
         let per_point = size_of::<SamplePoint>() + 3 * size_of::<Vec3>();
-        let per_texel = size_of::<Texel>() + 2 * 8 + size_of::<Vec3>() + 4 * (size_of::<Vec3>() + 1);
+        let per_texel = size_of::<Texel>() + 2 * 8 + size_of::<Vec3>() + 4 * (size_of::<Vec3>() + 1) + DENSITY_LATTICE_BYTES_PER_TEXEL;
         let texels: usize = scene.meshes.iter().filter(|m| m.bake).map(|m| (m.resolution as usize).pow(2)).sum();
         // Partly covered texels sample up to a 3×3 grid: allow an eighth more points.
         let points = texels * ss * ss * 9 / 8;

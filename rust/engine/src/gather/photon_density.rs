@@ -84,19 +84,21 @@ pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate
         let gw = ((n - 1) / s + 1) as usize;
         let mut reach = vec![0.0f32; gw * gw];
         let on_lattice = |t: &Texel| t.x % s == 0 && t.y % s == 0;
-        let (lattice, rest): (Vec<&Texel>, Vec<&Texel>) = o.texels.iter().partition(|t| on_lattice(t));
 
-        for chunk in lattice.chunks(CHUNK) {
-            let res: Vec<(Vec<Vec3>, f32)> =
-                chunk.par_iter().map_init(NearestHeap::new, |heap, t| estimate_points(map, points(layout, t), est, heap)).collect();
-            for (t, (values, r)) in chunk.iter().zip(res) {
-                out[t.first as usize..(t.first + t.count) as usize].copy_from_slice(&values);
+        for chunk in o.texels.chunks(CHUNK) {
+            let res: Vec<(&Texel, (Vec<Vec3>, f32))> = chunk
+                .par_iter()
+                .filter(|t| on_lattice(t))
+                .map_init(NearestHeap::new, |heap, t| (t, estimate_points(map, points(layout, t), est, heap)))
+                .collect();
+            for (t, (values, r)) in &res {
+                out[t.first as usize..(t.first + t.count) as usize].copy_from_slice(values);
                 if !points(layout, t).iter().any(|p| p.sealed) {
                     reach[(t.y / s) as usize * gw + (t.x / s) as usize] = r * REACH;
                 }
             }
-            stats.estimated_texels += chunk.len();
-            done += chunk.len();
+            stats.estimated_texels += res.len();
+            done += res.len();
             progress.update("indirect", done as f32 / total as f32)?;
         }
 
@@ -133,15 +135,17 @@ pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate
             }
             (weight > 0.0).then(|| sum / weight)
         };
-        for chunk in rest.chunks(CHUNK) {
-            let res: Vec<Filled> = chunk
+        for chunk in o.texels.chunks(CHUNK) {
+            let res: Vec<(&Texel, Filled)> = chunk
                 .par_iter()
+                .filter(|t| !on_lattice(t))
                 .map_init(NearestHeap::new, |heap, t| match blend(t, &out) {
-                    Some(e) => Filled::Blended(e),
-                    None => Filled::Estimated(estimate_points(map, points(layout, t), est, heap).0),
+                    Some(e) => (t, Filled::Blended(e)),
+                    None => (t, Filled::Estimated(estimate_points(map, points(layout, t), est, heap).0)),
                 })
                 .collect();
-            for (t, r) in chunk.iter().zip(res) {
+            done += res.len();
+            for (t, r) in res {
                 let dst = &mut out[t.first as usize..(t.first + t.count) as usize];
                 match r {
                     Filled::Blended(e) => {
@@ -154,7 +158,6 @@ pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate
                     }
                 }
             }
-            done += chunk.len();
             progress.update("indirect", done as f32 / total as f32)?;
         }
     }

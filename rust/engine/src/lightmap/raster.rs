@@ -140,147 +140,163 @@ pub fn wants_lightmap(scene: &Scene, rs: &RenderScene, o: usize) -> bool {
 
 /// Builds the texels and sample points of every object that gets a lightmap. `supersampling`
 /// is the side of the per-texel grid of sample points (1 = the centre only).
+///
+/// Objects are rasterised in parallel and concatenated in scene order: the layout does not
+/// depend on the thread count.
 pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: &mut Vec<String>) -> LightmapLayout {
-    let mut layout = LightmapLayout::default();
+    use rayon::prelude::*;
     let s = supersampling.max(1) as usize;
-    for o in 0..scene.meshes.len() {
-        if !wants_lightmap(scene, rs, o) {
-            continue;
+    let objects: Vec<usize> = (0..scene.meshes.len()).filter(|&o| wants_lightmap(scene, rs, o)).collect();
+    let parts: Vec<(ObjectLayout, Vec<SamplePoint>, Vec<String>)> = objects.par_iter().map(|&o| rasterize_object(scene, rs, o, s)).collect();
+    let mut layout = LightmapLayout::default();
+    for (mut object, samples, object_warnings) in parts {
+        let offset = layout.samples.len() as u32;
+        for t in &mut object.texels {
+            t.first += offset;
         }
-        let mesh = &scene.meshes[o];
-        let n = mesh.resolution as usize;
-        let first_prim = rs.mesh_offsets[o] as usize;
-        let tri_count = mesh.indices.len();
-        // Texel-space UVs of each triangle.
-        let uvs: Vec<[Vec2; 3]> = (0..tri_count).map(|t| rs.tris[first_prim + t].lightmap_uv.map(|q| q * n as f32)).collect();
-        // Candidate triangles per texel (CSR), and the owner of each texel centre.
-        let mut pairs: Vec<(u32, u32)> = Vec::new();
-        let mut degenerate = 0usize;
-        let (mut uv_area, mut uv_area_outside) = (0.0f64, 0.0f64);
-        for (t, uv) in uvs.iter().enumerate() {
-            let [a, b, c] = *uv;
-            let Some(twice_area) = usable_uv_area(a, b, c) else {
-                degenerate += 1;
-                continue;
-            };
-            let area = 0.5 * twice_area.abs();
-            uv_area += area as f64;
-            let (uv_lo, uv_hi) = (a.min(b).min(c), a.max(b).max(c));
-            if uv_lo.min_element() < 0.0 || uv_hi.max_element() > n as f32 {
-                uv_area_outside += (area - area_inside_square(*uv, n as f32)).max(0.0) as f64;
-            }
-            let lo = uv_lo.floor().max(Vec2::ZERO);
-            let hi = uv_hi.ceil().min(Vec2::splat(n as f32));
-            for y in lo.y as usize..hi.y as usize {
-                for x in lo.x as usize..hi.x as usize {
-                    if overlaps_texel(a, b, c, x as f32, y as f32) {
-                        pairs.push(((y * n + x) as u32, t as u32));
-                    }
-                }
-            }
-        }
-        if degenerate > 0 {
-            warnings.push(format!("mesh '{}': {degenerate} triangle(s) have zero or non-finite lightmap-UV area and get no texels", mesh.name));
-        }
-        if uv_area_outside > 1e-6 * uv_area {
-            warnings.push(format!(
-                "mesh '{}': {:.1} % of its lightmap-UV area lies outside [0, 1] and gets no texels",
-                mesh.name,
-                100.0 * uv_area_outside / uv_area
-            ));
-        }
-        let mut overlapping = 0usize;
-        pairs.sort_unstable();
-        let mut texels = Vec::new();
-        let mut i = 0;
-        while i < pairs.len() {
-            let texel = pairs[i].0;
-            let mut j = i;
-            while j < pairs.len() && pairs[j].0 == texel {
-                j += 1;
-            }
-            let candidates: Vec<u32> = pairs[i..j].iter().map(|p| p.1).collect();
-            i = j;
-            let (x, y) = (texel as usize % n, texel as usize / n);
-            let center = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-            // The first triangle under the texel centre owns it; two strictly under it are
-            // overlapping UVs (a shared edge through the centre is not an overlap).
-            let (mut owner, mut strictly_over) = (None, 0usize);
-            for &t in &candidates {
-                let [a, b, c] = uvs[t as usize];
-                if let Some(bary) = barycentric(center, a, b, c) {
-                    if owner.is_none() && inside(bary) {
-                        owner = Some(t);
-                    }
-                    if bary.min_element() > 1e-4 {
-                        strictly_over += 1;
-                    }
-                }
-            }
-            if strictly_over > 1 {
-                overlapping += 1;
-            }
-            let first = layout.samples.len() as u32;
-            let place = |t: u32, bary: Vec3, layout: &mut LightmapLayout| {
-                layout.samples.push(sample_point(rs, first_prim as u32 + t, bary, &uvs[t as usize]));
-            };
-            match owner {
-                Some(owner) => {
-                    // Grid over the central half-texel square, each point on the triangle under
-                    // it (the owner first), else clamped onto the owner.
-                    for sy in 0..s {
-                        for sx in 0..s {
-                            let off = Vec2::new((sx as f32 + 0.5) / s as f32 - 0.5, (sy as f32 + 0.5) / s as f32 - 0.5) * 0.5;
-                            let q = center + off;
-                            let found = std::iter::once(owner).chain(candidates.iter().copied()).find_map(|t| {
-                                let [a, b, c] = uvs[t as usize];
-                                barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
-                            });
-                            let (t, b) = found.unwrap_or_else(|| {
-                                let [a, b, c] = uvs[owner as usize];
-                                (owner, clamp_barycentric(barycentric(q, a, b, c).unwrap()))
-                            });
-                            place(t, clamp_barycentric(b), &mut layout);
-                        }
-                    }
-                }
-                None => {
-                    // Partly covered: the points of a full-texel grid that land on a triangle.
-                    let g = s.max(3);
-                    let mut placed = false;
-                    for sy in 0..g {
-                        for sx in 0..g {
-                            let q = Vec2::new(x as f32 + (sx as f32 + 0.5) / g as f32, y as f32 + (sy as f32 + 0.5) / g as f32);
-                            if let Some((t, b)) = candidates.iter().find_map(|&t| {
-                                let [a, b, c] = uvs[t as usize];
-                                barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
-                            }) {
-                                place(t, clamp_barycentric(b), &mut layout);
-                                placed = true;
-                            }
-                        }
-                    }
-                    if !placed {
-                        let t = candidates[0];
-                        let [a, b, c] = uvs[t as usize];
-                        place(t, clamp_barycentric(barycentric(center, a, b, c).unwrap()), &mut layout);
-                    }
-                }
-            }
-            let count = layout.samples.len() as u32 - first;
-            texels.push(Texel { x: x as u32, y: y as u32, first, count, covered: owner.is_some() });
-        }
-        if overlapping > 0 {
-            warnings.push(format!(
-                "mesh '{}': {overlapping} texel(s) ({:.1} % of its texels) are covered by more than one triangle (overlapping lightmap UVs); each takes the light of one of them",
-                mesh.name,
-                100.0 * overlapping as f64 / texels.len().max(1) as f64
-            ));
-        }
-        layout.objects.push(ObjectLayout { object: o as u32, name: mesh.name.clone(), resolution: mesh.resolution, texels });
+        layout.samples.extend(samples);
+        layout.objects.push(object);
+        warnings.extend(object_warnings);
     }
     mark_sealed(rs, &mut layout.samples);
     layout
+}
+
+/// One object's texels (their point ranges start at 0), its sample points and its warnings.
+fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (ObjectLayout, Vec<SamplePoint>, Vec<String>) {
+    let mut layout = LightmapLayout::default();
+    let mut warnings = Vec::new();
+    let mesh = &scene.meshes[o];
+    let n = mesh.resolution as usize;
+    let first_prim = rs.mesh_offsets[o] as usize;
+    let tri_count = mesh.indices.len();
+    // Texel-space UVs of each triangle.
+    let uvs: Vec<[Vec2; 3]> = (0..tri_count).map(|t| rs.tris[first_prim + t].lightmap_uv.map(|q| q * n as f32)).collect();
+    // Candidate triangles per texel (CSR), and the owner of each texel centre.
+    let mut pairs: Vec<(u32, u32)> = Vec::new();
+    let mut degenerate = 0usize;
+    let (mut uv_area, mut uv_area_outside) = (0.0f64, 0.0f64);
+    for (t, uv) in uvs.iter().enumerate() {
+        let [a, b, c] = *uv;
+        let Some(twice_area) = usable_uv_area(a, b, c) else {
+            degenerate += 1;
+            continue;
+        };
+        let area = 0.5 * twice_area.abs();
+        uv_area += area as f64;
+        let (uv_lo, uv_hi) = (a.min(b).min(c), a.max(b).max(c));
+        if uv_lo.min_element() < 0.0 || uv_hi.max_element() > n as f32 {
+            uv_area_outside += (area - area_inside_square(*uv, n as f32)).max(0.0) as f64;
+        }
+        let lo = uv_lo.floor().max(Vec2::ZERO);
+        let hi = uv_hi.ceil().min(Vec2::splat(n as f32));
+        for y in lo.y as usize..hi.y as usize {
+            for x in lo.x as usize..hi.x as usize {
+                if overlaps_texel(a, b, c, x as f32, y as f32) {
+                    pairs.push(((y * n + x) as u32, t as u32));
+                }
+            }
+        }
+    }
+    if degenerate > 0 {
+        warnings.push(format!("mesh '{}': {degenerate} triangle(s) have zero or non-finite lightmap-UV area and get no texels", mesh.name));
+    }
+    if uv_area_outside > 1e-6 * uv_area {
+        warnings.push(format!(
+            "mesh '{}': {:.1} % of its lightmap-UV area lies outside [0, 1] and gets no texels",
+            mesh.name,
+            100.0 * uv_area_outside / uv_area
+        ));
+    }
+    let mut overlapping = 0usize;
+    pairs.sort_unstable();
+    let mut texels = Vec::new();
+    let mut i = 0;
+    while i < pairs.len() {
+        let texel = pairs[i].0;
+        let mut j = i;
+        while j < pairs.len() && pairs[j].0 == texel {
+            j += 1;
+        }
+        let candidates: Vec<u32> = pairs[i..j].iter().map(|p| p.1).collect();
+        i = j;
+        let (x, y) = (texel as usize % n, texel as usize / n);
+        let center = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
+        // The first triangle under the texel centre owns it; two strictly under it are
+        // overlapping UVs (a shared edge through the centre is not an overlap).
+        let (mut owner, mut strictly_over) = (None, 0usize);
+        for &t in &candidates {
+            let [a, b, c] = uvs[t as usize];
+            if let Some(bary) = barycentric(center, a, b, c) {
+                if owner.is_none() && inside(bary) {
+                    owner = Some(t);
+                }
+                if bary.min_element() > 1e-4 {
+                    strictly_over += 1;
+                }
+            }
+        }
+        if strictly_over > 1 {
+            overlapping += 1;
+        }
+        let first = layout.samples.len() as u32;
+        let place = |t: u32, bary: Vec3, layout: &mut LightmapLayout| {
+            layout.samples.push(sample_point(rs, first_prim as u32 + t, bary, &uvs[t as usize]));
+        };
+        match owner {
+            Some(owner) => {
+                // Grid over the central half-texel square, each point on the triangle under
+                // it (the owner first), else clamped onto the owner.
+                for sy in 0..s {
+                    for sx in 0..s {
+                        let off = Vec2::new((sx as f32 + 0.5) / s as f32 - 0.5, (sy as f32 + 0.5) / s as f32 - 0.5) * 0.5;
+                        let q = center + off;
+                        let found = std::iter::once(owner).chain(candidates.iter().copied()).find_map(|t| {
+                            let [a, b, c] = uvs[t as usize];
+                            barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
+                        });
+                        let (t, b) = found.unwrap_or_else(|| {
+                            let [a, b, c] = uvs[owner as usize];
+                            (owner, clamp_barycentric(barycentric(q, a, b, c).unwrap()))
+                        });
+                        place(t, clamp_barycentric(b), &mut layout);
+                    }
+                }
+            }
+            None => {
+                // Partly covered: the points of a full-texel grid that land on a triangle.
+                let g = s.max(3);
+                let mut placed = false;
+                for sy in 0..g {
+                    for sx in 0..g {
+                        let q = Vec2::new(x as f32 + (sx as f32 + 0.5) / g as f32, y as f32 + (sy as f32 + 0.5) / g as f32);
+                        if let Some((t, b)) = candidates.iter().find_map(|&t| {
+                            let [a, b, c] = uvs[t as usize];
+                            barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
+                        }) {
+                            place(t, clamp_barycentric(b), &mut layout);
+                            placed = true;
+                        }
+                    }
+                }
+                if !placed {
+                    let t = candidates[0];
+                    let [a, b, c] = uvs[t as usize];
+                    place(t, clamp_barycentric(barycentric(center, a, b, c).unwrap()), &mut layout);
+                }
+            }
+        }
+        let count = layout.samples.len() as u32 - first;
+        texels.push(Texel { x: x as u32, y: y as u32, first, count, covered: owner.is_some() });
+    }
+    if overlapping > 0 {
+        warnings.push(format!(
+            "mesh '{}': {overlapping} texel(s) ({:.1} % of its texels) are covered by more than one triangle (overlapping lightmap UVs); each takes the light of one of them",
+            mesh.name,
+            100.0 * overlapping as f64 / texels.len().max(1) as f64
+        ));
+    }
+    (ObjectLayout { object: o as u32, name: mesh.name.clone(), resolution: mesh.resolution, texels }, layout.samples, warnings)
 }
 
 /// Finds sample points sealed by contact: a short probe from just in front of the point back
