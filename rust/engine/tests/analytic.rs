@@ -120,20 +120,23 @@ fn white_furnace_inside_an_emitting_sphere() {
 
 #[test]
 fn a_bake_is_the_same_bytes_on_one_and_two_threads() {
-    let run = |threads: usize| {
-        let (mut scene, _) = gltf_import::load(&reference("cornell_mesh/cornell_mesh.glb")).unwrap();
-        for m in &mut scene.meshes {
-            m.resolution = 32;
+    // Both indirect paths: the final gather with its cache, and the photon density lattice.
+    for (preset, overrides) in [("production", &["photons=50000", "gather_rays=64", "max_gather_rays=256"][..]), ("draft", &[][..])] {
+        let run = |threads: usize| {
+            let (mut scene, _) = gltf_import::load(&reference("cornell_mesh/cornell_mesh.glb")).unwrap();
+            for m in &mut scene.meshes {
+                m.resolution = 32;
+            }
+            let s = settings(preset, overrides);
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            pool.install(|| bake(&mut scene, &s, &Progress::none()).unwrap())
+        };
+        let (a, b) = (run(1), run(2));
+        assert_eq!(a.maps.len(), b.maps.len());
+        for (x, y) in a.maps.iter().zip(&b.maps) {
+            let bits = |m: &photonbake::ObjectMaps| m.lightmap.iter().flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<_>>();
+            assert_eq!(bits(x), bits(y), "{preset}: object {}", x.name);
         }
-        let s = settings("production", &["photons=50000", "gather_rays=64", "max_gather_rays=256"]);
-        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-        pool.install(|| bake(&mut scene, &s, &Progress::none()).unwrap())
-    };
-    let (a, b) = (run(1), run(2));
-    assert_eq!(a.maps.len(), b.maps.len());
-    for (x, y) in a.maps.iter().zip(&b.maps) {
-        let bits = |m: &photonbake::ObjectMaps| m.lightmap.iter().flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<_>>();
-        assert_eq!(bits(x), bits(y), "object {}", x.name);
+        assert_eq!(a.report.irradiance_cache.records, b.report.irradiance_cache.records);
     }
-    assert_eq!(a.report.irradiance_cache.records, b.report.irradiance_cache.records);
 }
