@@ -120,20 +120,6 @@ fn main() {
         let tree = KdTree::build(tris, &params());
         println!("room triangles={n} {:?}", tree.stats());
         {
-            use photonbake::geometry::{intersect_triangle_kz, RayPrecomp};
-            let tr: Vec<[Vec3; 3]> = (0..64).map(|i| tree.triangle(i * 13).clone()).collect();
-            let t = Instant::now();
-            let mut hits = 0usize;
-            for (o, d) in rays[..200_000].iter() {
-                let pre = RayPrecomp::new(*d);
-                for tri in &tr {
-                    if intersect_triangle_kz::<2>(*o, &pre, f32::INFINITY, tri[0], tri[1], tri[2]).is_some() { hits += 1; }
-                }
-            }
-            let dt = t.elapsed().as_secs_f64();
-            println!("tri test ns {:.2} hits {hits}", dt * 1e9 / (200_000.0 * 64.0));
-        }
-        {
             // Coherent: same origin region and close directions.
             let coh: Vec<(Vec3, Vec3)> = (0..1_000_000).map(|i| {
                 let a = i as f32 * 1e-6;
@@ -153,6 +139,8 @@ fn main() {
             let mism = rs.iter().zip(&out).filter(|(r, h)| tree.intersect(r).map(|x| x.t) != h.map(|x| x.t)).count();
             println!("stream rays_per_s {:.0} mismatches {mism}", median(runs));
         }
+        // The same 2000 rays over and over: the nodes and triangles they touch stay in cache, so
+        // this is the traversal's speed without memory stalls.
         let few: Vec<_> = rays[..2000].iter().cycle().take(1_000_000).cloned().collect();
         println!("cached rays_per_s {:.0}", time_rays(&tree, &few, 1));
         for threads in [1, 2] {
