@@ -25,11 +25,12 @@ use serde::Serialize;
 use std::mem::size_of;
 
 /// Bytes per triangle of the kd-tree build beyond the triangle itself: event keys (6 per
-/// triangle per level of the sweep), clipped bounds, side flags, the final leaf lists with their
-/// duplicates, the scene's own copy of the vertices, and the second working set of the root's
-/// children built in parallel. (Measured on 0.2–2 M triangle terrains by
-/// `scripts/bench_memory.py`: 440 B per triangle in all on two threads, 325 on one.)
-const KD_BUILD_BYTES_PER_TRIANGLE: usize = 360;
+/// triangle per level of the sweep), the scratch the parent's events are split into (two
+/// lists of one axis), clipped bounds, side flags, the final leaf lists with their duplicates,
+/// the scene's own copy of the vertices, and the second working set of the root's children
+/// built in parallel. (Measured on 0.2–2 M triangle terrains by `scripts/bench_memory.py`:
+/// about 490 B per triangle in all on two threads.)
+const KD_BUILD_BYTES_PER_TRIANGLE: usize = 420;
 
 /// The executable, the thread pool and allocator slack: what a bake of an empty scene holds.
 const BASE_BYTES: usize = 24 << 20;
