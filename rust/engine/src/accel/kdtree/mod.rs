@@ -4,6 +4,7 @@
 mod build;
 mod clip;
 mod node;
+mod packet;
 mod traverse;
 
 use crate::geometry::Aabb;
@@ -79,9 +80,10 @@ pub struct KdTree {
     nodes: Vec<KdNode>,
     prims: Vec<u32>,
     tris: Vec<[Vec3; 3]>,
-    /// The vertices of `tris[prims[i]]` at index `i`: leaves read their triangles from
-    /// consecutive memory instead of chasing an index per triangle.
-    leaf_tris: Vec<[Vec3; 3]>,
+    /// Each leaf's triangles (their vertices, not indices: a leaf reads consecutive memory) in
+    /// packets of four, from `leaf_packets[packet_start[node]]`.
+    leaf_packets: Vec<packet::TriPacket>,
+    packet_start: Vec<u32>,
     bounds: Aabb,
     max_depth: u32,
 }
@@ -97,11 +99,24 @@ impl KdTree {
             }
         }
         if tris.is_empty() {
-            return KdTree { nodes: vec![KdNode::leaf(0, 0)], prims: vec![], tris, leaf_tris: vec![], bounds, max_depth: 0 };
+            return KdTree { nodes: vec![KdNode::leaf(0, 0)], prims: vec![], tris, leaf_packets: vec![], packet_start: vec![0], bounds, max_depth: 0 };
         }
         let built = build::build(&tris, &bounds, params);
-        let leaf_tris = built.prims.iter().map(|&p| tris[p as usize]).collect();
-        KdTree { nodes: built.nodes, prims: built.prims, tris, leaf_tris, bounds, max_depth: built.max_depth_reached }
+        let (mut leaf_packets, mut packet_start) = (Vec::new(), vec![0u32; built.nodes.len()]);
+        for (i, node) in built.nodes.iter().enumerate() {
+            if node.is_leaf() {
+                packet_start[i] = leaf_packets.len() as u32;
+                let range = node.first_prim() as usize..(node.first_prim() + node.prim_count()) as usize;
+                for ids in built.prims[range].chunks(packet::LANES) {
+                    let mut vertices = [[Vec3::ZERO; 3]; packet::LANES];
+                    for (v, &p) in vertices.iter_mut().zip(ids) {
+                        *v = tris[p as usize];
+                    }
+                    leaf_packets.push(packet::TriPacket::new(&vertices[..ids.len()], ids));
+                }
+            }
+        }
+        KdTree { nodes: built.nodes, prims: built.prims, tris, leaf_packets, packet_start, bounds, max_depth: built.max_depth_reached }
     }
 
     pub fn bounds(&self) -> Aabb {
@@ -127,7 +142,9 @@ impl KdTree {
             max_depth: self.max_depth,
             bytes: self.nodes.len() * std::mem::size_of::<KdNode>()
                 + self.prims.len() * 4
-                + (self.tris.len() + self.leaf_tris.len()) * std::mem::size_of::<[Vec3; 3]>(),
+                + self.packet_start.len() * 4
+                + self.tris.len() * std::mem::size_of::<[Vec3; 3]>()
+                + self.leaf_packets.len() * std::mem::size_of::<packet::TriPacket>(),
         }
     }
 

@@ -1,10 +1,12 @@
 //! Front-to-back traversal with an explicit stack: the near child is visited first, the far
 //! one is pushed with its parametric interval, and the walk stops as soon as the closest hit
-//! lies before the next interval. [`KdTree::intersect_stream`] advances several walks in turn.
+//! lies before the next interval; a leaf's triangles are tested four at a time
+//! ([`super::packet`]). [`KdTree::intersect_stream`] advances several walks in turn.
 
 use super::node::KdNode;
 use super::{KdTree, MAX_TREE_DEPTH};
-use crate::geometry::{intersect_triangle, intersect_triangle_kz, Ray, RayPrecomp};
+use super::packet::{intersect_packet, LANES};
+use crate::geometry::{Ray, RayPrecomp};
 use glam::Vec3;
 use std::mem::MaybeUninit;
 
@@ -161,14 +163,11 @@ impl KdTree {
                 w.step(node, &mut stack);
                 node = nodes[w.node as usize];
             }
-            let (first, count) = (node.first_prim() as usize, node.prim_count() as usize);
-            for (tri, &p) in self.leaf_tris[first..first + count].iter().zip(&self.prims[first..first + count]) {
-                if let Some(h) = intersect_triangle_kz::<KZ>(ray.origin, pre, w.best_t, tri[0], tri[1], tri[2]) {
-                    if !keep(p) {
-                        continue;
-                    }
-                    w.best_t = h.t;
-                    best = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: p });
+            let start = self.packet_start[w.node as usize] as usize;
+            let packets = (node.prim_count() as usize).div_ceil(LANES);
+            for p in &self.leaf_packets[start..start + packets] {
+                if let Some(h) = intersect_packet::<KZ, ANY>(p, ray.origin, pre, &mut w.best_t, keep) {
+                    best = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: h.prim });
                     if ANY {
                         return best;
                     }
@@ -220,12 +219,21 @@ impl KdTree {
                     lane.walk.step(node, stack);
                     continue;
                 }
-                let (first, count) = (node.first_prim() as usize, node.prim_count() as usize);
+                let start = self.packet_start[lane.walk.node as usize] as usize;
+                let packets = (node.prim_count() as usize).div_ceil(LANES);
                 let mut found_any = false;
-                for (tri, &p) in self.leaf_tris[first..first + count].iter().zip(&self.prims[first..first + count]) {
-                    if let Some(h) = intersect_triangle(lane.origin, &lane.pre, lane.walk.best_t, tri[0], tri[1], tri[2]) {
-                        lane.walk.best_t = h.t;
-                        hits[lane.ray] = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: p });
+                for p in &self.leaf_packets[start..start + packets] {
+                    let (o, pre, best_t) = (lane.origin, &lane.pre, &mut lane.walk.best_t);
+                    let h = match (pre.kz, any) {
+                        (0, false) => intersect_packet::<0, false>(p, o, pre, best_t, &|_| true),
+                        (1, false) => intersect_packet::<1, false>(p, o, pre, best_t, &|_| true),
+                        (_, false) => intersect_packet::<2, false>(p, o, pre, best_t, &|_| true),
+                        (0, true) => intersect_packet::<0, true>(p, o, pre, best_t, &|_| true),
+                        (1, true) => intersect_packet::<1, true>(p, o, pre, best_t, &|_| true),
+                        (_, true) => intersect_packet::<2, true>(p, o, pre, best_t, &|_| true),
+                    };
+                    if let Some(h) = h {
+                        hits[lane.ray] = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: h.prim });
                         if any {
                             found_any = true;
                             break;

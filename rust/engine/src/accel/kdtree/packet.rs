@@ -1,0 +1,200 @@
+//! A leaf's triangles four at a time: packets in structure-of-arrays form, through which the
+//! watertight test runs once for four triangles (the lane loops vectorise). What depends on the
+//! ray's current closest hit is decided afterwards lane by lane, in the leaf's order, exactly
+//! as the one-triangle test decides it, so hits are the same bits.
+
+use crate::geometry::{intersect_triangle_kz, RayPrecomp};
+use glam::Vec3;
+
+/// Triangles per packet.
+pub const LANES: usize = 4;
+
+/// Up to [`LANES`] triangles: `v[vertex][axis][lane]`; lanes past `count` are padding.
+#[derive(Clone, Copy, Debug)]
+#[repr(C, align(16))]
+pub struct TriPacket {
+    v: [[[f32; LANES]; 3]; 3],
+    prim: [u32; LANES],
+    count: u32,
+}
+
+impl TriPacket {
+    /// Packs `tris` (at most [`LANES`]) with their triangle ids.
+    pub fn new(tris: &[[Vec3; 3]], prims: &[u32]) -> TriPacket {
+        debug_assert!(tris.len() <= LANES && tris.len() == prims.len());
+        let mut p = TriPacket { v: [[[0.0; LANES]; 3]; 3], prim: [u32::MAX; LANES], count: tris.len() as u32 };
+        for (l, (t, &id)) in tris.iter().zip(prims).enumerate() {
+            for (k, vertex) in t.iter().enumerate() {
+                for axis in 0..3 {
+                    p.v[k][axis][l] = vertex[axis];
+                }
+            }
+            p.prim[l] = id;
+        }
+        p
+    }
+
+    fn vertex(&self, k: usize, l: usize) -> Vec3 {
+        Vec3::new(self.v[k][0][l], self.v[k][1][l], self.v[k][2][l])
+    }
+}
+
+/// A hit in a packet: distance, barycentrics of vertices 1 and 2, triangle id.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct PacketHit {
+    pub t: f32,
+    pub u: f32,
+    pub v: f32,
+    pub prim: u32,
+}
+
+/// Tests the packet's triangles in lane order against `best_t`, which each accepted hit
+/// lowers; `accept(prim)` may refuse a hit (it then changes nothing). Returns the last accepted
+/// hit, or with `ANY` the first.
+#[inline(always)]
+pub fn intersect_packet<const KZ: usize, const ANY: bool>(
+    p: &TriPacket,
+    origin: Vec3,
+    pre: &RayPrecomp,
+    best_t: &mut f32,
+    accept: &impl Fn(u32) -> bool,
+) -> Option<PacketHit> {
+    let (kx, ky) = ((KZ + 1) % 3, (KZ + 2) % 3);
+    let o = origin.to_array();
+    let (mut u, mut v, mut w) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    let (mut az, mut bz, mut cz) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    for l in 0..LANES {
+        let (ax0, ay0, az0) = (p.v[0][kx][l] - o[kx], p.v[0][ky][l] - o[ky], p.v[0][KZ][l] - o[KZ]);
+        let (bx0, by0, bz0) = (p.v[1][kx][l] - o[kx], p.v[1][ky][l] - o[ky], p.v[1][KZ][l] - o[KZ]);
+        let (cx0, cy0, cz0) = (p.v[2][kx][l] - o[kx], p.v[2][ky][l] - o[ky], p.v[2][KZ][l] - o[KZ]);
+        let (ax, ay) = (ax0 - pre.sx * az0, ay0 - pre.sy * az0);
+        let (bx, by) = (bx0 - pre.sx * bz0, by0 - pre.sy * bz0);
+        let (cx, cy) = (cx0 - pre.sx * cz0, cy0 - pre.sy * cz0);
+        u[l] = cx * by - cy * bx;
+        v[l] = ax * cy - ay * cx;
+        w[l] = bx * ay - by * ax;
+        (az[l], bz[l], cz[l]) = (az0, bz0, cz0);
+    }
+    // Lanes the ray can hit: edge functions of one sign, or one of them zero (left to the
+    // double-precision recomputation). Most lanes fail here, all at once.
+    let mut candidates = 0u32;
+    for l in 0..LANES {
+        let zero = (u[l] == 0.0) | (v[l] == 0.0) | (w[l] == 0.0);
+        let mixed = ((u[l] < 0.0) | (v[l] < 0.0) | (w[l] < 0.0)) & ((u[l] > 0.0) | (v[l] > 0.0) | (w[l] > 0.0));
+        candidates |= ((zero | !mixed) as u32) << l;
+    }
+    candidates &= (1u32 << p.count) - 1;
+    let mut best: Option<PacketHit> = None;
+    while candidates != 0 {
+        let l = candidates.trailing_zeros() as usize;
+        candidates &= candidates - 1;
+        let h = if u[l] == 0.0 || v[l] == 0.0 || w[l] == 0.0 {
+            // The double-precision recomputation of the one-triangle test.
+            intersect_triangle_kz::<KZ>(origin, pre, *best_t, p.vertex(0, l), p.vertex(1, l), p.vertex(2, l)).map(|h| (h.t, h.u, h.v))
+        } else {
+            finish(u[l], v[l], w[l], az[l], bz[l], cz[l], pre.sz, *best_t)
+        };
+        if let Some((t, hu, hv)) = h {
+            if !accept(p.prim[l]) {
+                continue;
+            }
+            *best_t = t;
+            best = Some(PacketHit { t, u: hu, v: hv, prim: p.prim[l] });
+            if ANY {
+                return best;
+            }
+        }
+    }
+    best
+}
+
+/// The rest of the one-triangle test from its edge functions (none of them zero).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn finish(u: f32, v: f32, w: f32, az: f32, bz: f32, cz: f32, sz: f32, t_max: f32) -> Option<(f32, f32, f32)> {
+    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
+        return None;
+    }
+    let det = u + v + w;
+    if det == 0.0 {
+        return None;
+    }
+    let t_scaled = (u * az + v * bz + w * cz) * sz;
+    if det < 0.0 {
+        if t_scaled >= 0.0 || t_scaled < t_max * det {
+            return None;
+        }
+    } else if t_scaled <= 0.0 || t_scaled > t_max * det {
+        return None;
+    }
+    let inv = 1.0 / det;
+    let t = t_scaled * inv;
+    if !(t < t_max) {
+        return None;
+    }
+    Some((t, v * inv, w * inv))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::dominant_axis;
+    use crate::sampling::{uniform_sphere, Rng};
+
+    /// The one-triangle test over the same triangles in order: the oracle.
+    fn one_by_one(tris: &[[Vec3; 3]], origin: Vec3, dir: Vec3, best_t: &mut f32, keep: impl Fn(u32) -> bool) -> Option<(f32, f32, f32, u32)> {
+        let pre = RayPrecomp::new(dir);
+        let mut best = None;
+        for (i, t) in tris.iter().enumerate() {
+            if let Some(h) = crate::geometry::intersect_triangle(origin, &pre, *best_t, t[0], t[1], t[2]) {
+                if keep(i as u32) {
+                    *best_t = h.t;
+                    best = Some((h.t, h.u, h.v, i as u32));
+                }
+            }
+        }
+        best
+    }
+
+    #[test]
+    fn a_packet_finds_the_bits_the_one_triangle_test_finds() {
+        let mut r = Rng::new(21, 21);
+        let mut pt = || Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 2.0 - 1.0;
+        let mut hits = 0;
+        for case in 0..20_000 {
+            let n = 1 + case % LANES;
+            // Some triangles share an edge and a vertex, so rays through them exercise the
+            // double-precision path as well.
+            let mut tris: Vec<[Vec3; 3]> = (0..n).map(|_| [pt(), pt(), pt()]).collect();
+            if n >= 2 {
+                tris[1][0] = tris[0][0];
+                tris[1][1] = tris[0][1];
+            }
+            let ids: Vec<u32> = (0..n as u32).collect();
+            let packet = TriPacket::new(&tris, &ids);
+            let origin = pt() * 2.0;
+            let dir = if case % 3 == 0 { (tris[0][0] - origin).normalize() } else { uniform_sphere(glam::Vec2::new(case as f32 / 20_000.0, 0.37)) };
+            let pre = RayPrecomp::new(dir);
+            let keep = |p: u32| p != 2;
+            let (mut got_t, mut want_t) = (f32::INFINITY, f32::INFINITY);
+            let got = match dominant_axis(dir) {
+                0 => intersect_packet::<0, false>(&packet, origin, &pre, &mut got_t, &keep),
+                1 => intersect_packet::<1, false>(&packet, origin, &pre, &mut got_t, &keep),
+                _ => intersect_packet::<2, false>(&packet, origin, &pre, &mut got_t, &keep),
+            };
+            let want = one_by_one(&tris, origin, dir, &mut want_t, keep);
+            assert_eq!(got.map(|h| (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), h.prim)), want.map(|h| (h.0.to_bits(), h.1.to_bits(), h.2.to_bits(), h.3)), "case {case}");
+            assert_eq!(got_t.to_bits(), want_t.to_bits());
+            hits += got.is_some() as usize;
+            // Any hit: some accepted lane, exactly when there is one.
+            let mut any_t = f32::INFINITY;
+            let any = match dominant_axis(dir) {
+                0 => intersect_packet::<0, true>(&packet, origin, &pre, &mut any_t, &keep),
+                1 => intersect_packet::<1, true>(&packet, origin, &pre, &mut any_t, &keep),
+                _ => intersect_packet::<2, true>(&packet, origin, &pre, &mut any_t, &keep),
+            };
+            assert_eq!(any.is_some(), want.is_some());
+        }
+        assert!(hits > 1000, "{hits} hits: the cases must exercise hits");
+    }
+}
