@@ -12,3 +12,4 @@ pub use frame::Frame;
 pub use offset::{offset_ray_origin, offset_scale};
 pub use ray::Ray;
 pub use triangle::{dominant_axis, intersect_triangle, intersect_triangle_kz, RayPrecomp, TriangleHit};
+pub(crate) use triangle::hit_from_edge_functions;

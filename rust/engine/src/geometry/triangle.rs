@@ -88,6 +88,14 @@ pub fn intersect_triangle_kz<const KZ: usize>(
         v = (ax as f64 * cy as f64 - ay as f64 * cx as f64) as f32;
         w = (bx as f64 * ay as f64 - by as f64 * ax as f64) as f32;
     }
+    hit_from_edge_functions(u, v, w, [az0, bz0, cz0], pre.sz, t_max)
+}
+
+/// The rest of the watertight test once its edge functions `u, v, w` are known: the sign test,
+/// the hit distance from the vertices' sheared z (`z`) and the ray's `sz`, and its range
+/// `0 < t < t_max`.
+#[inline(always)]
+pub(crate) fn hit_from_edge_functions(u: f32, v: f32, w: f32, z: [f32; 3], sz: f32, t_max: f32) -> Option<TriangleHit> {
     if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
         return None;
     }
@@ -95,7 +103,7 @@ pub fn intersect_triangle_kz<const KZ: usize>(
     if det == 0.0 {
         return None;
     }
-    let t_scaled = (u * az0 + v * bz0 + w * cz0) * pre.sz;
+    let t_scaled = (u * z[0] + v * z[1] + w * z[2]) * sz;
     // Compare t against (0, t_max) without dividing: the sign of det decides the direction.
     if det < 0.0 {
         if t_scaled >= 0.0 || t_scaled < t_max * det {

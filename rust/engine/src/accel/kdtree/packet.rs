@@ -3,7 +3,7 @@
 //! ray's current closest hit is decided afterwards lane by lane, in the leaf's order, exactly
 //! as the one-triangle test decides it, so hits are the same bits.
 
-use crate::geometry::{intersect_triangle_kz, RayPrecomp};
+use crate::geometry::{hit_from_edge_functions, intersect_triangle_kz, RayPrecomp};
 use glam::Vec3;
 
 /// Triangles per packet.
@@ -90,49 +90,22 @@ pub fn intersect_packet<const KZ: usize, const ANY: bool>(
         candidates &= candidates - 1;
         let h = if u[l] == 0.0 || v[l] == 0.0 || w[l] == 0.0 {
             // The double-precision recomputation of the one-triangle test.
-            intersect_triangle_kz::<KZ>(origin, pre, *best_t, p.vertex(0, l), p.vertex(1, l), p.vertex(2, l)).map(|h| (h.t, h.u, h.v))
+            intersect_triangle_kz::<KZ>(origin, pre, *best_t, p.vertex(0, l), p.vertex(1, l), p.vertex(2, l))
         } else {
-            finish(u[l], v[l], w[l], az[l], bz[l], cz[l], pre.sz, *best_t)
+            hit_from_edge_functions(u[l], v[l], w[l], [az[l], bz[l], cz[l]], pre.sz, *best_t)
         };
-        if let Some((t, hu, hv)) = h {
+        if let Some(h) = h {
             if !accept(p.prim[l]) {
                 continue;
             }
-            *best_t = t;
-            best = Some(PacketHit { t, u: hu, v: hv, prim: p.prim[l] });
+            *best_t = h.t;
+            best = Some(PacketHit { t: h.t, u: h.u, v: h.v, prim: p.prim[l] });
             if ANY {
                 return best;
             }
         }
     }
     best
-}
-
-/// The rest of the one-triangle test from its edge functions (none of them zero).
-#[inline(always)]
-#[allow(clippy::too_many_arguments)]
-fn finish(u: f32, v: f32, w: f32, az: f32, bz: f32, cz: f32, sz: f32, t_max: f32) -> Option<(f32, f32, f32)> {
-    if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {
-        return None;
-    }
-    let det = u + v + w;
-    if det == 0.0 {
-        return None;
-    }
-    let t_scaled = (u * az + v * bz + w * cz) * sz;
-    if det < 0.0 {
-        if t_scaled >= 0.0 || t_scaled < t_max * det {
-            return None;
-        }
-    } else if t_scaled <= 0.0 || t_scaled > t_max * det {
-        return None;
-    }
-    let inv = 1.0 / det;
-    let t = t_scaled * inv;
-    if !(t < t_max) {
-        return None;
-    }
-    Some((t, v * inv, w * inv))
 }
 
 #[cfg(test)]
