@@ -37,8 +37,8 @@ pub fn encode_rgbe(c: Vec3) -> [u8; 4] {
     if !(m > 1e-32) || !m.is_finite() {
         return [0; 4];
     }
-    let (_, exp) = frexp(m);
-    // mantissa · 256 / m, exactly.
+    // m = mantissa · 2^exp with the mantissa in [0.5, 1); the scale is mantissa · 256 / m.
+    let exp = frexp_exponent(m);
     let scale = exp2i(8 - exp);
     let q = |x: f32| ((x.max(0.0) * scale) as u32).min(255) as u8;
     [q(c.x), q(c.y), q(c.z), (exp + 128).clamp(0, 255) as u8]
@@ -64,18 +64,15 @@ fn exp2i(k: i32) -> f32 {
     }
 }
 
-/// `x = mantissa · 2^exp` with the mantissa in [0.5, 1), for finite `x > 0`. Read off the
-/// float's bits (a `log2` per photon was most of the map's conversion time).
-fn frexp(x: f32) -> (f32, i32) {
-    let bits = x.to_bits();
-    let biased = ((bits >> 23) & 0xFF) as i32;
+/// The `exp` of `x = mantissa · 2^exp` with the mantissa in [0.5, 1), for finite `x > 0`.
+/// Read off the float's bits (a `log2` per photon was most of the map's conversion time).
+fn frexp_exponent(x: f32) -> i32 {
+    let biased = ((x.to_bits() >> 23) & 0xFF) as i32;
     if biased == 0 {
         // Subnormal: scale into the normal range first.
-        let (m, e) = frexp(x * exp2i(64));
-        return (m, e - 64);
+        return frexp_exponent(x * exp2i(64)) - 64;
     }
-    let exp = biased - 126;
-    (f32::from_bits((bits & 0x807F_FFFF) | (126 << 23)), exp)
+    biased - 126
 }
 
 /// Octahedral map of a unit vector to `[-1,1]²` (Meyer et al.).
@@ -191,11 +188,11 @@ mod tests {
     }
 
     #[test]
-    fn frexp_splits_every_kind_of_float() {
+    fn frexp_exponent_brackets_every_kind_of_float() {
         for x in [1.0f32, 0.5, 0.75, 3.0, 1e-30, 1e30, f32::MIN_POSITIVE, f32::MIN_POSITIVE / 3.0, 1e-40, f32::MAX] {
-            let (m, e) = frexp(x);
-            assert!((0.5..1.0).contains(&m), "{x}: {m}");
-            assert_eq!(m as f64 * 2f64.powi(e), x as f64, "{x}");
+            let e = frexp_exponent(x);
+            let m = x as f64 / 2f64.powi(e);
+            assert!((0.5..1.0).contains(&m), "{x}: mantissa {m} at exponent {e}");
         }
     }
 

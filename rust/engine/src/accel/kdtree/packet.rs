@@ -77,18 +77,19 @@ pub fn intersect_packet<const KZ: usize, const ANY: bool>(
     }
     // Lanes the ray can hit: edge functions of one sign, or one of them zero (left to the
     // double-precision recomputation). Most lanes fail here, all at once.
-    let mut candidates = 0u32;
+    let (mut candidates, mut zeros) = (0u32, 0u32);
     for l in 0..LANES {
         let zero = (u[l] == 0.0) | (v[l] == 0.0) | (w[l] == 0.0);
         let mixed = ((u[l] < 0.0) | (v[l] < 0.0) | (w[l] < 0.0)) & ((u[l] > 0.0) | (v[l] > 0.0) | (w[l] > 0.0));
         candidates |= ((zero | !mixed) as u32) << l;
+        zeros |= (zero as u32) << l;
     }
     candidates &= (1u32 << p.count) - 1;
     let mut best: Option<PacketHit> = None;
     while candidates != 0 {
         let l = candidates.trailing_zeros() as usize;
         candidates &= candidates - 1;
-        let h = if u[l] == 0.0 || v[l] == 0.0 || w[l] == 0.0 {
+        let h = if zeros & (1 << l) != 0 {
             // The double-precision recomputation of the one-triangle test.
             intersect_triangle_kz::<KZ>(origin, pre, *best_t, p.vertex(0, l), p.vertex(1, l), p.vertex(2, l))
         } else {
