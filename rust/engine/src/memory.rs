@@ -16,13 +16,14 @@ use crate::photon::Photon;
 use crate::render_scene::TriangleAttributes;
 use crate::scene::Scene;
 use crate::settings::{BakeSettings, IndirectMethod};
+use crate::gather::photon_density::LATTICE_STRIDE;
 use glam::Vec3;
-
-/// The photon density estimate's lattice keeps one f32 radius per `LATTICE_STRIDE²` texels.
-const DENSITY_LATTICE_BYTES_PER_TEXEL: usize =
-    (size_of::<f32>() / (crate::gather::photon_density::LATTICE_STRIDE * crate::gather::photon_density::LATTICE_STRIDE) as usize) + 1;
 use serde::Serialize;
 use std::mem::size_of;
+
+/// The photon density estimate's lattice keeps one f32 radius per `LATTICE_STRIDE²` texels
+/// (counted in whole bytes, with one to spare).
+const DENSITY_LATTICE_BYTES_PER_TEXEL: usize = size_of::<f32>() / (LATTICE_STRIDE * LATTICE_STRIDE) as usize + 1;
 
 /// Bytes per triangle of the kd-tree build beyond the triangle itself: event keys (6 per
 /// triangle per level of the sweep), the scratch the parent's events are split into (two

@@ -4,9 +4,10 @@
 //! The estimate averages the photons of a k-nearest disc which, wherever photons are sparse,
 //! spans several texels, so neighbouring texels read nearly the same photons. The estimate is
 //! therefore made at every [`LATTICE_STRIDE`]-th texel in x and y first; a texel in between
-//! takes the bilinear blend of its lattice corners when each corner's disc reaches well over it
-//! on the same surface ([`REACH`], [`NORMAL_AGREEMENT`]), and otherwise gets estimates of its
-//! own. Where photons are dense (a small disc) or the surface turns, every texel is estimated.
+//! takes the bilinear blend of those of its lattice corners whose disc covers it on the same
+//! surface ([`REACH`], [`NORMAL_AGREEMENT`]; renormalised over them, as at a chart's edge some
+//! corners lie off the chart), and gets estimates of its own where none does. Where photons are
+//! dense (a small disc) or the surface turns, every texel is estimated.
 
 use crate::error::Result;
 use crate::lightmap::{LightmapLayout, SamplePoint, Texel};

@@ -92,8 +92,8 @@ pub fn intersect_triangle_kz<const KZ: usize>(
 }
 
 /// The rest of the watertight test once its edge functions `u, v, w` are known: the sign test,
-/// the hit distance from the vertices' sheared z (`z`) and the ray's `sz`, and its range
-/// `0 < t < t_max`.
+/// the hit distance from the vertices' offsets from the origin along the dominant axis (`z`)
+/// and the ray's `sz`, and its range `0 < t < t_max`.
 #[inline(always)]
 pub(crate) fn hit_from_edge_functions(u: f32, v: f32, w: f32, z: [f32; 3], sz: f32, t_max: f32) -> Option<TriangleHit> {
     if (u < 0.0 || v < 0.0 || w < 0.0) && (u > 0.0 || v > 0.0 || w > 0.0) {

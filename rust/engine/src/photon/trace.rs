@@ -164,7 +164,8 @@ fn run_pass(
     }
     let phase = if pass == Pass::Global { "photons" } else { "caustic photons" };
     let mut next_batch = 0usize;
-    // Rounds stop once `target` is passed, by less than a round's last batches.
+    // Rounds aim 2 % past what is still missing, so the list ends a little above `target`:
+    // reserved once instead of grown by doubling.
     out.reserve(target + target / 8);
     let max_batches = (target * MAX_PATHS_PER_PHOTON).div_ceil(BATCH_PATHS).max(PILOT_BATCHES);
     while out.len() < target && next_batch < max_batches {

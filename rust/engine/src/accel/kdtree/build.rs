@@ -306,10 +306,6 @@ impl<'a> Builder<'a> {
     }
 
     /// The SAH sweep over every axis; `None` when no axis has room for a split.
-    ///
-    /// Written without data-dependent branches in the per-event work (counts indexed by the
-    /// event kind, the cost compared through `min`): event kinds come in no predictable order,
-    /// and mispredicted branches were most of this loop's time.
     fn find_split(&self, lists: &Lists, n: usize, bounds: &Aabb) -> Option<Split> {
         let p = self.params;
         let ext = bounds.extent();
@@ -334,7 +330,8 @@ impl<'a> Builder<'a> {
             let mut i = 0;
             while i < ev.len() {
                 let key = ev[i].pos_key();
-                // Events at one position, by kind: END, PLANAR, START.
+                // Events at one position, counted by kind (END, PLANAR, START; the kind's two
+                // bits index the array).
                 let mut count = [0usize; 4];
                 while i < ev.len() && ev[i].pos_key() == key {
                     count[ev[i].kind() as usize] += 1;
@@ -431,9 +428,9 @@ impl<'a> Builder<'a> {
                 }
             }
         }
-        // Children's lists: the parent's events of each side (split off without branching on
-        // the side, which on the other axes is a coin toss per event), merged with that side's
-        // fresh events; the left lists go to the arena directly, the right ones through scratch.
+        // Children's lists: the parent's events of each side, split off into scratch without
+        // branching on the side (on the other axes a coin toss per event), then merged with
+        // that side's fresh events onto the arena, left list before right list per axis.
         let mut out: [Lists; 2] = [[0..0, 0..0, 0..0], [0..0, 0..0, 0..0]];
         let mut parts = std::mem::take(&mut self.parts);
         for k in 0..3 {
