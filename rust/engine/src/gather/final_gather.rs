@@ -16,6 +16,7 @@ use crate::photon::{NearestHeap, PhotonMap};
 use crate::render_scene::RenderScene;
 use crate::sampling::Rng;
 use glam::Vec3;
+use rayon::prelude::*;
 use std::f32::consts::{PI, TAU};
 
 /// What a gather needs from the bake.
@@ -59,6 +60,9 @@ pub struct Gather {
     pub grad_r: [Vec3; 3],
     pub rays: u32,
 }
+
+/// Gather rays per parallel task (a batch of 200 is four of them).
+const RAYS_PER_TASK: usize = 50;
 
 /// `(M, N)` strata for `n` rays: N ≈ πM, M·N = the largest product ≤ n.
 pub fn strata(n: u32) -> (u32, u32) {
@@ -139,6 +143,9 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
     let mut r = vec![f32::INFINITY; per_batch];
     let mut theta = vec![0.0f32; per_batch];
     let mut phi = vec![0.0f32; per_batch];
+    let mut sin_theta = vec![0.0f32; per_batch];
+    // Directions of the batch; `None` below the geometric horizon.
+    let mut dirs: Vec<Option<Vec3>> = vec![None; per_batch];
     let mut sum_e = Vec3::ZERO;
     let mut sum_gt = [Vec3::ZERO; 3];
     let mut sum_gr = [Vec3::ZERO; 3];
@@ -151,6 +158,7 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
     // or moved scene) changes only itself, not the jitter of the rays after it.
     let path_seed = ((rng.next_u32() as u64) << 32) | rng.next_u32() as u64;
     loop {
+        // The jitter in stratum order from the gather's stream.
         for j in 0..m {
             for k in 0..n {
                 let idx = (j * n + k) as usize;
@@ -160,22 +168,41 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
                 let ph = TAU * (k as f32 + rng.next_f32()) / n as f32;
                 theta[idx] = sin_t.asin();
                 phi[idx] = ph;
+                sin_theta[idx] = sin_t;
                 let dir = frame.to_world(Vec3::new(sin_t * ph.cos(), sin_t * ph.sin(), cos_t));
-                if dir.dot(s.ng) <= 0.0 {
-                    l[idx] = Vec3::ZERO;
-                    r[idx] = f32::INFINITY;
-                    continue;
-                }
-                let ray = RenderScene::spawn(s.p, s.ng, s.offset, dir);
-                let mut path_rng = Rng::new(path_seed, (rays + idx as u32) as u64);
-                let (li, d) = incoming(ctx, &ray, &mut path_rng, heap);
-                l[idx] = li;
-                r[idx] = d;
-                if d.is_finite() && d > 0.0 {
-                    inv_r_sum += 1.0 / d as f64;
-                    if j + 1 == m {
-                        r_tangent = r_tangent.min(d * sin_t);
+                dirs[idx] = (dir.dot(s.ng) > 0.0).then_some(dir);
+            }
+        }
+        // The rays, each with its own stream, so they can be traced in any order.
+        let trace_rays = |first: usize, l: &mut [Vec3], r: &mut [f32], heap: &mut NearestHeap| {
+            for (i, (li, ri)) in l.iter_mut().zip(r.iter_mut()).enumerate() {
+                let idx = first + i;
+                (*li, *ri) = match dirs[idx] {
+                    Some(dir) => {
+                        let ray = RenderScene::spawn(s.p, s.ng, s.offset, dir);
+                        let mut path_rng = Rng::new(path_seed, (rays + idx as u32) as u64);
+                        incoming(ctx, &ray, &mut path_rng, heap)
                     }
+                    None => (Vec3::ZERO, f32::INFINITY),
+                };
+            }
+        };
+        if rayon::current_num_threads() > 1 {
+            // Split so that a thread done with its own gathers helps with another's batch:
+            // the last gathers before the cache's insertions would otherwise run alone.
+            l.par_chunks_mut(RAYS_PER_TASK).zip(r.par_chunks_mut(RAYS_PER_TASK)).enumerate().for_each_init(
+                NearestHeap::new,
+                |heap, (c, (lc, rc))| trace_rays(c * RAYS_PER_TASK, lc, rc, heap),
+            );
+        } else {
+            trace_rays(0, &mut l, &mut r, heap);
+        }
+        // Sums in stratum order: the same bits however the rays were traced.
+        for (idx, &d) in r.iter().enumerate() {
+            if d.is_finite() && d > 0.0 {
+                inv_r_sum += 1.0 / d as f64;
+                if idx >= ((m - 1) * n) as usize {
+                    r_tangent = r_tangent.min(d * sin_theta[idx]);
                 }
             }
         }

@@ -7,6 +7,7 @@
 use super::photon::Photon;
 use crate::geometry::Aabb;
 use glam::Vec3;
+use rayon::prelude::*;
 
 /// A point the implicit tree can hold: it stores its own split axis (the tree has no nodes).
 pub trait TreePoint: Copy + Send + Sync {
@@ -120,11 +121,8 @@ impl<P: TreePoint> PointTree<P> {
     /// Balances the points into the implicit tree (in parallel for large maps; the result does
     /// not depend on the thread count).
     pub fn build(mut photons: Vec<P>) -> PointTree<P> {
-        let mut bounds = Aabb::EMPTY;
-        for p in &photons {
-            bounds.grow(Vec3::from_array(p.pos()));
-        }
-        balance(&mut photons);
+        let bounds = point_bounds(&photons);
+        balance(&mut photons, bounds);
         PointTree { photons, bounds }
     }
 
@@ -215,28 +213,41 @@ impl<P: TreePoint> PointTree<P> {
     }
 }
 
-/// Recursively median-partitions `photons` in place; the axis of each split is written into
-/// the median photon.
-fn balance<P: TreePoint>(photons: &mut [P]) {
+/// Slices at least this long are balanced (and bounded) on two threads.
+const PARALLEL_MIN_POINTS: usize = 100_000;
+
+/// The bounds of the points (min and max are exact, so the parallel reduction gives the same
+/// bits as a serial loop).
+fn point_bounds<P: TreePoint>(points: &[P]) -> Aabb {
+    let grow = |mut b: Aabb, p: &P| {
+        b.grow(Vec3::from_array(p.pos()));
+        b
+    };
+    if points.len() >= PARALLEL_MIN_POINTS {
+        points.par_chunks(PARALLEL_MIN_POINTS / 4).map(|c| c.iter().fold(Aabb::EMPTY, grow)).reduce(|| Aabb::EMPTY, |a, b| a.union(&b))
+    } else {
+        points.iter().fold(Aabb::EMPTY, grow)
+    }
+}
+
+/// Recursively median-partitions `photons` (whose bounds are `bounds`) in place; the axis of
+/// each split is written into the median photon.
+fn balance<P: TreePoint>(photons: &mut [P], bounds: Aabb) {
     let n = photons.len();
     if n <= LEAF_SIZE {
         return;
     }
-    let mut b = Aabb::EMPTY;
-    for p in photons.iter() {
-        b.grow(Vec3::from_array(p.pos()));
-    }
-    let axis = b.max_axis();
+    let axis = bounds.max_axis();
     let m = n / 2;
     photons.select_nth_unstable_by(m, |a, c| a.pos()[axis].total_cmp(&c.pos()[axis]));
     photons[m].set_axis(axis);
     let (left, rest) = photons.split_at_mut(m);
     let right = &mut rest[1..];
-    if n > 100_000 {
-        rayon::join(|| balance(left), || balance(right));
+    if n > PARALLEL_MIN_POINTS {
+        rayon::join(|| balance(left, point_bounds(left)), || balance(right, point_bounds(right)));
     } else {
-        balance(left);
-        balance(right);
+        balance(left, point_bounds(left));
+        balance(right, point_bounds(right));
     }
 }
 

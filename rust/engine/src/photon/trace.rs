@@ -138,8 +138,11 @@ pub fn trace_photons(rs: &RenderScene, lights: &LightSet, params: &TraceParams, 
         (None, PassStats::default())
     };
     let in_global_map = |p: &&TracedPhoton| params.direct_in_global_map || p.kind != PathKind::Direct;
-    let global_map = PhotonMap::build(global.par_iter().filter(in_global_map).map(TracedPhoton::to_photon).collect());
-    let caustic_map = caustic.map(|c| PhotonMap::build(c.par_iter().map(TracedPhoton::to_photon).collect()));
+    // Side by side: the top of each balance is serial work that the other map's can overlap.
+    let (global_map, caustic_map) = rayon::join(
+        || PhotonMap::build(global.par_iter().filter(in_global_map).map(TracedPhoton::to_photon).collect()),
+        || caustic.map(|c| PhotonMap::build(c.par_iter().map(TracedPhoton::to_photon).collect())),
+    );
     // The traced photons (with their normals) only serve the gather's irradiance precomputation.
     let global_traced = if params.direct_in_global_map { global } else { Vec::new() };
     Ok(PhotonMaps { global: global_map, global_traced, caustic: caustic_map, global_stats, caustic_stats, warnings })
@@ -184,12 +187,12 @@ fn run_pass(
             .into_par_iter()
             .map(|b| trace_batch(rs, lights, params, pass, targets, b))
             .collect();
-        for b in batches {
+        for b in &batches {
             for (l, e) in b.emitted.iter().enumerate() {
                 stats.emitted_per_light[l] += e;
             }
-            out.extend(b.photons);
         }
+        append_in_parallel(&mut out, batches);
         next_batch += round;
         progress.update(phase, (out.len() as f32 / target as f32).min(1.0))?;
     }
@@ -206,6 +209,29 @@ fn run_pass(
     let scale: Vec<f32> = stats.emitted_per_light.iter().map(|&e| if e > 0 { 1.0 / e as f32 } else { 0.0 }).collect();
     out.par_iter_mut().for_each(|p| p.power *= scale[p.light as usize]);
     Ok((out, stats))
+}
+
+/// Appends the batches' photons in batch order, each batch copied by whichever thread is free:
+/// a serial copy (and its first touch of fresh pages) was a tenth of the tracing's time on two
+/// threads.
+fn append_in_parallel(out: &mut Vec<TracedPhoton>, batches: Vec<Batch>) {
+    let total: usize = batches.iter().map(|b| b.photons.len()).sum();
+    let base = out.len();
+    out.reserve(total);
+    let mut chunks = Vec::with_capacity(batches.len());
+    let mut rest = &mut out.spare_capacity_mut()[..total];
+    for b in &batches {
+        let (chunk, tail) = rest.split_at_mut(b.photons.len());
+        chunks.push(chunk);
+        rest = tail;
+    }
+    chunks.into_par_iter().zip(batches).for_each(|(chunk, b)| {
+        for (dst, src) in chunk.iter_mut().zip(&b.photons) {
+            dst.write(*src);
+        }
+    });
+    // SAFETY: the chunks cover `base..base + total` exactly, and every element was written.
+    unsafe { out.set_len(base + total) };
 }
 
 /// Domain bits that separate per-path streams from the batch's light-selection stream.
