@@ -2,14 +2,16 @@
 //!
 //! Each node keeps, per axis, its triangles' start/end/planar events sorted by position. One
 //! sweep per axis finds the cheapest split under the surface area heuristic; the lists are then
-//! split in order (no re-sorting) and only the triangles that straddle the plane get new events,
-//! from their clipped bounds, sorted and merged in. Every level therefore costs O(N).
+//! split in order (no re-sorting), and only the triangles that straddle the plane get new events:
+//! for the bounds of their clipped parts that the split changed, sorted and merged in while the
+//! lists are split. Every level therefore costs O(N).
 //!
 //! Events are single `u64` keys (position, kind, triangle), so sorting and merging compare
-//! integers, and all event lists live in one arena used as a stack: a node's children are
-//! written after it and dropped when its subtree is done, so the build allocates almost nothing.
+//! integers (the root's lists are radix-sorted), and all event lists live in one arena used as
+//! a stack: a node's children are written after it and dropped when its subtree is done, so the
+//! build allocates almost nothing.
 
-use super::clip::conservative_split_bounds;
+use super::clip::{split_box, split_parts, widen};
 use super::node::{KdNode, MAX_NODE_FIELD};
 use super::KdTreeParams;
 use crate::geometry::Aabb;
@@ -75,9 +77,14 @@ impl Event {
     }
 }
 
-const SIDE_BOTH: u8 = 0;
-const SIDE_LEFT: u8 = 1;
-const SIDE_RIGHT: u8 = 2;
+/// A triangle's state while its node is split, one `u32` per triangle: the side in the low two
+/// bits and, for a triangle on both sides, which of its events in the parent's lists its parts
+/// keep (bit `KEEP_SHIFT + 9·part + 3·axis + kind`, part 0 below the plane and 1 above).
+const SIDE_BOTH: u32 = 0;
+const SIDE_LEFT: u32 = 1;
+const SIDE_RIGHT: u32 = 2;
+const SIDE_MASK: u32 = 3;
+const KEEP_SHIFT: u32 = 2;
 
 /// The output of a build: nodes in depth-first order and the leaves' triangle lists.
 pub(super) struct BuiltTree {
@@ -100,7 +107,8 @@ struct Builder<'a> {
     params: &'a KdTreeParams,
     nodes: Vec<KdNode>,
     prims: Vec<u32>,
-    side: Vec<u8>,
+    /// Per triangle: side and kept events (see [`SIDE_BOTH`]).
+    side: Vec<u32>,
     /// Every node's event lists, as ranges; grows and shrinks like a stack.
     arena: Vec<Event>,
     /// Scratch for straddlers' new events, per axis and side.
@@ -133,8 +141,9 @@ pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) ->
     }
     let mut arena = Vec::with_capacity(per_axis.iter().map(Vec::len).sum::<usize>() * 3);
     let mut lists: Lists = [0..0, 0..0, 0..0];
+    let mut scratch = Vec::new();
     for (k, mut list) in per_axis.into_iter().enumerate() {
-        list.sort_unstable();
+        sort_by_position_and_kind(&mut list, &mut scratch);
         let start = arena.len();
         arena.extend_from_slice(&list);
         lists[k] = start..arena.len();
@@ -158,26 +167,36 @@ pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) ->
     BuiltTree { nodes: b.nodes, prims: b.prims, max_depth_reached: b.max_depth_reached }
 }
 
-/// Appends the merge of two sorted lists; `b` (a node's straddlers) is usually short or empty.
-#[inline]
-fn merge_into(dst: &mut Vec<Event>, a: &[Event], b: &[Event]) {
-    if b.is_empty() {
-        dst.extend_from_slice(a);
-        return;
-    }
-    dst.reserve(a.len() + b.len());
-    let (mut i, mut j) = (0usize, 0usize);
-    while i < a.len() && j < b.len() {
-        if b[j] < a[i] {
-            dst.push(b[j]);
-            j += 1;
-        } else {
-            dst.push(a[i]);
-            i += 1;
+/// Sorts events that were pushed in triangle order, as `sort_unstable` would: a stable radix
+/// sort of the position and kind bits (34 of the 64) keeps equal keys in triangle order, so it
+/// gives the full order. Three passes of 11–12 bits; a pass whose digit is the same for every
+/// event is skipped.
+fn sort_by_position_and_kind(list: &mut Vec<Event>, scratch: &mut Vec<Event>) {
+    const DIGITS: [(u32, u32); 3] = [(30, 11), (41, 11), (52, 12)];
+    debug_assert!(list.windows(2).all(|w| w[0].tri() <= w[1].tri()));
+    let mut hist = [vec![0usize; 1 << 11], vec![0usize; 1 << 11], vec![0usize; 1 << 12]];
+    for e in list.iter() {
+        for (h, &(shift, bits)) in hist.iter_mut().zip(&DIGITS) {
+            h[((e.0 >> shift) & ((1 << bits) - 1)) as usize] += 1;
         }
     }
-    dst.extend_from_slice(&a[i..]);
-    dst.extend_from_slice(&b[j..]);
+    scratch.clear();
+    scratch.resize(list.len(), Event(0));
+    for (h, &(shift, bits)) in hist.iter_mut().zip(&DIGITS) {
+        if h.iter().any(|&c| c == list.len()) {
+            continue;
+        }
+        let mut offset = 0;
+        for c in h.iter_mut() {
+            (*c, offset) = (offset, offset + *c);
+        }
+        for &e in list.iter() {
+            let d = ((e.0 >> shift) & ((1 << bits) - 1)) as usize;
+            scratch[h[d]] = e;
+            h[d] += 1;
+        }
+        std::mem::swap(list, scratch);
+    }
 }
 
 #[inline]
@@ -376,51 +395,85 @@ impl<'a> Builder<'a> {
     fn split_events(&mut self, lists: &Lists, s: &Split, bounds: &Aabb) -> (Lists, Lists, usize, usize) {
         let split_key = ordered(if s.pos == 0.0 { 0.0 } else { s.pos });
         // One pass over the split axis decides every triangle's side: its START comes before
-        // its END in the list, so START sets "right" or "both" and END may then make it "left".
+        // its END in the list, so START sets "right" or "both" and END may then make it "left";
+        // after its END (or its only, PLANAR, event) the side is final and is counted.
         // Selected, not branched on: START and END events alternate unpredictably.
+        let list = lists[s.axis].clone();
+        // Grown, never shrunk: only the first `n_straddlers` are this node's.
+        if self.straddlers.len() < list.len() {
+            self.straddlers.resize(list.len(), 0);
+        }
+        let (mut n_left, mut n_right, mut n_straddlers) = (0usize, 0usize, 0usize);
         {
             let side = &mut self.side;
-            for e in &self.arena[lists[s.axis].clone()] {
+            for e in &self.arena[list] {
                 let t = e.tri();
                 let pk = e.pos_key();
                 let at_start = if pk >= split_key { SIDE_RIGHT } else { SIDE_BOTH };
                 let at_end = if pk <= split_key { SIDE_LEFT } else { side[t] };
                 let planar = if pk < split_key || (pk == split_key && s.planar_left) { SIDE_LEFT } else { SIDE_RIGHT };
-                side[t] = [at_end, planar, at_start][e.kind() as usize];
+                let kind = e.kind();
+                let new = [at_end, planar, at_start][kind as usize];
+                side[t] = new;
+                let last = kind != START;
+                n_left += (last & (new == SIDE_LEFT)) as usize;
+                n_right += (last & (new == SIDE_RIGHT)) as usize;
+                self.straddlers[n_straddlers] = t as u32;
+                n_straddlers += (last & (new == SIDE_BOTH)) as usize;
             }
         }
-        self.straddlers.clear();
-        let (mut n_left, mut n_right) = (0usize, 0usize);
-        for e in &self.arena[lists[s.axis].clone()] {
-            if e.kind() != END {
-                match self.side[e.tri()] {
-                    SIDE_LEFT => n_left += 1,
-                    SIDE_RIGHT => n_right += 1,
-                    _ => self.straddlers.push(e.tri() as u32),
-                }
-            }
-        }
+        let straddlers = std::mem::take(&mut self.straddlers);
         // New events of the straddlers from their clipped parts on each side.
         for side in self.fresh.iter_mut() {
             for l in side.iter_mut() {
                 l.clear();
             }
         }
-        if !self.straddlers.is_empty() {
-            for &t in &self.straddlers {
-                let (cl, cr) = conservative_split_bounds(&self.tris[t as usize], bounds, s.axis, s.pos);
-                if !cl.is_empty() {
-                    for k in 0..3 {
-                        push_events(&mut self.fresh[0][k], t, &cl, k);
+        // A part of a straddler keeps its parent's event for a bound that the part shares with
+        // the whole triangle (the vertex that makes it lies in the part): that event bounds the
+        // part as tightly as a new one would, and needs no sorting or merging. Bounds the split
+        // changed get new events from the part's widened bounds. A triangle flat on an axis
+        // keeps its one PLANAR event there (clipping keeps that coordinate exactly); any other
+        // has START < END on every axis, so the two can never swap places in a list.
+        if n_straddlers > 0 {
+            let halves = split_box(bounds, s.axis, s.pos);
+            for &t in &straddlers[..n_straddlers] {
+                let tri = &self.tris[t as usize];
+                let (lo, hi) = (tri[0].min(tri[1]).min(tri[2]), tri[0].max(tri[1]).max(tri[2]));
+                let mut keep = 0u32;
+                for (part, (exact, half)) in split_parts(tri, bounds, s.axis, s.pos).iter().zip(&halves).enumerate() {
+                    if exact.is_empty() {
+                        continue;
                     }
-                    n_left += 1;
-                }
-                if !cr.is_empty() {
+                    let wide = widen(*exact, tri, half);
                     for k in 0..3 {
-                        push_events(&mut self.fresh[1][k], t, &cr, k);
+                        let bit = |kind: u64| 1u32 << (KEEP_SHIFT + 9 * part as u32 + 3 * k as u32 + kind as u32);
+                        if lo[k] == hi[k] {
+                            keep |= bit(PLANAR);
+                            continue;
+                        }
+                        let solid = exact.min[k] < exact.max[k];
+                        if solid && exact.min[k] == lo[k] {
+                            keep |= bit(START);
+                        } else {
+                            self.fresh[part][k].push(Event::new(wide.min[k], t, START));
+                        }
+                        if solid && exact.max[k] == hi[k] {
+                            keep |= bit(END);
+                        } else {
+                            // Above the START, kept or new (a kept one lies at or below the
+                            // exact minimum, below the maximum of a solid part).
+                            let end = if wide.max[k] > wide.min[k] { wide.max[k] } else { wide.max[k].next_up() };
+                            self.fresh[part][k].push(Event::new(end, t, END));
+                        }
                     }
-                    n_right += 1;
+                    if part == 0 {
+                        n_left += 1;
+                    } else {
+                        n_right += 1;
+                    }
                 }
+                self.side[t as usize] = SIDE_BOTH | keep;
             }
             for side in self.fresh.iter_mut() {
                 for l in side.iter_mut() {
@@ -428,29 +481,54 @@ impl<'a> Builder<'a> {
                 }
             }
         }
-        // Children's lists: the parent's events of each side, split off into scratch without
-        // branching on the side (on the other axes a coin toss per event), then merged with
-        // that side's fresh events onto the arena, left list before right list per axis.
+        self.straddlers = straddlers;
+        // Children's lists in one pass over the parent's: each event is written to both sides'
+        // scratch and kept by the side it belongs to (selected, not branched on: on the other
+        // axes the side is a coin toss per event), and each side's fresh events go in before
+        // the first parent event above them. The scratch is then copied onto the arena, left
+        // list before right list per axis.
         let mut out: [Lists; 2] = [[0..0, 0..0, 0..0], [0..0, 0..0, 0..0]];
         let mut parts = std::mem::take(&mut self.parts);
         for k in 0..3 {
             let src = lists[k].clone();
             let [part_l, part_r] = &mut parts;
-            part_l.resize(src.len(), Event(0));
-            part_r.resize(src.len(), Event(0));
-            let (mut nl, mut nr) = (0usize, 0usize);
+            let [fresh_l, fresh_r] = [&self.fresh[0][k][..], &self.fresh[1][k][..]];
+            let need = src.len() + fresh_l.len().max(fresh_r.len());
+            // Grown, never shrunk: a shrink would make the next larger node zero-fill again.
+            if part_l.len() < need {
+                part_l.resize(need, Event(0));
+                part_r.resize(need, Event(0));
+            }
+            let (keep_l_shift, keep_r_shift) = (KEEP_SHIFT + 3 * k as u32, KEEP_SHIFT + 9 + 3 * k as u32);
+            let (mut nl, mut nr, mut fl, mut fr) = (0usize, 0usize, 0usize, 0usize);
+            let (part_l, part_r, side) = (&mut part_l[..], &mut part_r[..], &self.side[..]);
             for &e in &self.arena[src] {
-                let side = self.side[e.tri()];
+                while fl < fresh_l.len() && fresh_l[fl] < e {
+                    part_l[nl] = fresh_l[fl];
+                    nl += 1;
+                    fl += 1;
+                }
+                while fr < fresh_r.len() && fresh_r[fr] < e {
+                    part_r[nr] = fresh_r[fr];
+                    nr += 1;
+                    fr += 1;
+                }
+                let state = side[e.tri()];
+                let kind = e.kind() as u32;
+                let keep_l = (state >> (keep_l_shift + kind)) & 1 != 0;
+                let keep_r = (state >> (keep_r_shift + kind)) & 1 != 0;
                 part_l[nl] = e;
                 part_r[nr] = e;
-                nl += (side == SIDE_LEFT) as usize;
-                nr += (side == SIDE_RIGHT) as usize;
+                nl += ((state & SIDE_MASK == SIDE_LEFT) | keep_l) as usize;
+                nr += ((state & SIDE_MASK == SIDE_RIGHT) | keep_r) as usize;
             }
             let start = self.arena.len();
-            merge_into(&mut self.arena, &part_l[..nl], &self.fresh[0][k]);
+            self.arena.extend_from_slice(&part_l[..nl]);
+            self.arena.extend_from_slice(&fresh_l[fl..]);
             out[0][k] = start..self.arena.len();
             let start = self.arena.len();
-            merge_into(&mut self.arena, &part_r[..nr], &self.fresh[1][k]);
+            self.arena.extend_from_slice(&part_r[..nr]);
+            self.arena.extend_from_slice(&fresh_r[fr..]);
             out[1][k] = start..self.arena.len();
         }
         self.parts = parts;
@@ -462,6 +540,26 @@ impl<'a> Builder<'a> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_radix_sort_gives_the_full_order_of_events_pushed_in_triangle_order() {
+        let mut r = crate::sampling::Rng::new(5, 5);
+        for n in [0usize, 1, 7, 1000, 50_000] {
+            let mut list = Vec::new();
+            for t in 0..n as u32 {
+                // Few distinct positions, so equal keys are common; negative and zero too.
+                let q = |x: f32| (x * 40.0).round() / 8.0 - 2.0;
+                let (a, b) = (q(r.next_f32()), q(r.next_f32()));
+                let bounds = Aabb::new(Vec3::splat(a.min(b)), Vec3::splat(a.max(b)));
+                push_events(&mut list, t, &bounds, 0);
+            }
+            let mut want = list.clone();
+            want.sort_unstable();
+            let mut scratch = Vec::new();
+            sort_by_position_and_kind(&mut list, &mut scratch);
+            assert_eq!(list, want, "n = {n}");
+        }
+    }
 
     #[test]
     fn event_keys_order_by_position_then_kind() {

@@ -66,10 +66,11 @@ pub fn clipped_triangle_bounds(tri: &[Vec3; 3], b: &Aabb) -> Aabb {
     out.intersection(b)
 }
 
-/// The bounds of `tri ∩ b` below and above the plane `x[axis] = pos` that splits `b`, grown
-/// by a few ulps and cut back to each half of `b`, from one clip: the polygon clipped to `b` is
-/// cut by the plane only to bound its two parts.
-pub fn conservative_split_bounds(tri: &[Vec3; 3], b: &Aabb, axis: usize, pos: f32) -> (Aabb, Aabb) {
+/// The bounds of `tri ∩ b` below and above the plane `x[axis] = pos` that splits `b`, each cut
+/// to its half of `b`, from one clip: the polygon clipped to `b` is cut by the plane only to
+/// bound its two parts. Vertices of the triangle that lie in a part are its bounds' exact
+/// values; see [`widen`] for the rounding of the others.
+pub fn split_parts(tri: &[Vec3; 3], b: &Aabb, axis: usize, pos: f32) -> [Aabb; 2] {
     let (poly, n) = clip_polygon(tri, b);
     let (mut below, mut above) = (Aabb::EMPTY, Aabb::EMPTY);
     for i in 0..n {
@@ -86,16 +87,30 @@ pub fn conservative_split_bounds(tri: &[Vec3; 3], b: &Aabb, axis: usize, pos: f3
             above.grow(p);
         }
     }
+    let [lb, rb] = split_box(b, axis, pos);
+    [below.intersection(&lb), above.intersection(&rb)]
+}
+
+/// The halves of `b` below and above `x[axis] = pos`.
+pub fn split_box(b: &Aabb, axis: usize, pos: f32) -> [Aabb; 2] {
     let (mut lb, mut rb) = (*b, *b);
     lb.max[axis] = pos;
     rb.min[axis] = pos;
-    (widen(below.intersection(&lb), tri, &lb), widen(above.intersection(&rb), tri, &rb))
+    [lb, rb]
+}
+
+/// [`split_parts`], each part [`widen`]ed: bounds no clipping error can escape.
+#[cfg(test)]
+pub fn conservative_split_bounds(tri: &[Vec3; 3], b: &Aabb, axis: usize, pos: f32) -> (Aabb, Aabb) {
+    let [l, r] = split_parts(tri, b, axis, pos);
+    let [lb, rb] = split_box(b, axis, pos);
+    (widen(l, tri, &lb), widen(r, tri, &rb))
 }
 
 /// Bounds grown by a few ulps of the triangle's coordinates and cut back to `b`: each clip
 /// rounds by about an ulp of the coordinates it interpolates between, and a builder that
 /// trusted bounds shrunk by that could drop a triangle from a leaf that a ray then crosses.
-fn widen(c: Aabb, tri: &[Vec3; 3], b: &Aabb) -> Aabb {
+pub fn widen(c: Aabb, tri: &[Vec3; 3], b: &Aabb) -> Aabb {
     if c.is_empty() {
         return c;
     }

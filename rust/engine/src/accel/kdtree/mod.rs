@@ -102,7 +102,10 @@ impl KdTree {
             return KdTree { nodes: vec![KdNode::leaf(0, 0)], prims: vec![], tris, leaf_packets: vec![], packet_start: vec![0], bounds, max_depth: 0 };
         }
         let built = build::build(&tris, &bounds, params);
-        let (mut leaf_packets, mut packet_start) = (Vec::new(), vec![0u32; built.nodes.len()]);
+        // Sized once: grown by doubling, the packets (about a tenth of a kilobyte per leaf)
+        // were copied over and over.
+        let packets: usize = built.nodes.iter().filter(|n| n.is_leaf()).map(|n| (n.prim_count() as usize).div_ceil(packet::LANES)).sum();
+        let (mut leaf_packets, mut packet_start) = (Vec::with_capacity(packets), vec![0u32; built.nodes.len()]);
         for (i, node) in built.nodes.iter().enumerate() {
             if node.is_leaf() {
                 packet_start[i] = leaf_packets.len() as u32;
