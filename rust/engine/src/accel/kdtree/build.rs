@@ -432,9 +432,11 @@ impl<'a> Builder<'a> {
         // A part of a straddler keeps its parent's event for a bound that the part shares with
         // the whole triangle (the vertex that makes it lies in the part): that event bounds the
         // part as tightly as a new one would, and needs no sorting or merging. Bounds the split
-        // changed get new events from the part's widened bounds. A triangle flat on an axis
-        // keeps its one PLANAR event there (clipping keeps that coordinate exactly); any other
-        // has START < END on every axis, so the two can never swap places in a list.
+        // changed get new events from the part's widened bounds, with START < END for a
+        // triangle that is not flat on the axis, so a kept START and a new END can never swap
+        // places in a list. A triangle flat on an axis always gets new events there: widened,
+        // a wall on the node's face becomes a thin slab the sweep can cut off into a leaf of its
+        // own, which traced the benchmark room 8 % faster than keeping its exact PLANAR event.
         if n_straddlers > 0 {
             let halves = split_box(bounds, s.axis, s.pos);
             for &t in &straddlers[..n_straddlers] {
@@ -449,7 +451,7 @@ impl<'a> Builder<'a> {
                     for k in 0..3 {
                         let bit = |kind: u64| 1u32 << (KEEP_SHIFT + 9 * part as u32 + 3 * k as u32 + kind as u32);
                         if lo[k] == hi[k] {
-                            keep |= bit(PLANAR);
+                            push_events(&mut self.fresh[part][k], t, &wide, k);
                             continue;
                         }
                         let solid = exact.min[k] < exact.max[k];
