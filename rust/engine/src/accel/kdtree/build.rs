@@ -79,11 +79,13 @@ impl Event {
 
 /// A triangle's state while its node is split, one `u32` per triangle: the side in the low two
 /// bits and, for a triangle on both sides, which of its events in the parent's lists its parts
-/// keep (bit `KEEP_SHIFT + 9·part + 3·axis + kind`, part 0 below the plane and 1 above).
-const SIDE_BOTH: u32 = 0;
-const SIDE_LEFT: u32 = 1;
-const SIDE_RIGHT: u32 = 2;
-const SIDE_MASK: u32 = 3;
+/// keep: bit `KEEP_SHIFT + 6·part + 2·axis + kind / 2` (part 0 below the plane and 1 above;
+/// `kind / 2` is 0 for END and 1 for START). PLANAR events are never kept (see
+/// `split_events`), and read END's bit, which a triangle flat on that axis never has set.
+const SIDE_BOTH: u16 = 0;
+const SIDE_LEFT: u16 = 1;
+const SIDE_RIGHT: u16 = 2;
+const SIDE_MASK: u16 = 3;
 const KEEP_SHIFT: u32 = 2;
 
 /// The output of a build: nodes in depth-first order and the leaves' triangle lists.
@@ -108,7 +110,7 @@ struct Builder<'a> {
     nodes: Vec<KdNode>,
     prims: Vec<u32>,
     /// Per triangle: side and kept events (see [`SIDE_BOTH`]).
-    side: Vec<u32>,
+    side: Vec<u16>,
     /// Every node's event lists, as ranges; grows and shrinks like a stack.
     arena: Vec<Event>,
     /// Scratch for straddlers' new events, per axis and side.
@@ -148,6 +150,7 @@ pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) ->
         arena.extend_from_slice(&list);
         lists[k] = start..arena.len();
     }
+    drop(scratch);
     let mut b = Builder {
         tris,
         params,
@@ -225,7 +228,7 @@ impl<'a> Builder<'a> {
             }
         };
         let mark = self.arena.len();
-        let (left, right, n_left, n_right) = self.split_events(&lists, &split, &bounds);
+        let (left, right, n_left, n_right) = self.split_events(&lists, n, &split, &bounds);
         let mut left_bounds = bounds;
         left_bounds.max[split.axis] = split.pos;
         let mut right_bounds = bounds;
@@ -392,16 +395,17 @@ impl<'a> Builder<'a> {
     /// Classifies the node's triangles against the split and writes the children's event
     /// lists at the end of the arena, in order, re-bounding the straddlers by clipping.
     /// Returns (left lists, right lists, n_left, n_right).
-    fn split_events(&mut self, lists: &Lists, s: &Split, bounds: &Aabb) -> (Lists, Lists, usize, usize) {
+    fn split_events(&mut self, lists: &Lists, n: usize, s: &Split, bounds: &Aabb) -> (Lists, Lists, usize, usize) {
         let split_key = ordered(if s.pos == 0.0 { 0.0 } else { s.pos });
         // One pass over the split axis decides every triangle's side: its START comes before
         // its END in the list, so START sets "right" or "both" and END may then make it "left";
         // after its END (or its only, PLANAR, event) the side is final and is counted.
         // Selected, not branched on: START and END events alternate unpredictably.
         let list = lists[s.axis].clone();
-        // Grown, never shrunk: only the first `n_straddlers` are this node's.
-        if self.straddlers.len() < list.len() {
-            self.straddlers.resize(list.len(), 0);
+        // Grown, never shrunk: only the first `n_straddlers` are this node's. Written at
+        // `n_straddlers` for every event, which stays at most the node's `n` triangles.
+        if self.straddlers.len() < n + 1 {
+            self.straddlers.resize(n + 1, 0);
         }
         let (mut n_left, mut n_right, mut n_straddlers) = (0usize, 0usize, 0usize);
         {
@@ -442,14 +446,14 @@ impl<'a> Builder<'a> {
             for &t in &straddlers[..n_straddlers] {
                 let tri = &self.tris[t as usize];
                 let (lo, hi) = (tri[0].min(tri[1]).min(tri[2]), tri[0].max(tri[1]).max(tri[2]));
-                let mut keep = 0u32;
+                let mut keep = 0u16;
                 for (part, (exact, half)) in split_parts(tri, bounds, s.axis, s.pos).iter().zip(&halves).enumerate() {
                     if exact.is_empty() {
                         continue;
                     }
                     let wide = widen(*exact, tri, half);
                     for k in 0..3 {
-                        let bit = |kind: u64| 1u32 << (KEEP_SHIFT + 9 * part as u32 + 3 * k as u32 + kind as u32);
+                        let bit = |kind: u64| 1u16 << (KEEP_SHIFT + 6 * part as u32 + 2 * k as u32 + kind as u32 / 2);
                         if lo[k] == hi[k] {
                             push_events(&mut self.fresh[part][k], t, &wide, k);
                             continue;
@@ -501,7 +505,7 @@ impl<'a> Builder<'a> {
                 part_l.resize(need, Event(0));
                 part_r.resize(need, Event(0));
             }
-            let (keep_l_shift, keep_r_shift) = (KEEP_SHIFT + 3 * k as u32, KEEP_SHIFT + 9 + 3 * k as u32);
+            let (keep_l_shift, keep_r_shift) = (KEEP_SHIFT + 2 * k as u32, KEEP_SHIFT + 6 + 2 * k as u32);
             let (mut nl, mut nr, mut fl, mut fr) = (0usize, 0usize, 0usize, 0usize);
             let (part_l, part_r, side) = (&mut part_l[..], &mut part_r[..], &self.side[..]);
             for &e in &self.arena[src] {
@@ -516,7 +520,7 @@ impl<'a> Builder<'a> {
                     fr += 1;
                 }
                 let state = side[e.tri()];
-                let kind = e.kind() as u32;
+                let kind = e.kind() as u32 / 2;
                 let keep_l = (state >> (keep_l_shift + kind)) & 1 != 0;
                 let keep_r = (state >> (keep_r_shift + kind)) & 1 != 0;
                 part_l[nl] = e;
