@@ -24,8 +24,11 @@ fn median(mut v: Vec<f64>) -> f64 {
     v[v.len() / 2]
 }
 
+/// The ray benchmark's room: 63k triangles, or PB_ROOM_TRIANGLES (for checking cost constants
+/// on larger scenes).
 fn room_and_rays() -> (Vec<[Vec3; 3]>, Vec<(Vec3, Vec3)>) {
-    let tris = furnished_room(63_000, 6, 42);
+    let triangles = std::env::var("PB_ROOM_TRIANGLES").ok().and_then(|v| v.parse().ok()).unwrap_or(63_000);
+    let tris = furnished_room(triangles, 6, 42);
     let rays = random_rays(Vec3::new(-3.9, 0.1, -2.9), Vec3::new(3.9, 3.9, 2.9), 1_000_000, 7);
     (tris, rays)
 }

@@ -19,12 +19,15 @@ pub const MAX_TREE_DEPTH: u32 = 60;
 /// Cost model and limits of the build.
 ///
 /// Wald and Havran use K_T = 15, K_I = 20, λ = 0.8. Measured on the 63k-triangle benchmark
-/// room (benches/kdtree.rs), trees built with K_T = 60 and λ = 0.9 trace incoherent rays as fast
-/// (within the run-to-run noise) with a quarter of the nodes, and build 2.5× faster; those are
-/// the defaults.
+/// room (benches/kdtree.rs), trees built with K_T = 60 and λ = 0.9 traced incoherent rays as
+/// fast (within the run-to-run noise) with a quarter of the nodes, and built 2.5× faster. Since
+/// leaves test their triangles four at a time, a triangle in a leaf costs less than K_I says,
+/// and K_T = 100 traces as fast again (2.34 against 2.31 M rays/s in the 63k room, 1.59–1.67
+/// against 1.58–1.59 in a 1M-triangle one) with half the nodes of K_T = 60 and a fifth less
+/// build time; those are the defaults.
 #[derive(Clone, Debug, PartialEq)]
 pub struct KdTreeParams {
-    /// Cost of one traversal step, in the units of `intersection_cost`. Default 60.
+    /// Cost of one traversal step, in the units of `intersection_cost`. Default 100.
     pub traversal_cost: f32,
     /// Cost of one ray–triangle test. Default 20.
     pub intersection_cost: f32,
@@ -38,7 +41,7 @@ pub struct KdTreeParams {
 
 impl Default for KdTreeParams {
     fn default() -> Self {
-        Self { traversal_cost: 60.0, intersection_cost: 20.0, empty_bonus: 0.9, max_depth: None, max_leaf_hint: 4 }
+        Self { traversal_cost: 100.0, intersection_cost: 20.0, empty_bonus: 0.9, max_depth: None, max_leaf_hint: 4 }
     }
 }
 
