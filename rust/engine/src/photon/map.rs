@@ -243,7 +243,7 @@ fn balance<P: TreePoint>(photons: &mut [P], bounds: Aabb) {
     photons[m].set_axis(axis);
     let (left, rest) = photons.split_at_mut(m);
     let right = &mut rest[1..];
-    if n > PARALLEL_MIN_POINTS {
+    if n >= PARALLEL_MIN_POINTS {
         rayon::join(|| balance(left, point_bounds(left)), || balance(right, point_bounds(right)));
     } else {
         balance(left, point_bounds(left));

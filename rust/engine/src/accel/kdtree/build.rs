@@ -77,7 +77,7 @@ impl Event {
     }
 }
 
-/// A triangle's state while its node is split, one `u32` per triangle: the side in the low two
+/// A triangle's state while its node is split, one `u16` per triangle: the side in the low two
 /// bits and, for a triangle on both sides, which of its events in the parent's lists its parts
 /// keep: bit `KEEP_SHIFT + 6·part + 2·axis + kind / 2` (part 0 below the plane and 1 above;
 /// `kind / 2` is 0 for END and 1 for START). PLANAR events are never kept (see
