@@ -80,13 +80,13 @@ pub struct KdTreeStats {
 
 /// A kd-tree over a triangle soup. Triangle `i` of the input is reported as `prim = i`.
 pub struct KdTree {
+    /// Leaves hold the index of their first packet in `leaf_packets` (not of a triangle list:
+    /// a leaf's triangles are one load away from the node).
     nodes: Vec<KdNode>,
-    prims: Vec<u32>,
     tris: Vec<[Vec3; 3]>,
     /// Each leaf's triangles (their vertices, not indices: a leaf reads consecutive memory) in
-    /// packets of four, from `leaf_packets[packet_start[node]]`.
+    /// packets of four.
     leaf_packets: Vec<packet::TriPacket>,
-    packet_start: Vec<u32>,
     bounds: Aabb,
     max_depth: u32,
 }
@@ -102,16 +102,17 @@ impl KdTree {
             }
         }
         if tris.is_empty() {
-            return KdTree { nodes: vec![KdNode::leaf(0, 0)], prims: vec![], tris, leaf_packets: vec![], packet_start: vec![0], bounds, max_depth: 0 };
+            return KdTree { nodes: vec![KdNode::leaf(0, 0)], tris, leaf_packets: vec![], bounds, max_depth: 0 };
         }
         let built = build::build(&tris, &bounds, params);
         // Sized once: grown by doubling, the packets (about a tenth of a kilobyte per leaf)
         // were copied over and over.
         let packets: usize = built.nodes.iter().filter(|n| n.is_leaf()).map(|n| (n.prim_count() as usize).div_ceil(packet::LANES)).sum();
-        let (mut leaf_packets, mut packet_start) = (Vec::with_capacity(packets), vec![0u32; built.nodes.len()]);
-        for (i, node) in built.nodes.iter().enumerate() {
+        let mut leaf_packets = Vec::with_capacity(packets);
+        let mut nodes = built.nodes;
+        for node in nodes.iter_mut() {
             if node.is_leaf() {
-                packet_start[i] = leaf_packets.len() as u32;
+                let first_packet = leaf_packets.len() as u32;
                 let range = node.first_prim() as usize..(node.first_prim() + node.prim_count()) as usize;
                 for ids in built.prims[range].chunks(packet::LANES) {
                     let mut vertices = [[Vec3::ZERO; 3]; packet::LANES];
@@ -120,9 +121,10 @@ impl KdTree {
                     }
                     leaf_packets.push(packet::TriPacket::new(&vertices[..ids.len()], ids));
                 }
+                *node = KdNode::leaf(first_packet, node.prim_count());
             }
         }
-        KdTree { nodes: built.nodes, prims: built.prims, tris, leaf_packets, packet_start, bounds, max_depth: built.max_depth_reached }
+        KdTree { nodes, tris, leaf_packets, bounds, max_depth: built.max_depth_reached }
     }
 
     pub fn bounds(&self) -> Aabb {
@@ -144,14 +146,21 @@ impl KdTree {
             nodes: self.nodes.len(),
             leaves,
             empty_leaves: empty,
-            references: self.prims.len(),
+            references: self.leaf_packets.iter().map(|p| p.prims().len()).sum(),
             max_depth: self.max_depth,
             bytes: self.nodes.len() * std::mem::size_of::<KdNode>()
-                + self.prims.len() * 4
-                + self.packet_start.len() * 4
                 + self.tris.len() * std::mem::size_of::<[Vec3; 3]>()
                 + self.leaf_packets.len() * std::mem::size_of::<packet::TriPacket>(),
         }
+    }
+
+    /// A leaf's triangle ids, in its order; `None` when its packets are out of range or do not
+    /// hold exactly its triangle count.
+    fn leaf_prims(&self, leaf: &KdNode) -> Option<Vec<u32>> {
+        let (first, count) = (leaf.first_packet() as usize, leaf.prim_count() as usize);
+        let packets = self.leaf_packets.get(first..first + count.div_ceil(packet::LANES))?;
+        let ids: Vec<u32> = packets.iter().flat_map(|p| p.prims().iter().copied()).collect();
+        (ids.len() == count).then_some(ids)
     }
 
     /// Checks the structure: child and primitive indices in range, split planes inside their
@@ -159,7 +168,7 @@ impl KdTree {
     /// every leaf its clipped part overlaps with positive area (so no ray can miss it).
     pub fn validate(&self) -> Result<(), String> {
         let mut seen = vec![false; self.tris.len()];
-        let mut leaf_regions: Vec<(Aabb, u32, u32)> = Vec::new();
+        let mut leaf_regions: Vec<(Aabb, Vec<u32>)> = Vec::new();
         let mut stack = vec![(0u32, self.bounds, 0u32)];
         let mut visited = 0usize;
         while let Some((i, b, depth)) = stack.pop() {
@@ -169,18 +178,15 @@ impl KdTree {
                 return Err(format!("depth {depth} exceeds the traversal stack"));
             }
             if node.is_leaf() {
-                let (f, c) = (node.first_prim(), node.prim_count());
-                if (f + c) as usize > self.prims.len() {
-                    return Err(format!("leaf {i} references prims {f}..{} of {}", f + c, self.prims.len()));
-                }
-                for &p in &self.prims[f as usize..(f + c) as usize] {
+                let members = self.leaf_prims(node).ok_or(format!("leaf {i}: its {} triangles are not in packets {}.. of {}", node.prim_count(), node.first_packet(), self.leaf_packets.len()))?;
+                for &p in &members {
                     let t = self.tris.get(p as usize).ok_or(format!("leaf {i} references triangle {p}"))?;
                     if clip::clipped_triangle_bounds(t, &b).is_empty() {
                         return Err(format!("leaf {i} references triangle {p}, which does not overlap it"));
                     }
                     seen[p as usize] = true;
                 }
-                leaf_regions.push((b, f, c));
+                leaf_regions.push((b, members));
             } else {
                 let (axis, split) = (node.axis(), node.split());
                 if !(split >= b.min[axis] && split <= b.max[axis]) {
@@ -205,8 +211,7 @@ impl KdTree {
         // Completeness: a triangle must be in every leaf it overlaps in more than the leaf's
         // boundary (touching along a face is the neighbour's business). A part thinner than a
         // few ulps of the coordinates is a touch too: clipping rounds.
-        for (b, f, c) in &leaf_regions {
-            let members = &self.prims[*f as usize..(*f + *c) as usize];
+        for (b, members) in &leaf_regions {
             for (ti, t) in self.tris.iter().enumerate() {
                 let cb = clip::clipped_triangle_bounds(t, b);
                 if cb.is_empty() {

@@ -3,7 +3,8 @@
 /// Interior: `word = (children << 2) | axis`, `data` = the split position's bits; the two
 /// children sit side by side, below the plane at `children` and above it at `children + 1`, so
 /// a ray picks its near child by arithmetic on its direction's sign and both share a cache line.
-/// Leaf: `word = (prim_count << 2) | 3`, `data` = offset of its first entry in the primitive list.
+/// Leaf: `word = (prim_count << 2) | 3`, `data` = offset of its first entry in the primitive list
+/// while building, of its first triangle packet in the finished tree.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 #[repr(C, align(8))]
 pub struct KdNode {
@@ -54,8 +55,15 @@ impl KdNode {
         self.word >> 2
     }
 
+    /// A leaf's first entry in the builder's primitive list.
     #[inline(always)]
     pub fn first_prim(&self) -> u32 {
+        self.data
+    }
+
+    /// A finished tree's leaf: its first triangle packet.
+    #[inline(always)]
+    pub fn first_packet(&self) -> u32 {
         self.data
     }
 }

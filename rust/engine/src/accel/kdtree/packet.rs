@@ -34,6 +34,11 @@ impl TriPacket {
         p
     }
 
+    /// The triangle ids it holds.
+    pub fn prims(&self) -> &[u32] {
+        &self.prim[..self.count as usize]
+    }
+
     fn vertex(&self, k: usize, l: usize) -> Vec3 {
         Vec3::new(self.v[k][0][l], self.v[k][1][l], self.v[k][2][l])
     }

@@ -180,6 +180,21 @@ fn a_tree_built_on_two_threads_is_the_tree_built_on_one() {
         pool.install(|| KdTree::build(tris.clone(), &KdTreeParams::default()))
     };
     let (one, two) = (on(1), on(2));
-    assert!(one.nodes == two.nodes && one.prims == two.prims && one.max_depth == two.max_depth);
+    let prims = |t: &KdTree| t.leaf_packets.iter().flat_map(|p| p.prims().to_vec()).collect::<Vec<u32>>();
+    assert!(one.nodes == two.nodes && prims(&one) == prims(&two) && one.max_depth == two.max_depth);
     assert!(one.nodes.len() > 10_000);
+}
+
+#[test]
+fn validate_finds_a_leaf_that_lost_its_triangles() {
+    let mut tree = KdTree::build(closed_box(Vec3::ZERO, 1.0, 8), &KdTreeParams::default());
+    tree.validate().unwrap();
+    let leaf = tree.nodes.iter().position(|n| n.is_leaf() && n.prim_count() > 1).unwrap();
+    let n = tree.nodes[leaf];
+    // One triangle fewer: the packets no longer hold the leaf's count.
+    tree.nodes[leaf] = KdNode::leaf(n.first_packet(), n.prim_count() - 1);
+    assert!(tree.validate().unwrap_err().contains(&format!("leaf {leaf}")));
+    // Pointing past the packets.
+    tree.nodes[leaf] = KdNode::leaf(tree.leaf_packets.len() as u32, n.prim_count());
+    assert!(tree.validate().unwrap_err().contains("not in packets"));
 }

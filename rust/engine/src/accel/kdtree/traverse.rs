@@ -163,7 +163,7 @@ impl KdTree {
                 w.step(node, &mut stack);
                 node = nodes[w.node as usize];
             }
-            let start = self.packet_start[w.node as usize] as usize;
+            let start = node.first_packet() as usize;
             let packets = (node.prim_count() as usize).div_ceil(LANES);
             for p in &self.leaf_packets[start..start + packets] {
                 if let Some(h) = intersect_packet::<KZ, ANY>(p, ray.origin, pre, &mut w.best_t, keep) {
@@ -219,7 +219,7 @@ impl KdTree {
                     lane.walk.step(node, stack);
                     continue;
                 }
-                let start = self.packet_start[lane.walk.node as usize] as usize;
+                let start = node.first_packet() as usize;
                 let packets = (node.prim_count() as usize).div_ceil(LANES);
                 let mut found_any = false;
                 for p in &self.leaf_packets[start..start + packets] {
