@@ -130,18 +130,6 @@ fn main() {
             }).collect();
             println!("coherent rays_per_s {:.0}", time_rays(&tree, &coh, 1));
         }
-        {
-            let rs: Vec<Ray> = rays.iter().map(|(o, d)| Ray::new(*o, *d)).collect();
-            let mut out = vec![None; rs.len()];
-            let mut runs = vec![];
-            for _ in 0..3 {
-                let t = Instant::now();
-                for (c, h) in rs.chunks(4096).zip(out.chunks_mut(4096)) { tree.intersect_stream(c, h, false); }
-                runs.push(rs.len() as f64 / t.elapsed().as_secs_f64());
-            }
-            let mism = rs.iter().zip(&out).filter(|(r, h)| tree.intersect(r).map(|x| x.t) != h.map(|x| x.t)).count();
-            println!("stream rays_per_s {:.0} mismatches {mism}", median(runs));
-        }
         // The same 2000 rays over and over: the nodes and triangles they touch stay in cache, so
         // this is the traversal's speed without memory stalls.
         let few: Vec<_> = rays[..2000].iter().cycle().take(1_000_000).cloned().collect();

@@ -1,7 +1,9 @@
 //! Front-to-back traversal with an explicit stack: the near child is visited first, the far
 //! one is pushed with its parametric interval, and the walk stops as soon as the closest hit
 //! lies before the next interval; a leaf's triangles are tested four at a time
-//! ([`super::packet`]). [`KdTree::intersect_stream`] advances several walks in turn.
+//! ([`super::packet`]). Advancing four walks in turn, so that the CPU overlaps their chains of
+//! dependent loads, was measured slower (2.17 against 2.26 M rays/s): every step of every
+//! lane then branches on whether it reached a leaf, and those branches are a coin toss.
 
 use super::node::KdNode;
 use super::{KdTree, MAX_TREE_DEPTH};
@@ -175,77 +177,6 @@ impl KdTree {
             }
             if !w.pop(&stack) {
                 return best;
-            }
-        }
-    }
-}
-
-/// Rays traced side by side by [`KdTree::intersect_stream`]. A single walk is one long chain
-/// of dependent loads and compares; advancing several independent walks in turn lets the CPU
-/// overlap them.
-pub const STREAM_LANES: usize = 4;
-
-#[derive(Clone, Copy)]
-struct Lane {
-    walk: Walk,
-    origin: Vec3,
-    pre: RayPrecomp,
-    ray: usize,
-}
-
-impl KdTree {
-    /// Closest hits of many rays: `hits[i]` = `self.intersect(&rays[i])`, or with `any` some
-    /// hit as [`KdTree::occluded`] finds it. Traced [`STREAM_LANES`] at a time.
-    pub fn intersect_stream(&self, rays: &[Ray], hits: &mut [Option<RayHit>], any: bool) {
-        assert_eq!(rays.len(), hits.len());
-        let mut lanes: [Option<Lane>; STREAM_LANES] = [None; STREAM_LANES];
-        let mut stacks: [Stack; STREAM_LANES] = [[MaybeUninit::uninit(); STACK]; STREAM_LANES];
-        let mut next = 0usize;
-        let nodes = &self.nodes[..];
-        loop {
-            let mut active = 0;
-            for (slot, stack) in lanes.iter_mut().zip(stacks.iter_mut()) {
-                while slot.is_none() && next < rays.len() {
-                    hits[next] = None;
-                    if let Some(walk) = Walk::start(self, &rays[next]) {
-                        *slot = Some(Lane { walk, origin: rays[next].origin, pre: RayPrecomp::new(rays[next].dir), ray: next });
-                    }
-                    next += 1;
-                }
-                let Some(lane) = slot.as_mut() else { continue };
-                active += 1;
-                let node = nodes[lane.walk.node as usize];
-                if !node.is_leaf() {
-                    lane.walk.step(node, stack);
-                    continue;
-                }
-                let start = node.first_packet() as usize;
-                let packets = (node.prim_count() as usize).div_ceil(LANES);
-                let mut found_any = false;
-                for p in &self.leaf_packets[start..start + packets] {
-                    let (o, pre, best_t) = (lane.origin, &lane.pre, &mut lane.walk.best_t);
-                    let h = match (pre.kz, any) {
-                        (0, false) => intersect_packet::<0, false>(p, o, pre, best_t, &|_| true),
-                        (1, false) => intersect_packet::<1, false>(p, o, pre, best_t, &|_| true),
-                        (_, false) => intersect_packet::<2, false>(p, o, pre, best_t, &|_| true),
-                        (0, true) => intersect_packet::<0, true>(p, o, pre, best_t, &|_| true),
-                        (1, true) => intersect_packet::<1, true>(p, o, pre, best_t, &|_| true),
-                        (_, true) => intersect_packet::<2, true>(p, o, pre, best_t, &|_| true),
-                    };
-                    if let Some(h) = h {
-                        hits[lane.ray] = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: h.prim });
-                        if any {
-                            found_any = true;
-                            break;
-                        }
-                    }
-                }
-                if found_any || !lane.walk.pop(stack) {
-                    *slot = None;
-                }
-            }
-            if active == 0 && next >= rays.len() {
-                break;
             }
         }
     }
