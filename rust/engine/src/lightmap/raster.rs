@@ -299,20 +299,48 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
     (ObjectLayout { object: o as u32, name: mesh.name.clone(), resolution: mesh.resolution, texels }, layout.samples, warnings)
 }
 
-/// Finds sample points sealed by contact: a short probe from just in front of the point back
-/// through it finds a surface of another object at the same place facing the other way. Rays
-/// leaving such a point would start behind that surface (the self-intersection offset carries
-/// them past it) and see whatever lies beyond: the sky under a block standing on the ground.
+/// Finds sample points sealed by a surface lying on them. A short probe from just in front of
+/// the point back through it finds
+/// - another object's surface at the same place facing the other way (a block standing on the
+///   ground, the floor under it), or
+/// - a surface of any object parallel to the point's own and at the point or in front of it,
+///   closer than the probe's start: a duplicated, coplanar face (two boxes of a cross sharing a
+///   side plane), or a sheet lying on it.
+///
+/// Rays leaving such a point would start past that surface (the self-intersection offset
+/// carries them there) and see whatever lies beyond. Cycles starts its rays on the surface and
+/// finds the other one at once: the point is dark, and so is it here.
 fn mark_sealed(rs: &RenderScene, samples: &mut [SamplePoint]) {
     use rayon::prelude::*;
-    samples.par_iter_mut().for_each(|s| {
-        let mesh = rs.tris[s.prim as usize].mesh;
-        let reach = s.offset * 3.0;
-        let ray = crate::geometry::Ray::segment(s.p + s.ng * (2.0 * s.offset), -s.ng, 2.0 * reach);
-        if let Some(h) = rs.tree.intersect_filtered(&ray, |p| rs.tris[p as usize].mesh != mesh) {
-            s.sealed = rs.tris[h.prim as usize].ng.dot(s.ng) < -0.99;
+    samples.par_iter_mut().for_each(|s| s.sealed = is_sealed(rs, s));
+}
+
+/// Triangle barycentrics below this are on an edge: the neighbour across the edge of a point's
+/// own triangle, not a surface lying on it.
+const EDGE_BARYCENTRIC: f32 = 1e-4;
+
+fn is_sealed(rs: &RenderScene, s: &SamplePoint) -> bool {
+    let mesh = rs.tris[s.prim as usize].mesh;
+    let start = 2.0 * s.offset;
+    let ray = crate::geometry::Ray::segment(s.p + s.ng * start, -s.ng, start + 4.0 * s.offset);
+    // The first surface the probe meets that is not an edge neighbour; the second try skips
+    // the one neighbour a point on an edge finds.
+    let mut skip = s.prim;
+    for _ in 0..2 {
+        let Some(h) = rs.tree.intersect_filtered(&ray, |p| p != s.prim && p != skip) else { return false };
+        let other = &rs.tris[h.prim as usize];
+        let facing = other.ng.dot(s.ng);
+        if other.mesh != mesh && facing < -0.99 {
+            return true;
         }
-    });
+        let on_edge = h.u.min(h.v).min(1.0 - h.u - h.v) < EDGE_BARYCENTRIC;
+        if !on_edge {
+            // Parallel, and at most a quarter offset behind the point: on it or in front.
+            return facing.abs() > 0.99 && h.t <= start + 0.25 * s.offset;
+        }
+        skip = h.prim;
+    }
+    false
 }
 
 fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SamplePoint {
@@ -364,6 +392,35 @@ mod tests {
         assert!(w.iter().any(|w| w.contains("'Plane'") && w.contains("25.0 % of its lightmap-UV area lies outside")), "{w:?}");
         let w = run(0.0);
         assert!(w.iter().any(|w| w.contains("'Plane'") && w.contains("(100.0 % of its texels) are covered by more than one triangle")), "{w:?}");
+    }
+
+    #[test]
+    fn points_under_a_coplanar_twin_or_a_face_resting_on_them_are_sealed() {
+        use crate::testing::soup_scene;
+        use glam::Vec3;
+        // Quads in the plane y = 0 facing -y: x in [0, 2], its twin over x in [1, 3], one at
+        // x in [4, 5] with a shelf 5 cm in front of it (not on it), all one mesh.
+        let quad = |x0: f32, x1: f32, y: f32| [[Vec3::new(x0, y, 0.0), Vec3::new(x1, y, 0.0), Vec3::new(x1, y, 1.0)], [Vec3::new(x0, y, 0.0), Vec3::new(x1, y, 1.0), Vec3::new(x0, y, 1.0)]];
+        let tris: Vec<[Vec3; 3]> = [quad(0.0, 2.0, 0.0), quad(1.0, 3.0, 0.0), quad(4.0, 5.0, 0.0), quad(4.0, 5.0, -0.05)].concat();
+        let mut scene = soup_scene("Cross", &tris, Default::default(), 16);
+        scene.meshes[0].lightmap_uvs = Some((0..tris.len()).flat_map(|t| {
+            let u = t as f32 / tris.len() as f32;
+            [Vec2::new(u, 0.0), Vec2::new(u + 0.1, 0.0), Vec2::new(u, 0.1)]
+        }).collect());
+        let rs = RenderScene::build(&scene, &Default::default(), &mut Vec::new());
+        let sealed = |prim: u32, x: f32, z: f32| {
+            let a = &rs.tris[prim as usize];
+            let y = rs.tree.triangle(prim)[0].y;
+            let s = SamplePoint { p: Vec3::new(x, y, z), ns: a.ng, ng: a.ng, offset: a.offset, prim, texel_world: 0.1, sealed: false };
+            is_sealed(&rs, &s)
+        };
+        assert_eq!(rs.tris[0].ng, -Vec3::Y);
+        assert!(!sealed(0, 0.9, 0.2), "beside the twin");
+        assert!(sealed(0, 1.5, 0.2), "under the twin");
+        assert!(sealed(2, 1.5, 0.2), "the twin, on the first quad");
+        assert!(!sealed(2, 2.5, 0.2), "the twin beyond the first quad");
+        assert!(!sealed(0, 0.4, 0.2), "on its own quad's diagonal, beside the neighbour triangle");
+        assert!(!sealed(4, 4.5, 0.2), "a shelf 5 cm in front is not lying on the point");
     }
 
     #[test]
