@@ -11,6 +11,8 @@ use crate::scene::{AreaShape, LightKind, Scene};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
+pub mod mesh_importance;
+
 /// Blender's spot mask: `smoothstep((cos φ − cos(size/2)) / ((1 − cos(size/2)) · blend))`,
 /// a hard edge when `blend` is 0.
 pub fn spot_attenuation(cos_phi: f32, cos_half: f32, blend: f32) -> f32 {
@@ -35,8 +37,10 @@ pub enum EmitterKind {
     /// One-sided, emitting along `normal`; `half` are half extents along the axes (radii for
     /// disks and ellipses).
     Area { center: Vec3, axis_x: Vec3, axis_y: Vec3, normal: Vec3, half: Vec2, round: bool, radiance: Vec3, area: f32 },
-    /// The emissive triangles of one object, sampled by area through a prefix sum.
-    Mesh { object: u32, tris: Vec<u32>, cdf: Vec<f32>, area: f32 },
+    /// The emissive triangles of one object, sampled by area through a prefix sum (for direct
+    /// light, by [`mesh_importance`] where it has few enough triangles). `orientation` is +1 or -1
+    /// when they form a closed surface wound outwards or inwards, 0 when they do not.
+    Mesh { object: u32, tris: Vec<u32>, cdf: Vec<f32>, area: f32, orientation: f32 },
     /// Uniform environment radiance.
     World { radiance: Vec3 },
 }
@@ -187,46 +191,10 @@ impl Emitter {
                 Some(LightSample { wi, target: Some(q), target_surface: None, irradiance: *radiance * (cos_r * cos_l * area / dist2) })
             }
             EmitterKind::Mesh { tris, cdf, area, .. } => {
-                // The triangle by area (prefix sum), then a point of it: by solid angle when it
-                // subtends enough of the sphere (no 1/d² noise near the light), else by area.
+                // The triangle by area (prefix sum), then a point of it.
                 let (k, rem) = sample_prefix_sum(cdf, u.x);
-                let t = tris[k] as usize;
-                let v = rs.tree.triangle(t as u32);
-                let a = &rs.tris[t];
-                let p_tri = a.area / area;
-                let radiance = rs.materials[a.material as usize].emission;
-                let uu = Vec2::new(rem, u.y);
-                if let Some((wi, solid_angle)) = spherical_triangle_sample(p, v, uu) {
-                    let cos_r = n.dot(wi);
-                    if cos_r <= 0.0 {
-                        return None;
-                    }
-                    // Where the direction meets the triangle's plane: the shadow ray's end.
-                    let denom = wi.dot(a.ng);
-                    if denom.abs() < 1e-12 {
-                        return None;
-                    }
-                    let dist = (v[0] - p).dot(a.ng) / denom;
-                    if !(dist > 0.0) {
-                        return None;
-                    }
-                    let q = p + wi * dist;
-                    return Some(LightSample { wi, target: Some(q), target_surface: Some((a.ng, a.offset)), irradiance: radiance * (cos_r * solid_angle / p_tri) });
-                }
-                let b = uniform_triangle(uu);
-                let q = v[0] * (1.0 - b.x - b.y) + v[1] * b.x + v[2] * b.y;
-                let d = q - p;
-                let dist2 = d.length_squared();
-                if dist2 <= 0.0 {
-                    return None;
-                }
-                let wi = d / dist2.sqrt();
-                let cos_l = wi.dot(a.ng).abs();
-                let cos_r = n.dot(wi);
-                if cos_r <= 0.0 || cos_l <= 0.0 {
-                    return None;
-                }
-                Some(LightSample { wi, target: Some(q), target_surface: Some((a.ng, a.offset)), irradiance: radiance * (cos_r * cos_l * area / dist2) })
+                let p_tri = rs.tris[tris[k] as usize].area / area;
+                sample_mesh_triangle(rs, p, n, tris[k], p_tri, *area, Vec2::new(rem, u.y))
             }
             EmitterKind::World { radiance } => {
                 // Cosine-weighted: L cos θ / (cos θ / π) = π L.
@@ -234,6 +202,21 @@ impl Emitter {
                 Some(LightSample { wi, target: None, target_surface: None, irradiance: *radiance * PI })
             }
         }
+    }
+
+    /// A direct-lighting sample of a mesh light with its triangles picked by `cdf`, the prefix
+    /// sum [`mesh_importance::importance_cdf`] made for the point's texel; `None` for other
+    /// emitters.
+    pub fn sample_mesh_by(&self, rs: &RenderScene, p: Vec3, n: Vec3, u: Vec2, cdf: &[f32]) -> Option<LightSample> {
+        let EmitterKind::Mesh { tris, .. } = &self.kind else { return None };
+        let total = *cdf.last()?;
+        if !(total > 0.0) {
+            return None;
+        }
+        let (k, rem) = sample_prefix_sum(cdf, u.x);
+        let w = cdf[k] - if k == 0 { 0.0 } else { cdf[k - 1] };
+        let p_tri = w / total;
+        sample_mesh_triangle(rs, p, n, tris[k], p_tri, rs.tris[tris[k] as usize].area / p_tri, Vec2::new(rem, u.y))
     }
 
     /// A photon from this emitter; `u` five uniform numbers. `rs` gives the scene's bounding
@@ -453,6 +436,49 @@ pub fn spherical_triangle_sample(p: Vec3, tri: &[Vec3; 3], u: Vec2) -> Option<(V
         return None;
     }
     Some((dir.as_vec3(), omega as f32))
+}
+
+/// A direct-light sample of mesh-light triangle `t`, picked with probability `p_tri`
+/// (`area_per_p` = its area / `p_tri`, m²): a point of it by solid angle when it subtends enough
+/// of the sphere (no 1/d² noise near the light), else by area; `u` is uniform in [0,1)².
+fn sample_mesh_triangle(rs: &RenderScene, p: Vec3, n: Vec3, t: u32, p_tri: f32, area_per_p: f32, u: Vec2) -> Option<LightSample> {
+    if !(p_tri > 0.0) {
+        return None;
+    }
+    let v = rs.tree.triangle(t);
+    let a = &rs.tris[t as usize];
+    let radiance = rs.materials[a.material as usize].emission;
+    if let Some((wi, solid_angle)) = spherical_triangle_sample(p, v, u) {
+        let cos_r = n.dot(wi);
+        if cos_r <= 0.0 {
+            return None;
+        }
+        // Where the direction meets the triangle's plane: the shadow ray's end.
+        let denom = wi.dot(a.ng);
+        if denom.abs() < 1e-12 {
+            return None;
+        }
+        let dist = (v[0] - p).dot(a.ng) / denom;
+        if !(dist > 0.0) {
+            return None;
+        }
+        let q = p + wi * dist;
+        return Some(LightSample { wi, target: Some(q), target_surface: Some((a.ng, a.offset)), irradiance: radiance * (cos_r * solid_angle / p_tri) });
+    }
+    let b = uniform_triangle(u);
+    let q = v[0] * (1.0 - b.x - b.y) + v[1] * b.x + v[2] * b.y;
+    let d = q - p;
+    let dist2 = d.length_squared();
+    if dist2 <= 0.0 {
+        return None;
+    }
+    let wi = d / dist2.sqrt();
+    let cos_l = wi.dot(a.ng).abs();
+    let cos_r = n.dot(wi);
+    if cos_r <= 0.0 || cos_l <= 0.0 {
+        return None;
+    }
+    Some(LightSample { wi, target: Some(q), target_surface: Some((a.ng, a.offset)), irradiance: radiance * (cos_r * cos_l * area_per_p / dist2) })
 }
 
 /// Mesh lights with at most this many triangles get their unoccluded irradiance exactly.
@@ -687,7 +713,7 @@ impl LightSet {
             }
             emitters.push(Emitter {
                 name: scene.meshes[obj].name.clone(),
-                kind: EmitterKind::Mesh { object: obj as u32, tris, cdf, area: acc },
+                kind: EmitterKind::Mesh { object: obj as u32, orientation: mesh_importance::closed_orientation(rs, &tris), tris, cdf, area: acc },
                 flux,
             });
         }

@@ -2,6 +2,7 @@
 //! samples for area, mesh, soft and distant lights.
 
 use crate::lightmap::SamplePoint;
+use crate::lights::mesh_importance::{self, MAX_IMPORTANCE_TRIANGLES};
 use crate::lights::{EmitterKind, LightSet};
 use crate::render_scene::RenderScene;
 use crate::sampling::{strata_dims, stratified, Rng};
@@ -24,6 +25,7 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
     let k = points.len().max(1) as u32;
     let mut total = Vec3::ZERO;
     let mut order: Vec<u32> = Vec::new();
+    let mut cdf: Vec<f32> = Vec::new();
     for e in &lights.emitters {
         match e.kind {
             EmitterKind::Mesh { .. } if !scope.mesh_lights => continue,
@@ -45,11 +47,24 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
             .map(|s| e.unoccluded_irradiance(rs, s.p, s.ns))
             .try_fold(Vec3::ZERO, |acc, x| x.map(|v| acc + v))
             .map(|sum| sum / points.len() as f32);
+        // A mesh light too large for the exact irradiance picks its triangles by what each
+        // sends to this texel, not by area.
+        let by_importance = match &e.kind {
+            EmitterKind::Mesh { tris, orientation, .. } if exact.is_none() && tris.len() <= MAX_IMPORTANCE_TRIANGLES => {
+                let c = &points[points.len() / 2];
+                let margin = points.iter().map(|s| (s.p - c.p).length() + s.offset).fold(0.0f32, f32::max) * 1.01;
+                let shared_normal = points.iter().all(|s| s.ns.dot(c.ns) > 0.9999);
+                mesh_importance::importance_cdf(rs, tris, *orientation, c.p, c.ns, margin, shared_normal, &mut cdf);
+                true
+            }
+            _ => false,
+        };
         let (mut sum, mut unblocked_weight, mut total_weight) = (Vec3::ZERO, 0.0f64, 0.0f64);
         for (j, &stratum) in order.iter().enumerate() {
             let s = &points[j % points.len()];
             let u = stratified(stratum, nx, ny, rng.next_2d());
-            let Some(ls) = e.sample(rs, s.p, s.ns, u) else { continue };
+            let sample = if by_importance { e.sample_mesh_by(rs, s.p, s.ns, u, &cdf) } else { e.sample(rs, s.p, s.ns, u) };
+            let Some(ls) = sample else { continue };
             let w = (ls.irradiance.x + ls.irradiance.y + ls.irradiance.z) as f64;
             total_weight += w;
             // Light below the geometric surface cannot reach it.
