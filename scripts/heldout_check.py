@@ -1,0 +1,106 @@
+"""Agreement with Cycles on scenes no parameter was chosen on (scripts/heldout_scenes.py).
+
+    python scripts/heldout_check.py --out DIR [--samples 1024] [--preset production] [--scenes a,b]
+
+For each scene: builds it with ../shared/reference/make_scenes.py, bakes two Cycles references
+with different seeds (their difference estimates the reference's own noise, which compare.py's
+`net` then removes), merges them, bakes photonbake through the add-on path
+(scripts/blender_bake.py, which carries what a .glb drops: radii and the world) and, where the
+scene survives glTF, through the CLI, and prints compare.py's figures. Cycles runs are kept in
+DIR, so a second call only re-bakes photonbake. Needs bpy, OpenEXR and a release CLI build.
+"""
+import argparse
+import json
+import os
+import shutil
+import subprocess
+import sys
+
+import numpy as np
+
+ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+REFERENCE = os.path.join(os.path.dirname(ROOT), "shared", "reference")
+MAKE = os.path.join(REFERENCE, "make_scenes.py")
+EXTRA = os.path.join(ROOT, "scripts", "heldout_scenes.py")
+# Scenes whose every light and material glTF carries (no radius, no world, no area light).
+GLTF_FAITHFUL = {"spot_sphere"}
+
+
+def run(cmd, **kw):
+    print("+", " ".join(cmd), flush=True)
+    return subprocess.run(cmd, check=True, **kw)
+
+
+def merge_references(seed_dirs, out_dir):
+    """Sample-weighted mean of equal-spp references, with each object's relative noise of the
+    mean estimated from their spread: for two, rms(a − b)/2 relative to the mean."""
+    os.makedirs(out_dir, exist_ok=True)
+    metas = [json.load(open(os.path.join(d, "meta.json"))) for d in seed_dirs]
+    meta = dict(metas[0], seeds=[m["seed"] for m in metas], samples=sum(m["samples"] for m in metas))
+    noise_se = mean_sum = count = 0.0
+    for name in metas[0]["objects"]:
+        arrays = [np.load(os.path.join(d, name + ".npy")) for d in seed_dirs]
+        mask = arrays[0][:, :, 0] != -1
+        mean = np.mean(arrays, axis=0)
+        mean[~mask] = -1
+        np.save(os.path.join(out_dir, name + ".npy"), mean.astype(np.float32))
+        diff = (arrays[0] - arrays[1])[mask]
+        level = float(mean[mask].mean())
+        noise = float(np.sqrt(np.mean(diff ** 2)) / 2 / level)
+        meta["objects"][name] = dict(metas[0]["objects"][name], noise=round(noise, 5))
+        noise_se += (noise * level) ** 2 * diff.size
+        mean_sum += level * diff.size
+        count += diff.size
+    meta["noise"] = round(float(np.sqrt(noise_se / count) / (mean_sum / count)), 5)
+    json.dump(meta, open(os.path.join(out_dir, "meta.json"), "w"), indent=1)
+    return meta
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--out", required=True)
+    ap.add_argument("--samples", type=int, default=1024, help="Cycles samples per reference seed")
+    ap.add_argument("--preset", default="production")
+    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard")
+    args = ap.parse_args()
+    sys.path.insert(0, REFERENCE)
+    import compare
+
+    cli = os.path.join(ROOT, "target", "release", "photonbake")
+    rows = []
+    for scene in args.scenes.split(","):
+        d = os.path.join(os.path.abspath(args.out), scene)
+        os.makedirs(d, exist_ok=True)
+        blend, glb, cycles = os.path.join(d, f"{scene}.blend"), os.path.join(d, f"{scene}.glb"), os.path.join(d, "cycles")
+        if not os.path.exists(blend):
+            run([sys.executable, MAKE, "--extra", EXTRA, "build", scene, blend])
+            run([sys.executable, MAKE, "gltf", blend, glb])
+        if not os.path.exists(os.path.join(cycles, "meta.json")):
+            seeds = []
+            for seed in (1, 2):
+                sd = os.path.join(d, f"cycles_seed{seed}")
+                if not os.path.exists(os.path.join(sd, "meta.json")):
+                    run([sys.executable, MAKE, "reference", blend, sd, "--samples", str(args.samples), "--seed", str(seed)])
+                seeds.append(sd)
+            merge_references(seeds, cycles)
+        meta = json.load(open(os.path.join(cycles, "meta.json")))
+        cycles_s = sum(o["seconds"] for o in json.load(open(os.path.join(d, "cycles_seed1", "meta.json")))["objects"].values()) * 2
+        paths = [("add-on", [sys.executable, os.path.join(ROOT, "scripts", "blender_bake.py"), blend])]
+        if scene in GLTF_FAITHFUL:
+            paths.append(("CLI", [cli, "bake", glb]))
+        for label, cmd in paths:
+            out = os.path.join(d, f"photonbake_{label}")
+            shutil.rmtree(out, ignore_errors=True)
+            run(cmd + ["--out", out, "--preset", args.preset, "--resolution", "128"], stdout=subprocess.DEVNULL)
+            report = json.load(open(os.path.join(out, "report.json")))
+            compare.compare("exr", out, cycles)
+            rel, bias, missing, net, noise = compare.compare("exr", out, cycles, quiet=True)
+            rows.append((scene, label, net, rel, bias, noise, report["seconds_total"], cycles_s, meta["samples"]))
+    print(f"\n| scene | path | net | rel_rmse | bias | Cycles noise | photonbake s | Cycles s (spp) |")
+    print("|---|---|---|---|---|---|---|---|")
+    for scene, label, net, rel, bias, noise, secs, cyc, spp in rows:
+        print(f"| {scene} | {label} | {net * 100:.2f} % | {rel * 100:.2f} % | {bias * 100:+.2f} % | {noise * 100:.2f} % | {secs:.1f} | {cyc:.0f} ({spp}) |")
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,65 @@
+"""Held-out scenes for checking that a bake generalises: built with the reference builder's own
+helpers (`../shared/reference/make_scenes.py --extra scripts/heldout_scenes.py`), never used to
+pick a parameter. They exercise what the reference scenes do not: a larger room, smooth
+subdivided geometry (Suzanne), coloured point lights with and without a radius, a spot cone with
+a soft edge, a curved two-sided mesh light, and sun and sky entering an open-topped courtyard.
+
+    python scripts/heldout_check.py --out DIR     # builds them, bakes Cycles and photonbake, compares
+"""
+import math
+
+import bpy
+
+from make_scenes import box, cross, link, material, palette, point_light, room, sphere, suzanne
+
+
+def room_points():
+    """6×6×4 m room, Suzanne and a cross, a warm soft point light and a cool hard one."""
+    grey, red, green = palette()
+    room((6, 6, 4), grey)
+    suzanne(2, (0.3, 0.2, 1.0), red)
+    cross((-1.6, 1.4, 1.3), green)
+    point_light((1.5, -1.0, 3.2), 800, radius=0.2, color=(1.0, 0.85, 0.7))
+    point_light((-2.0, -2.0, 2.5), 300, radius=0.0, color=(0.7, 0.8, 1.0))
+
+
+def spot_sphere():
+    """6×6×4 m room lit by a tilted spot (60° cone, blend 0.3) and a glowing ball."""
+    grey, red, green = palette()
+    room((6, 6, 4), grey)
+    box("Crate", 1.0, (1.2, 0.8, 0.5), 30, green)
+    suzanne(1, (-0.8, -0.6, 0.9), red, scale=0.8)
+    bpy.ops.object.light_add(type="SPOT", location=(-1.5, 2.0, 3.6),
+                             rotation=(math.radians(35), 0, math.radians(200)))
+    s = bpy.context.active_object
+    s.data.energy = 1500
+    s.data.spot_size = math.radians(60)
+    s.data.spot_blend = 0.3
+    s.data.shadow_soft_size = 0.0
+    sphere("GlowBall", 0.25, (2.0, -2.0, 2.8), material("glow", (0, 0, 0), emission=(1, 0.9, 0.6), strength=40.0), subdiv=3)
+
+
+def courtyard():
+    """A 6×6×3 m room without its ceiling under a sun at 50° and a blue sky: direct sun on part of
+    the floor and walls, the rest lit by the sky and by interreflection."""
+    grey, red, _ = palette()
+    r = room((6, 6, 3), grey)
+    import bmesh
+    bm = bmesh.new()
+    bm.from_mesh(r.data)
+    top = max(v.co.z for v in bm.verts)  # mesh coordinates: the room's origin is its centre
+    for f in [f for f in bm.faces if f.calc_center_median().z > top - 1e-3]:
+        bm.faces.remove(f)
+    bm.to_mesh(r.data)
+    bm.free()
+    box("Pillar", 0.8, (0.5, -0.4, 1.0), 15, red, height=2.5)
+    bpy.ops.object.light_add(type="SUN", rotation=(math.radians(40), 0, math.radians(30)))
+    l = bpy.context.active_object
+    l.data.energy = 3.0
+    l.data.angle = math.radians(1.0)
+    bg = bpy.context.scene.world.node_tree.nodes["Background"]
+    bg.inputs["Color"].default_value = (0.45, 0.6, 0.95, 1)
+    bg.inputs["Strength"].default_value = 0.8
+
+
+SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard)}
