@@ -140,3 +140,23 @@ fn a_bake_is_the_same_bytes_on_one_and_two_threads() {
         assert_eq!(a.report.irradiance_cache.records, b.report.irradiance_cache.records);
     }
 }
+
+/// The irradiance cache serves every texel: where a gather at every texel finds light, the
+/// cached bake has no black texel. `tests/data/courtyard.glb` is the held-out courtyard
+/// (scripts/heldout_scenes.py through Blender's glTF exporter: an open-topped room, a pillar, the
+/// sun); with four re-covering rounds, neighbour clamping left 24 such holes on its walls.
+#[test]
+fn the_irradiance_cache_leaves_no_texel_black_that_a_gather_lights() {
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/data/courtyard.glb");
+    let bake_with = |overrides: &[&str]| {
+        let (mut scene, _) = gltf_import::load(&path).unwrap();
+        bake(&mut scene, &settings("production", overrides), &Progress::none()).unwrap()
+    };
+    let (cached, every) = (bake_with(&[]), bake_with(&["irradiance_cache=false"]));
+    for (c, e) in cached.maps.iter().zip(&every.maps) {
+        let mean = e.lightmap.iter().map(|v| v.x).sum::<f32>() / e.lightmap.len() as f32;
+        let holes = c.lightmap.iter().zip(&e.lightmap).filter(|(c, e)| e.x > 0.2 * mean && c.x < 0.02 * mean).count();
+        assert_eq!(holes, 0, "{}: {holes} texels black in the cached bake, lit by the gather at every texel", c.name);
+    }
+    assert!(cached.report.irradiance_cache.records < every.report.irradiance_cache.gathers / 5, "the cache interpolates");
+}

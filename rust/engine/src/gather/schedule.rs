@@ -136,9 +136,11 @@ pub fn indirect_cached(
         s /= 2;
     }
     // Neighbour clamping may have shrunk records that covered texels at a coarser level: cover
-    // every texel again until nothing is left uncovered.
+    // every texel again until nothing is left uncovered. This ends: a gathered centre keeps its
+    // own record, which serves it at any radius, so every round that gathers covers points for
+    // good. (Four rounds left black holes where clamping kept uncovering texels.)
     let centres: Vec<(u64, SamplePoint)> = texel_points.iter().map(|(_, _, k, p)| (*k, *p)).collect();
-    for _ in 0..4 {
+    loop {
         let before = stats.gathers;
         cover(ctx, params, &mut cache, &centres, seed ^ 0x5EED_u64.wrapping_mul(stats.gathers as u64 + 1), &mut stats);
         if stats.gathers == before {
