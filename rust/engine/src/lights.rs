@@ -610,6 +610,9 @@ pub struct LightSet {
     pub emitters: Vec<Emitter>,
     /// Prefix sum of `power()`.
     pub power_cdf: Vec<f32>,
+    /// Prefix sum of `power()` over the lights that can make caustics (not of zero size); all
+    /// zero when none can.
+    pub caustic_power_cdf: Vec<f32>,
 }
 
 impl LightSet {
@@ -733,7 +736,14 @@ impl LightSet {
             acc += e.power();
             power_cdf.push(acc);
         }
-        LightSet { emitters, power_cdf }
+        let caustic_power_cdf = emitters
+            .iter()
+            .scan(0.0f32, |acc, e| {
+                *acc += if e.is_delta() { 0.0 } else { e.power() };
+                Some(*acc)
+            })
+            .collect();
+        LightSet { emitters, power_cdf, caustic_power_cdf }
     }
 
     pub fn total_power(&self) -> f32 {

@@ -131,7 +131,9 @@ pub fn trace_photons(rs: &RenderScene, lights: &LightSet, params: &TraceParams, 
     let mut warnings = Vec::new();
     let (global, global_stats) = run_pass(rs, lights, params, Pass::Global, params.photons, &[], progress, &mut warnings)?;
     let targets = caustic_targets(rs);
-    let (caustic, caustic_stats) = if params.caustic_photons > 0 && rs.has_specular && !targets.is_empty() {
+    // Lights of zero size make no caustics (see `trace_path`): no caustic pass without others.
+    let caustic_lights = lights.emitters.iter().any(|e| !e.is_delta() && e.power() > 0.0);
+    let (caustic, caustic_stats) = if params.caustic_photons > 0 && rs.has_specular && !targets.is_empty() && caustic_lights {
         let (c, s) = run_pass(rs, lights, params, Pass::Caustic, params.caustic_photons, &targets, progress, &mut warnings)?;
         (Some(c), s)
     } else {
@@ -245,7 +247,8 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
     for j in 0..BATCH_PATHS {
         // Lights by power, stratified over the batch.
         let u = (j as f32 + rng.next_f32()) / BATCH_PATHS as f32;
-        let (li, _) = sample_prefix_sum(&lights.power_cdf, u.min(0.999_999_9));
+        let cdf = if pass == Pass::Global { &lights.power_cdf } else { &lights.caustic_power_cdf };
+        let (li, _) = sample_prefix_sum(cdf, u.min(0.999_999_9));
         emitted[li] += 1;
         let e = &lights.emitters[li];
         // Each path draws from its own stream, so a path that rounds differently (a scaled or
@@ -256,7 +259,7 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
             Pass::Caustic => e.emit_towards(rs, targets, [0; 6].map(|_| path_rng.next_f32())),
         };
         if let Some(ray) = ray {
-            trace_path(rs, params, pass, li as u16, ray, &mut path_rng, &mut photons);
+            trace_path(rs, params, pass, li as u16, e.is_delta(), ray, &mut path_rng, &mut photons);
         }
     }
     Batch { photons, emitted }
@@ -266,7 +269,12 @@ fn avg(c: Vec3) -> f32 {
     (c.x + c.y + c.z) / 3.0
 }
 
-fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, light: u16, start: PhotonRay, rng: &mut Rng, out: &mut Vec<TracedPhoton>) {
+/// Traces one photon path. A path from a light of zero size (`delta`: a point or spot without
+/// radius, a sun without angle) ends at its first mirror or glass before any diffuse bounce:
+/// Cycles, whose bakes are the reference, cannot reach such a light through a specular chain,
+/// so it bakes no caustics and no light after them from it. A light with a radius makes both.
+#[allow(clippy::too_many_arguments)]
+fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, light: u16, delta: bool, start: PhotonRay, rng: &mut Rng, out: &mut Vec<TracedPhoton>) {
     if !(start.power.max_element() > 0.0) || !start.power.is_finite() {
         return;
     }
@@ -309,6 +317,8 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, light: u16, st
             }
             specular_only = false;
             (Frame::from_normal(hit.ns).to_world(cosine_hemisphere(rng.next_2d())), lobes.diffuse / pd, false)
+        } else if delta && specular_only {
+            break;
         } else if u < pd + ps {
             (reflect(wo, hit.ns), lobes.mirror / ps, false)
         } else if u < pd + ps + pt {

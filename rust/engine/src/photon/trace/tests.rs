@@ -103,3 +103,40 @@ fn a_light_that_reaches_nothing_stores_nothing() {
     assert!(maps.warnings.iter().any(|w| w.contains("no photon")), "{:?}", maps.warnings);
     assert!(maps.global_stats.emitted <= (PILOT_BATCHES * BATCH_PATHS) as u64);
 }
+
+/// A floor with a glass ball over it, lit by a point light 1 m above the ball of `radius`.
+fn glass_ball_scene(radius: f32) -> (RenderScene, LightSet) {
+    use crate::testing::soup_mesh;
+    let floor = [[Vec3::new(-3.0, 0.0, -3.0), Vec3::new(3.0, 0.0, 3.0), Vec3::new(3.0, 0.0, -3.0)], [Vec3::new(-3.0, 0.0, -3.0), Vec3::new(-3.0, 0.0, 3.0), Vec3::new(3.0, 0.0, 3.0)]];
+    let mut s = soup_scene("Floor", &floor, Material::default(), 8);
+    s.materials.push(Material { name: "glass".into(), base_color: Vec3::ONE, transmission: 1.0, ior: 1.5, roughness: 0.0, ..Default::default() });
+    s.meshes.push(soup_mesh("Ball", &uv_sphere(Vec3::new(0.0, 0.6, 0.0), 0.5, 24, 48, false), 1, 8));
+    s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Point { position: Vec3::new(0.0, 2.1, 0.0), radius }, color: Vec3::ONE, power: 500.0 });
+    s.validate().unwrap();
+    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
+    let ls = LightSet::build(&s, &rs);
+    (rs, ls)
+}
+
+#[test]
+fn a_light_of_zero_size_makes_no_caustics_and_one_with_a_radius_does() {
+    // As in Cycles: no path reaches a point light through glass, so none leaves one that way.
+    let params = TraceParams { photons: 50_000, caustic_photons: 50_000, max_depth: 16, seed: 3, direct_in_global_map: true };
+    let (rs, ls) = glass_ball_scene(0.0);
+    assert!(rs.has_specular);
+    let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    assert!(maps.caustic.is_none(), "no caustic map from a point light without radius");
+    assert_eq!(maps.caustic_stats.emitted, 0, "no caustic pass at all");
+    // No global photon came through the glass either: under the ball only light that bounced
+    // off the floor first (none of it is Caustic, and the floor's Direct photons lie outside
+    // the ball's shadow).
+    assert!(maps.global_traced.iter().all(|p| p.kind != PathKind::Caustic));
+    let under = maps.global_traced.iter().filter(|p| p.kind == PathKind::Direct && p.pos.x.hypot(p.pos.z) < 0.3).count();
+    assert_eq!(under, 0, "the ball's shadow holds no direct photon");
+    // With a radius, the light is a sphere Cycles can see through the glass: caustics.
+    let (rs, ls) = glass_ball_scene(0.05);
+    let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    let caustic = maps.caustic.expect("a caustic map from a light with a radius");
+    assert!(caustic.len() > 40_000);
+    assert!(maps.global_traced.iter().any(|p| p.kind == PathKind::Caustic));
+}
