@@ -23,7 +23,7 @@ REFERENCE = os.path.join(os.path.dirname(ROOT), "shared", "reference")
 MAKE = os.path.join(REFERENCE, "make_scenes.py")
 EXTRA = os.path.join(ROOT, "scripts", "heldout_scenes.py")
 # Scenes whose every light and material glTF carries (no radius, no world, no area light).
-GLTF_FAITHFUL = {"spot_sphere"}
+GLTF_FAITHFUL = {"spot_sphere", "glass_point"}
 
 
 def run(cmd, **kw):
@@ -61,7 +61,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--samples", type=int, default=1024, help="Cycles samples per reference seed")
     ap.add_argument("--preset", default="production")
-    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard")
+    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard,glass_point,area_shapes,window_room")
     args = ap.parse_args()
     sys.path.insert(0, REFERENCE)
     import compare

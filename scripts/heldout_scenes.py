@@ -2,7 +2,8 @@
 helpers (`../shared/reference/make_scenes.py --extra scripts/heldout_scenes.py`), never used to
 pick a parameter. They exercise what the reference scenes do not: a larger room, smooth
 subdivided geometry (Suzanne), coloured point lights with and without a radius, a spot cone with
-a soft edge, a curved two-sided mesh light, and sun and sky entering an open-topped courtyard.
+a soft edge, a curved two-sided mesh light, sun and sky entering an open-topped courtyard and a
+window, caustics from a point light, disk and ellipse area lights.
 
     python scripts/heldout_check.py --out DIR     # builds them, bakes Cycles and photonbake, compares
 """
@@ -62,4 +63,62 @@ def courtyard():
     bg.inputs["Strength"].default_value = 0.8
 
 
-SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard)}
+def glass_point():
+    """6×6×4 m room, a glass ball (IOR 1.5) and a mirror block under a small hard point light:
+    caustics from a point light rather than a mesh light."""
+    grey, red, green = palette()
+    room((6, 6, 4), grey)
+    sphere("GlassBall", 0.5, (0.6, 0.4, 0.5), material("glass", (1, 1, 1), roughness=0.0, transmission=1.0, ior=1.5), subdiv=4)
+    box("MirrorBlock", 0.7, (-1.2, -0.8, 0.35), 20, material("mirror", (0.9, 0.9, 0.9), metallic=1.0, roughness=0.0))
+    suzanne(1, (-0.8, 1.2, 0.8), green, scale=0.7)
+    point_light((0.4, 0.2, 3.0), 1200, radius=0.0, color=(1.0, 0.95, 0.9))
+
+
+def area_shapes():
+    """A 4×4×3 m room lit by a warm disk and a cool ellipse area light (one-sided, facing down)."""
+    grey, red, green = palette()
+    room((4, 4, 3), grey)
+    box("Block", 0.8, (0.6, -0.5, 0.4), 30, red)
+    suzanne(1, (-0.7, 0.6, 0.7), green, scale=0.6)
+    for name, loc, shape, size, size_y, power, color in (
+            ("Disk", (-0.8, -0.8, 2.9), "DISK", 0.8, 0.8, 150, (1.0, 0.85, 0.7)),
+            ("Ellipse", (1.0, 1.0, 2.9), "ELLIPSE", 1.2, 0.5, 100, (0.7, 0.85, 1.0))):
+        bpy.ops.object.light_add(type="AREA", location=loc)
+        l = bpy.context.active_object
+        l.name = name
+        l.data.shape = shape
+        l.data.size = size
+        l.data.size_y = size_y
+        l.data.energy = power
+        l.data.color = color
+
+
+def window_room():
+    """A closed 6×6×3 m room whose only opening is a window in one wall (a cell of a 5×5 grid), under a sun and
+    a sky: the inside is lit mostly by light that has bounced."""
+    grey, red, _ = palette()
+    r = room((6, 6, 3), grey)
+    import bmesh
+    bm = bmesh.new()
+    bm.from_mesh(r.data)
+    # Cut the -y wall (mesh coordinates: the room's origin is its centre) into a grid and open
+    # the middle cell.
+    wall = [f for f in bm.faces if f.calc_center_median().y < -2.99]
+    bmesh.ops.subdivide_edges(bm, edges=list({e for f in wall for e in f.edges}), cuts=4, use_grid_fill=True)
+    for f in [f for f in bm.faces if f.calc_center_median().y < -2.99]:
+        c = f.calc_center_median()
+        if abs(c.x) < 1.0 and abs(c.z) < 0.6:
+            bm.faces.remove(f)
+    bm.to_mesh(r.data)
+    bm.free()
+    box("Table", 0.9, (0.3, 0.5, 0.45), 10, red)
+    bpy.ops.object.light_add(type="SUN", rotation=(math.radians(55), 0, math.radians(10)))
+    l = bpy.context.active_object
+    l.data.energy = 4.0
+    l.data.angle = math.radians(1.0)
+    bg = bpy.context.scene.world.node_tree.nodes["Background"]
+    bg.inputs["Color"].default_value = (0.5, 0.65, 0.95, 1)
+    bg.inputs["Strength"].default_value = 1.0
+
+
+SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room)}
