@@ -83,7 +83,8 @@ def test_caustic_maps_appear_and_stale_ones_go(mod, tmp_path):
     ball = bpy.context.active_object
     ball.name = "Ball"
     ball.data.materials.append(glass)
-    h.light("POINT", "Lamp", 300.0, (0, 0, 3))
+    # A lamp with a radius: Cycles sees a light of zero size in no mirror or glass, nor do we.
+    lamp = h.light("POINT", "Lamp", 300.0, (0, 0, 3), shadow_soft_size=0.1)
     bpy.ops.wm.save_as_mainfile(filepath=str(tmp_path / "caustics.blend"))
     info = h.fast_bake(mod.operators, resolution=32)
     assert info.files["Floor"]["caustics"] is not None
@@ -97,6 +98,10 @@ def test_caustic_maps_appear_and_stale_ones_go(mod, tmp_path):
     assert floor.photonbake.caustic_map is None
     assert "Floor_caustics" not in bpy.data.images
     assert not os.path.exists(tmp_path / "lightmaps" / "Floor.caustics.exr")
+    ball.hide_render = False
+    lamp.data.shadow_soft_size = 0.0
+    info = h.fast_bake(mod.operators, resolution=32)
+    assert info.files["Floor"]["caustics"] is None, "a lamp of zero size makes no caustics"
 
 
 def test_file_names_are_the_clis_safe_names(mod, tmp_path):
