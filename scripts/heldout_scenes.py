@@ -14,6 +14,17 @@ import bpy
 from make_scenes import box, cross, link, material, palette, point_light, room, sphere, suzanne
 
 
+def sun_and_sky(rotation_deg, irradiance, sky, strength):
+    """A sun of 1° (its light along local -Z, turned by X and Z angles in degrees) and a uniform sky."""
+    bpy.ops.object.light_add(type="SUN", rotation=(math.radians(rotation_deg[0]), 0, math.radians(rotation_deg[1])))
+    l = bpy.context.active_object
+    l.data.energy = irradiance
+    l.data.angle = math.radians(1.0)
+    bg = bpy.context.scene.world.node_tree.nodes["Background"]
+    bg.inputs["Color"].default_value = (*sky, 1)
+    bg.inputs["Strength"].default_value = strength
+
+
 def room_points():
     """6×6×4 m room, Suzanne and a cross, a warm soft point light and a cool hard one."""
     grey, red, green = palette()
@@ -54,13 +65,7 @@ def courtyard():
     bm.to_mesh(r.data)
     bm.free()
     box("Pillar", 0.8, (0.5, -0.4, 1.0), 15, red, height=2.5)
-    bpy.ops.object.light_add(type="SUN", rotation=(math.radians(40), 0, math.radians(30)))
-    l = bpy.context.active_object
-    l.data.energy = 3.0
-    l.data.angle = math.radians(1.0)
-    bg = bpy.context.scene.world.node_tree.nodes["Background"]
-    bg.inputs["Color"].default_value = (0.45, 0.6, 0.95, 1)
-    bg.inputs["Strength"].default_value = 0.8
+    sun_and_sky((40, 30), 3.0, (0.45, 0.6, 0.95), 0.8)
 
 
 def glass_point():
@@ -112,13 +117,7 @@ def window_room():
     bm.to_mesh(r.data)
     bm.free()
     box("Table", 0.9, (0.3, 0.5, 0.45), 10, red)
-    bpy.ops.object.light_add(type="SUN", rotation=(math.radians(55), 0, math.radians(10)))
-    l = bpy.context.active_object
-    l.data.energy = 4.0
-    l.data.angle = math.radians(1.0)
-    bg = bpy.context.scene.world.node_tree.nodes["Background"]
-    bg.inputs["Color"].default_value = (0.5, 0.65, 0.95, 1)
-    bg.inputs["Strength"].default_value = 1.0
+    sun_and_sky((55, 10), 4.0, (0.5, 0.65, 0.95), 1.0)
 
 
 SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room)}
