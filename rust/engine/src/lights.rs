@@ -730,24 +730,27 @@ impl LightSet {
                 });
             }
         }
-        let mut power_cdf = Vec::with_capacity(emitters.len());
-        let mut acc = 0.0;
-        for e in &emitters {
-            acc += e.power();
-            power_cdf.push(acc);
-        }
-        let caustic_power_cdf = emitters
-            .iter()
-            .scan(0.0f32, |acc, e| {
-                *acc += if e.is_delta() { 0.0 } else { e.power() };
-                Some(*acc)
-            })
-            .collect();
+        let prefix_sum = |weight: &dyn Fn(&Emitter) -> f32| -> Vec<f32> {
+            emitters
+                .iter()
+                .scan(0.0f32, |acc, e| {
+                    *acc += weight(e);
+                    Some(*acc)
+                })
+                .collect()
+        };
+        let power_cdf = prefix_sum(&|e| e.power());
+        let caustic_power_cdf = prefix_sum(&|e| if e.is_delta() { 0.0 } else { e.power() });
         LightSet { emitters, power_cdf, caustic_power_cdf }
     }
 
     pub fn total_power(&self) -> f32 {
         self.power_cdf.last().copied().unwrap_or(0.0)
+    }
+
+    /// The power of the lights that can make caustics (see `caustic_power_cdf`).
+    pub fn caustic_power(&self) -> f32 {
+        self.caustic_power_cdf.last().copied().unwrap_or(0.0)
     }
 }
 

@@ -132,8 +132,7 @@ pub fn trace_photons(rs: &RenderScene, lights: &LightSet, params: &TraceParams, 
     let (global, global_stats) = run_pass(rs, lights, params, Pass::Global, params.photons, &[], progress, &mut warnings)?;
     let targets = caustic_targets(rs);
     // Lights of zero size make no caustics (see `trace_path`): no caustic pass without others.
-    let caustic_lights = lights.emitters.iter().any(|e| !e.is_delta() && e.power() > 0.0);
-    let (caustic, caustic_stats) = if params.caustic_photons > 0 && rs.has_specular && !targets.is_empty() && caustic_lights {
+    let (caustic, caustic_stats) = if params.caustic_photons > 0 && rs.has_specular && !targets.is_empty() && lights.caustic_power() > 0.0 {
         let (c, s) = run_pass(rs, lights, params, Pass::Caustic, params.caustic_photons, &targets, progress, &mut warnings)?;
         (Some(c), s)
     } else {
