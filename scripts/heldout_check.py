@@ -47,7 +47,8 @@ def merge_references(seed_dirs, out_dir):
         diff = (arrays[0] - arrays[1])[mask]
         level = float(mean[mask].mean())
         noise = float(np.sqrt(np.mean(diff ** 2)) / 2 / level)
-        meta["objects"][name] = dict(metas[0]["objects"][name], noise=round(noise, 5))
+        seconds = round(sum(m["objects"][name]["seconds"] for m in metas), 2)
+        meta["objects"][name] = dict(metas[0]["objects"][name], noise=round(noise, 5), seconds=seconds)
         noise_se += (noise * level) ** 2 * diff.size
         mean_sum += level * diff.size
         count += diff.size
@@ -84,7 +85,7 @@ def main():
                 seeds.append(sd)
             merge_references(seeds, cycles)
         meta = json.load(open(os.path.join(cycles, "meta.json")))
-        cycles_s = sum(o["seconds"] for o in json.load(open(os.path.join(d, "cycles_seed1", "meta.json")))["objects"].values()) * 2
+        cycles_s = sum(o["seconds"] for o in meta["objects"].values())
         paths = [("add-on", [sys.executable, os.path.join(ROOT, "scripts", "blender_bake.py"), blend])]
         if scene in GLTF_FAITHFUL:
             paths.append(("CLI", [cli, "bake", glb]))
@@ -93,8 +94,7 @@ def main():
             shutil.rmtree(out, ignore_errors=True)
             run(cmd + ["--out", out, "--preset", args.preset, "--resolution", "128"], stdout=subprocess.DEVNULL)
             report = json.load(open(os.path.join(out, "report.json")))
-            compare.compare("exr", out, cycles)
-            rel, bias, missing, net, noise = compare.compare("exr", out, cycles, quiet=True)
+            rel, bias, missing, net, noise = compare.compare("exr", out, cycles)
             rows.append((scene, label, net, rel, bias, noise, report["seconds_total"], cycles_s, meta["samples"]))
     print(f"\n| scene | path | net | rel_rmse | bias | Cycles noise | photonbake s | Cycles s (spp) |")
     print("|---|---|---|---|---|---|---|---|")
