@@ -5,7 +5,7 @@
 use glam::{Vec2, Vec3};
 use photonbake::progress::Progress;
 use photonbake::scene::{gltf_import, Light, LightKind, Material};
-use photonbake::testing::{soup_mesh, uv_sphere};
+use photonbake::testing::{closed_box, soup_mesh, uv_sphere};
 use photonbake::{bake, BakeSettings};
 use std::f32::consts::PI;
 use std::path::Path;
@@ -159,4 +159,38 @@ fn the_irradiance_cache_leaves_no_texel_black_that_a_gather_lights() {
         assert_eq!(holes, 0, "{}: {holes} texels black in the cached bake, lit by the gather at every texel", c.name);
     }
     assert!(cached.report.irradiance_cache.records < every.report.irradiance_cache.gathers / 5, "the cache interpolates");
+}
+
+/// No sunlight gets into a closed room. Its six walls are charts that meet edge to edge, with no
+/// gutter, as Blender's Lightmap Pack makes them, so a texel on a chart's edge has sample points
+/// that do not land on its triangle; they were clamped onto the edge, i.e. onto the line where
+/// the wall meets the floor, and rays from there passed outside (a held-out room's floor glowed
+/// along one wall at 2.5 times its value).
+#[test]
+fn sunlight_does_not_leak_into_a_closed_room_at_the_chart_edges() {
+    let (lo, hi) = (Vec3::new(-3.0, -3.0, 0.0), Vec3::new(3.0, 3.0, 3.0));
+    let tris = closed_box(lo, hi, 2);
+    let mut scene = photonbake::scene::Scene::new("closed room");
+    scene.materials.push(Material { name: "wall".into(), base_color: Vec3::splat(0.8), ..Default::default() });
+    let mut m = soup_mesh("Room", &tris, 0, 64);
+    // Each face a third by a half of the map: chart edges fall mid-texel across x.
+    let uvs: Vec<Vec2> = tris
+        .iter()
+        .flat_map(|t| {
+            let axis = (0..3).find(|&a| t.iter().all(|p| p[a] == t[0][a])).unwrap();
+            let face = axis * 2 + usize::from(t[0][axis] == hi[axis]);
+            let (a, b) = ((axis + 1) % 3, (axis + 2) % 3);
+            let cell = Vec2::new((face % 3) as f32 / 3.0, (face / 3) as f32 / 2.0);
+            t.map(|p| cell + Vec2::new((p[a] - lo[a]) / (hi[a] - lo[a]) / 3.0, (p[b] - lo[b]) / (hi[b] - lo[b]) / 2.0))
+        })
+        .collect();
+    m.lightmap_uvs = Some(uvs);
+    scene.meshes.push(m);
+    scene.lights.push(Light { name: "Sun".into(), kind: LightKind::Sun { direction: Vec3::new(-0.14, 0.81, -0.57).normalize(), angle: 0.01 }, color: Vec3::ONE, power: 4.0 });
+    for preset in ["draft", "production"] {
+        let out = bake(&mut scene, &settings(preset, &["photons=50000", "gather_rays=64", "max_gather_rays=256"]), &Progress::none()).unwrap();
+        // An open floor under this sun reads 4·0.57/π ≈ 0.73.
+        let worst = out.maps[0].lightmap.iter().map(|v| v.max_element()).fold(0.0f32, f32::max);
+        assert!(worst < 1e-4, "{preset}: a texel inside the closed room reads {worst}");
+    }
 }

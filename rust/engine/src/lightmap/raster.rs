@@ -111,6 +111,39 @@ fn clamp_barycentric(b: Vec3) -> Vec3 {
     }
 }
 
+/// How far inside its triangle every sample point is kept, in texels: a point on an edge may lie
+/// on the line where a floor meets a wall, and rays leaving it can pass the wall's edge to its
+/// far side (sunlight leaking in along the foot of a closed room's wall). Points of a texel
+/// that no triangle covers are clamped onto the owner's edge, and grid points can fall on one.
+const EDGE_MARGIN_TEXELS: f32 = 0.02;
+/// ... and at least this many ray offsets inside, so that a ray towards the wall meets it
+/// clear of the offset at any scale.
+const EDGE_MARGIN_OFFSETS: f32 = 16.0;
+
+/// Barycentrics `b` (clamped onto triangle `uv`, texel units) moved towards the incentre until
+/// the point lies `margin` texels inside every edge; at most half way, for triangles thinner
+/// than that. Points already that far inside do not move.
+fn keep_inside(b: Vec3, uv: &[Vec2; 3], margin: f32) -> Vec3 {
+    let b = clamp_barycentric(b);
+    let sides = Vec3::new((uv[1] - uv[2]).length(), (uv[2] - uv[0]).length(), (uv[0] - uv[1]).length());
+    let perimeter = sides.x + sides.y + sides.z;
+    let twice_area = (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs();
+    if !(perimeter > 0.0 && twice_area > 0.0) {
+        return b;
+    }
+    // Distance to edge i is b_i times the height over it; towards the incentre (the vertices
+    // weighted by the opposite sides) it changes affinely, reaching the inradius there.
+    let dist = b * (Vec3::splat(twice_area) / sides);
+    let inradius = twice_area / perimeter;
+    let need = |d: f32| if d < margin { (margin - d) / (inradius - d).max(1e-30) } else { 0.0 };
+    let lambda = need(dist.x).max(need(dist.y)).max(need(dist.z)).min(0.5);
+    if lambda > 0.0 {
+        b + (sides / perimeter - b) * lambda
+    } else {
+        b
+    }
+}
+
 /// Whether triangle `(a, b, c)` overlaps the unit texel square at `(x, y)` (separating axes).
 fn overlaps_texel(a: Vec2, b: Vec2, c: Vec2, x: f32, y: f32) -> bool {
     let (lo, hi) = (Vec2::new(x, y), Vec2::new(x + 1.0, y + 1.0));
@@ -239,8 +272,21 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
         if strictly_over > 1 {
             overlapping += 1;
         }
+        // Sample points' margin from their triangle's edges in texels: EDGE_MARGIN_TEXELS, or
+        // more where the ray offset is larger than that on the surface.
+        let margin = |t: u32| {
+            let tri = &rs.tris[first_prim + t as usize];
+            let [a, b, c] = uvs[t as usize];
+            let texel_world = (tri.area / (0.5 * (b - a).perp_dot(c - a).abs())).sqrt();
+            if texel_world.is_finite() && texel_world > 0.0 {
+                EDGE_MARGIN_TEXELS.max(EDGE_MARGIN_OFFSETS * tri.offset / texel_world)
+            } else {
+                EDGE_MARGIN_TEXELS
+            }
+        };
         let first = layout.samples.len() as u32;
         let place = |t: u32, bary: Vec3, layout: &mut LightmapLayout| {
+            let bary = keep_inside(bary, &uvs[t as usize], margin(t));
             layout.samples.push(sample_point(rs, first_prim as u32 + t, bary, &uvs[t as usize]));
         };
         match owner {
@@ -257,9 +303,9 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
                         });
                         let (t, b) = found.unwrap_or_else(|| {
                             let [a, b, c] = uvs[owner as usize];
-                            (owner, clamp_barycentric(barycentric(q, a, b, c).unwrap()))
+                            (owner, barycentric(q, a, b, c).unwrap())
                         });
-                        place(t, clamp_barycentric(b), &mut layout);
+                        place(t, b, &mut layout);
                     }
                 }
             }
@@ -274,7 +320,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
                             let [a, b, c] = uvs[t as usize];
                             barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
                         }) {
-                            place(t, clamp_barycentric(b), &mut layout);
+                            place(t, b, &mut layout);
                             placed = true;
                         }
                     }
@@ -282,7 +328,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
                 if !placed {
                     let t = candidates[0];
                     let [a, b, c] = uvs[t as usize];
-                    place(t, clamp_barycentric(barycentric(center, a, b, c).unwrap()), &mut layout);
+                    place(t, barycentric(center, a, b, c).unwrap(), &mut layout);
                 }
             }
         }
