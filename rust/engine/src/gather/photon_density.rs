@@ -196,8 +196,8 @@ mod tests {
             for i in 0..40 {
                 for j in 0..40 {
                     let (s, t) = ((i as f32 + rng.next_f32()) / 40.0, (j as f32 + rng.next_f32()) / 40.0);
-                    let (p, dir) = if face == 0 { (Vec3::new(s, 0.0, t), Vec3::NEG_Y) } else { (Vec3::new(s, t, 0.0), Vec3::NEG_Z) };
-                    photons.push(Photon::new(p, Vec3::splat(power / 1600.0), dir, PathKind::Indirect, 0));
+                    let (p, normal) = if face == 0 { (Vec3::new(s, 0.0, t), Vec3::Y) } else { (Vec3::new(s, t, 0.0), Vec3::Z) };
+                    photons.push(Photon::new(p, Vec3::splat(power / 1600.0), normal, PathKind::Indirect, 0));
                 }
             }
         }

@@ -1,7 +1,7 @@
 //! Density estimates from a photon map: irradiance E = ΣΦ / (π r²) over the k nearest photons
-//! that arrived on the front of the surface, in a disc flattened along the normal so that
-//! photons on a wall meeting the floor do not count for the floor; and Jensen's cone filter
-//! for caustics, which sharpens their edges.
+//! that lie on a surface facing like this one, on the same side (not a wall meeting the floor,
+//! nor the sunlit outside of a thin wall), in a disc flattened along the normal (not a shelf
+//! just above it); and Jensen's cone filter for caustics, which sharpens their edges.
 
 use super::map::{NearestHeap, PhotonMap};
 use super::photon::{PathKind, Photon};
@@ -11,6 +11,11 @@ use std::f32::consts::PI;
 /// How strongly the search sphere is flattened into a disc: distance along the normal counts
 /// this many times.
 pub const DISC_FLATTENING: f32 = 2.0;
+
+/// A photon counts for a surface when their normals agree this well (cos 60°): curved surfaces
+/// keep their photons over a whole disc; a wall meeting the floor (cos 0) and the far side of a
+/// thin wall (cos −1) do not.
+pub const NORMAL_AGREEMENT: f32 = 0.5;
 
 /// Cone filter constant k ≥ 1 (Jensen 2001, eq. 7.9 and 7.10): weights 1 − d/(k r).
 pub const CONE_K: f32 = 1.1;
@@ -55,8 +60,13 @@ pub fn irradiance_and_radius(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, 
     let flat = DISC_FLATTENING * DISC_FLATTENING - 1.0;
     let kinds = est.kinds;
     map.knn(p, est.k, est.max_dist, heap, |ph: &Photon, d: Vec3, d2: f32| {
-        // Only photons of the wanted kinds, arriving from the front.
-        if !kinds.has(ph.kind()) || ph.direction_unnormalized().dot(n) >= 0.0 {
+        // Only photons of the wanted kinds, on a surface facing like this one.
+        if !kinds.has(ph.kind()) {
+            return None;
+        }
+        let pn = ph.normal_unnormalized();
+        let c = pn.dot(n);
+        if c <= 0.0 || c * c < NORMAL_AGREEMENT * NORMAL_AGREEMENT * pn.length_squared() {
             return None;
         }
         let dn = d.dot(n);
@@ -106,5 +116,49 @@ pub fn irradiance_and_radius(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, 
             }
         }
         (sum / (PI * r2), r2.sqrt())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sampling::Rng;
+
+    /// A floor (z = 0, lit from above, `floor` W/m²), a wall standing on it at x = 0 lit on its
+    /// room side (normal −x), and the sunlit outside of that wall (normal +x), photons in a jittered
+    /// grid on each. Only the floor's photons count for the floor beside the wall.
+    fn corner(floor: f32, wall: f32, outside: f32) -> PhotonMap {
+        let mut rng = Rng::new(3, 3);
+        let n = 100;
+        let cell = 1.0 / n as f32;
+        let mut photons = Vec::new();
+        for i in 0..n {
+            for j in 0..n {
+                let (s, t) = ((i as f32 + rng.next_f32()) * cell, (j as f32 + rng.next_f32()) * cell);
+                let per = cell * cell;
+                // Floor x ∈ [-1, 0], wall and outside z ∈ [0, 1]; y ∈ [0, 1] for all.
+                photons.push(Photon::new(Vec3::new(-s, t, 0.0), Vec3::splat(floor * per), Vec3::Z, PathKind::Indirect, 0));
+                photons.push(Photon::new(Vec3::new(0.0, t, s), Vec3::splat(wall * per), Vec3::NEG_X, PathKind::Indirect, 0));
+                photons.push(Photon::new(Vec3::new(0.0, t, s), Vec3::splat(outside * per), Vec3::X, PathKind::Direct, 0));
+            }
+        }
+        PhotonMap::build(photons)
+    }
+
+    #[test]
+    fn a_floor_beside_a_wall_counts_neither_the_wall_nor_its_sunlit_outside() {
+        let est = Estimate { k: 200, max_dist: 0.2, kinds: KindMask::ALL, cone_filter: false };
+        let mut heap = NearestHeap::new();
+        let plain = corner(1.0, 0.0, 0.0);
+        let lit = corner(1.0, 5.0, 100.0);
+        for x in [-0.5f32, -0.1, -0.03, -0.01] {
+            let p = Vec3::new(x, 0.5, 0.0);
+            let (a, b) = (irradiance(&plain, p, Vec3::Z, &est, &mut heap).x, irradiance(&lit, p, Vec3::Z, &est, &mut heap).x);
+            assert!((a - b).abs() <= 1e-4 * a, "floor {x} m from the wall: {b} with the wall lit, {a} without");
+            assert!(a > 0.5 && a < 1.1, "floor {x} m from the wall: {a}");
+        }
+        // And the wall's own side reads the wall, not the outside.
+        let e = irradiance(&lit, Vec3::new(0.0, 0.5, 0.5), Vec3::NEG_X, &est, &mut heap).x;
+        assert!((e / 5.0 - 1.0).abs() < 0.1, "wall {e}, want 5");
     }
 }

@@ -1,5 +1,6 @@
-//! The stored photon: 20 bytes (position 12, shared-exponent RGB power 4, octahedral incoming
-//! direction 2, and 2 bytes holding the kd-tree split axis, the path kind and the light).
+//! The stored photon: 20 bytes (position 12, shared-exponent RGB power 4, the octahedral normal of
+//! the surface on the side it arrived from 2, and 2 bytes holding the kd-tree split axis, the path
+//! kind and the light).
 
 use glam::{Vec2, Vec3};
 
@@ -23,7 +24,7 @@ pub const LIGHT_OVERFLOW: u16 = 0x0FFF;
 pub struct Photon {
     pub pos: [f32; 3],
     rgbe: [u8; 4],
-    dir: [u8; 2],
+    normal: [u8; 2],
     /// bits 0–1: split axis (3 = none); 2–3: [`PathKind`]; 4–15: light index.
     meta: u16,
 }
@@ -110,10 +111,12 @@ fn dequantize8(q: u8) -> f32 {
 }
 
 impl Photon {
-    pub fn new(pos: Vec3, power: Vec3, dir: Vec3, kind: PathKind, light: usize) -> Self {
-        let o = oct_encode(dir);
+    /// A photon at `pos` on a surface whose unit normal on the side the photon arrived from is
+    /// `normal`.
+    pub fn new(pos: Vec3, power: Vec3, normal: Vec3, kind: PathKind, light: usize) -> Self {
+        let o = oct_encode(normal);
         let light = (light.min(LIGHT_OVERFLOW as usize)) as u16;
-        Photon { pos: pos.to_array(), rgbe: encode_rgbe(power), dir: [quantize8(o.x), quantize8(o.y)], meta: 3 | ((kind as u16) << 2) | (light << 4) }
+        Photon { pos: pos.to_array(), rgbe: encode_rgbe(power), normal: [quantize8(o.x), quantize8(o.y)], meta: 3 | ((kind as u16) << 2) | (light << 4) }
     }
 
     #[inline]
@@ -126,17 +129,18 @@ impl Photon {
         decode_rgbe(self.rgbe)
     }
 
-    /// Direction of travel when the photon arrived (about 1° precision).
+    /// Normal of the surface the photon lies on, on the side it arrived from (about 1°
+    /// precision): a density estimate counts the photons of the surface it is made for, not
+    /// those of a wall meeting it or of the far side of a thin one.
     #[inline]
-    pub fn direction(&self) -> Vec3 {
-        oct_decode(Vec2::new(dequantize8(self.dir[0]), dequantize8(self.dir[1])))
+    pub fn normal(&self) -> Vec3 {
+        oct_decode(Vec2::new(dequantize8(self.normal[0]), dequantize8(self.normal[1])))
     }
 
-    /// The incoming direction scaled arbitrarily: enough to tell which side it arrived from,
-    /// without the normalisation of [`Photon::direction`].
+    /// [`Photon::normal`] scaled arbitrarily (without its normalisation).
     #[inline]
-    pub fn direction_unnormalized(&self) -> Vec3 {
-        oct_decode_unnormalized(Vec2::new(dequantize8(self.dir[0]), dequantize8(self.dir[1])))
+    pub fn normal_unnormalized(&self) -> Vec3 {
+        oct_decode_unnormalized(Vec2::new(dequantize8(self.normal[0]), dequantize8(self.normal[1])))
     }
 
     #[inline]
@@ -177,7 +181,7 @@ mod tests {
             let c = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 10f32.powi(i % 40 - 20);
             let p = Photon::new(Vec3::new(1.0, -2.0, 3.0), c, d, PathKind::Caustic, i as usize % 5000);
             assert_eq!(p.position(), Vec3::new(1.0, -2.0, 3.0));
-            assert!(p.direction().dot(d) > 0.999, "{d:?} -> {:?}", p.direction());
+            assert!(p.normal().dot(d) > 0.999, "{d:?} -> {:?}", p.normal());
             let back = p.power();
             let m = c.max_element();
             assert!((back - c).abs().max_element() <= m * (1.0 / 128.0), "{c:?} -> {back:?}");

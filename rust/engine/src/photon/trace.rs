@@ -39,13 +39,12 @@ pub struct TraceParams {
     pub direct_in_global_map: bool,
 }
 
-/// A photon while tracing: full-precision power (scaled once tracing ends) and the surface
-/// normal (for irradiance precomputation).
+/// A photon while tracing: full-precision power (scaled once tracing ends) and the normal of the
+/// surface on the side it arrived from (for irradiance precomputation, and the stored photon).
 #[derive(Clone, Copy, Debug)]
 pub struct TracedPhoton {
     pub pos: Vec3,
     pub power: Vec3,
-    dir: [i16; 2],
     normal: [i16; 2],
     pub light: u16,
     pub kind: PathKind,
@@ -61,14 +60,11 @@ fn unpack_oct(o: [i16; 2]) -> Vec3 {
 }
 
 impl TracedPhoton {
-    pub fn dir(&self) -> Vec3 {
-        unpack_oct(self.dir)
-    }
     pub fn normal(&self) -> Vec3 {
         unpack_oct(self.normal)
     }
     pub fn to_photon(&self) -> Photon {
-        Photon::new(self.pos, self.power, self.dir(), self.kind, self.light as usize)
+        Photon::new(self.pos, self.power, self.normal(), self.kind, self.light as usize)
     }
 }
 
@@ -304,7 +300,7 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, light: u16, de
                 Pass::Caustic => kind == PathKind::Caustic,
             };
             if keep {
-                out.push(TracedPhoton { pos: hit.p, power, dir: pack_oct(ray.dir), normal: pack_oct(hit.ns), light, kind });
+                out.push(TracedPhoton { pos: hit.p, power, normal: pack_oct(hit.ns), light, kind });
             }
         }
         // Russian roulette between the lobes and absorption.
