@@ -116,10 +116,10 @@ def test_invalid_input_raises_value_error_naming_the_object():
 def test_meshes_without_lightmap_uvs_are_unwrapped():
     s = photonbake.Scene()
     s.add_material(base_color=(0.8, 0.8, 0.8))
-    # A closed box lit from inside.
+    # A closed box lit from inside, its faces wound to face inwards (the side that is lit).
     v = np.array([[x, y, z] for x in (-1, 1) for y in (-1, 1) for z in (-1, 1)], np.float32)
     faces = [[0, 1, 3, 2], [4, 6, 7, 5], [0, 4, 5, 1], [2, 3, 7, 6], [0, 2, 6, 4], [1, 5, 7, 3]]
-    tris = [[f[0], f[1], f[2]] for f in faces] + [[f[0], f[2], f[3]] for f in faces]
+    tris = [[f[0], f[2], f[1]] for f in faces] + [[f[0], f[3], f[2]] for f in faces]
     s.add_mesh("Box", v, np.array(tris), resolution=64)
     s.add_point_light((0.1, 0.2, 0.0), 50.0)
     r = photonbake.bake(s, preset="draft")
