@@ -14,7 +14,7 @@ use crate::photon::estimate::{irradiance, Estimate, KindMask};
 use crate::photon::trace::{trace_photons, TraceParams};
 use crate::photon::NearestHeap;
 use crate::progress::Progress;
-use crate::render_scene::RenderScene;
+use crate::render_scene::{RenderScene, SurfaceBoundary};
 use crate::sampling::Rng;
 use crate::scene::Scene;
 use crate::settings::{BakeSettings, IndirectMethod};
@@ -314,10 +314,10 @@ fn bake_validated(scene: &mut Scene, settings: &BakeSettings, progress: &Progres
     let indirect: Vec<Vec3> = match settings.indirect {
         IndirectMethod::PhotonDensity => {
             let est = Estimate { k: settings.num_nearest, max_dist, kinds: KindMask::INDIRECT, cone_filter: false };
-            indirect_density(&maps.global, &layout, &est, progress)?.0
+            indirect_density(&maps.global, &layout, &est, &SurfaceBoundary { rs: &rs, edges: true }, progress)?.0
         }
         IndirectMethod::FinalGather => {
-            let irr = IrradianceMap::build(&maps.global, &maps.global_traced, settings.num_nearest, max_dist);
+            let irr = IrradianceMap::build(&maps.global, &maps.global_traced, settings.num_nearest, max_dist, &SurfaceBoundary { rs: &rs, edges: false });
             timer.lap(&mut report, "precompute");
             let world = scene.world.map_or(Vec3::ZERO, |w| w.color);
             let ctx = GatherContext {

@@ -213,3 +213,44 @@ impl RenderScene {
         self.tree.occluded(&Self::spawn(p, ng, offset, dir))
     }
 }
+
+/// A surface's boundary for density estimates, found by rays: a triangle that a tangent probe
+/// meets and that does not face like the surface (a wall standing on the floor), and with
+/// `edges`, also where the surface itself ends (a box's face at its edge), found by rays down
+/// onto it at a third, two thirds and all of the way.
+pub struct SurfaceBoundary<'a> {
+    pub rs: &'a RenderScene,
+    pub edges: bool,
+}
+
+/// Points down onto the surface at which the probes look for its end.
+const EDGE_STEPS: usize = 3;
+
+impl crate::photon::estimate::Boundary for SurfaceBoundary<'_> {
+    fn distance(&self, p: Vec3, n: Vec3, dir: Vec3, reach: f32) -> f32 {
+        let agreement = crate::photon::estimate::NORMAL_AGREEMENT;
+        let tris = &self.rs.tris;
+        // Lifted off the surface by a hundredth of the reach: a wall on it is met at any height
+        // below its top, and the surface itself (and any facing like it, as a curved one ahead)
+        // is passed.
+        let lift = reach * 0.01;
+        let origin = p + n * lift;
+        let wall = self.rs.tree.intersect_filtered(&Ray::segment(origin, dir, reach), |prim| tris[prim as usize].ng.dot(n).abs() < agreement).map_or(reach, |h| h.t);
+        if !self.edges {
+            return wall;
+        }
+        // The surface under the probe, looked for as deep below as the step is far (a curved
+        // surface falls away by s²/2R, less than s while s < 2R).
+        let mut before = 0.0;
+        for i in 1..=EDGE_STEPS {
+            let s = wall * i as f32 / EDGE_STEPS as f32;
+            let down = Ray::segment(origin + dir * s, -n, lift + s);
+            let found = self.rs.tree.intersect(&down).is_some_and(|h| tris[h.prim as usize].ng.dot(n).abs() >= agreement);
+            if !found {
+                return 0.5 * (before + s);
+            }
+            before = s;
+        }
+        wall
+    }
+}

@@ -11,7 +11,7 @@
 
 use crate::error::Result;
 use crate::lightmap::{LightmapLayout, SamplePoint, Texel};
-use crate::photon::estimate::{irradiance_and_radius, Estimate};
+use crate::photon::estimate::{irradiance_within, Boundary, Estimate};
 use crate::photon::{NearestHeap, PhotonMap};
 use crate::progress::Progress;
 use glam::Vec3;
@@ -39,7 +39,7 @@ pub struct DensityStats {
 }
 
 /// Estimates at each of a texel's points (sealed points get none: no light reaches them).
-fn estimate_points(map: &PhotonMap, points: &[SamplePoint], est: &Estimate, heap: &mut NearestHeap) -> (Vec<Vec3>, f32) {
+fn estimate_points(map: &PhotonMap, points: &[SamplePoint], est: &Estimate, boundary: &(dyn Boundary + Sync), heap: &mut NearestHeap) -> (Vec<Vec3>, f32) {
     let centre = points.len() / 2;
     let mut radius = 0.0;
     let values = points
@@ -49,7 +49,7 @@ fn estimate_points(map: &PhotonMap, points: &[SamplePoint], est: &Estimate, heap
             if s.sealed {
                 return Vec3::ZERO;
             }
-            let (e, r) = irradiance_and_radius(map, s.p, s.ns, est, heap);
+            let (e, r) = irradiance_within(map, s.p, s.ns, est, heap, boundary);
             if i == centre {
                 radius = r;
             }
@@ -70,7 +70,7 @@ fn points<'a>(layout: &'a LightmapLayout, t: &Texel) -> &'a [SamplePoint] {
 }
 
 /// Indirect irradiance (W/m²) at every sample point of `layout`, from `map`'s density.
-pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate, progress: &Progress) -> Result<(Vec<Vec3>, DensityStats)> {
+pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate, boundary: &(dyn Boundary + Sync), progress: &Progress) -> Result<(Vec<Vec3>, DensityStats)> {
     let mut out = vec![Vec3::ZERO; layout.samples.len()];
     let mut stats = DensityStats::default();
     let total: usize = layout.objects.iter().map(|o| o.texels.len()).sum::<usize>().max(1);
@@ -90,7 +90,7 @@ pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate
             let res: Vec<(&Texel, (Vec<Vec3>, f32))> = chunk
                 .par_iter()
                 .filter(|t| on_lattice(t))
-                .map_init(NearestHeap::new, |heap, t| (t, estimate_points(map, points(layout, t), est, heap)))
+                .map_init(NearestHeap::new, |heap, t| (t, estimate_points(map, points(layout, t), est, boundary, heap)))
                 .collect();
             for (t, (values, r)) in &res {
                 out[t.first as usize..(t.first + t.count) as usize].copy_from_slice(values);
@@ -142,7 +142,7 @@ pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate
                 .filter(|t| !on_lattice(t))
                 .map_init(NearestHeap::new, |heap, t| match blend(t, &out) {
                     Some(e) => (t, Filled::Blended(e)),
-                    None => (t, Filled::Estimated(estimate_points(map, points(layout, t), est, heap).0)),
+                    None => (t, Filled::Estimated(estimate_points(map, points(layout, t), est, boundary, heap).0)),
                 })
                 .collect();
             done += res.len();
@@ -208,7 +208,7 @@ mod tests {
     fn the_lattice_matches_estimates_and_never_blends_across_a_crease() {
         let (layout, map) = folded_plane();
         let est = Estimate { k: 40, max_dist: 0.5, kinds: KindMask::INDIRECT, cone_filter: false };
-        let (got, stats) = indirect_density(&map, &layout, &est, &Progress::none()).unwrap();
+        let (got, stats) = indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, &Progress::none()).unwrap();
         let texels = &layout.objects[0].texels;
         assert_eq!(stats.estimated_texels + stats.interpolated_texels, texels.len());
         assert!(stats.interpolated_texels * 2 > texels.len(), "{stats:?}: the lattice serves most texels here");
@@ -252,7 +252,7 @@ mod tests {
         let (layout, map) = folded_plane();
         let count = |k| {
             let est = Estimate { k, max_dist: 0.5, kinds: KindMask::INDIRECT, cone_filter: false };
-            indirect_density(&map, &layout, &est, &Progress::none()).unwrap().1.interpolated_texels
+            indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, &Progress::none()).unwrap().1.interpolated_texels
         };
         let (small, large) = (count(2), count(40));
         assert!(small * 4 < large, "{small} blended texels with k = 2, {large} with k = 40");

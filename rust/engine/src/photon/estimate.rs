@@ -46,6 +46,26 @@ pub struct Estimate {
     pub cone_filter: bool,
 }
 
+/// Where a surface ends against geometry standing on it (a wall on the floor), seen from a
+/// point of it.
+pub trait Boundary {
+    /// Distance (metres) from `p` (on a surface with unit normal `n`) along the tangent `dir`
+    /// to the nearest such geometry, or `reach` when there is none that near.
+    fn distance(&self, p: Vec3, n: Vec3, dir: Vec3, reach: f32) -> f32;
+}
+
+/// No boundaries: every disc lies whole on its surface.
+pub struct Unbounded;
+
+impl Boundary for Unbounded {
+    fn distance(&self, _: Vec3, _: Vec3, _: Vec3, reach: f32) -> f32 {
+        reach
+    }
+}
+
+/// Tangent directions probed for a boundary around a density estimate (box filter only).
+pub const BOUNDARY_PROBES: usize = 8;
+
 /// Irradiance (W/m²) at `p` on a surface with unit normal `n`.
 pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut NearestHeap) -> Vec3 {
     irradiance_and_radius(map, p, n, est, heap).0
@@ -54,6 +74,16 @@ pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut 
 /// [`irradiance`] and the radius (metres) of the disc it averaged over: the farthest of the
 /// `k` photons, or `max_dist` when fewer (or none) were found; 0 for an empty map.
 pub fn irradiance_and_radius(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut NearestHeap) -> (Vec3, f32) {
+    irradiance_within(map, p, n, est, heap, &Unbounded)
+}
+
+/// [`irradiance_and_radius`] over the part of the disc on this side of the surface's
+/// `boundary`: near a wall standing on the floor the disc reaches past the wall, where the floor
+/// has no photons (or only those of the floor outside), and dividing by the whole disc's area
+/// darkens the floor along every wall. [`BOUNDARY_PROBES`] tangent directions, turned by an
+/// angle hashed from `p`, find the boundary; the disc becomes the star of their distances, its
+/// area their mean square (exact on average over the turn), and photons beyond it do not count.
+pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut NearestHeap, boundary: &dyn Boundary) -> (Vec3, f32) {
     if map.is_empty() || est.k == 0 {
         return (Vec3::ZERO, 0.0);
     }
@@ -110,13 +140,54 @@ pub fn irradiance_and_radius(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, 
         }
         (sum / ((1.0 - 2.0 / (3.0 * CONE_K)) * PI * r2), r)
     } else {
+        let r = r2.sqrt();
+        let frame = crate::geometry::Frame::from_normal(n);
+        let sector = std::f32::consts::TAU / BOUNDARY_PROBES as f32;
+        let turn = sector * hash_unit(p);
+        let mut reach = [r; BOUNDARY_PROBES];
+        for (i, h) in reach.iter_mut().enumerate() {
+            let a = turn + sector * i as f32;
+            *h = boundary.distance(p, n, frame.t * a.cos() + frame.b * a.sin(), r).clamp(0.0, r);
+        }
+        if reach.iter().all(|&h| h >= r) {
+            for &(_, i) in heap.items() {
+                if i != edge {
+                    sum += photons[i as usize].power();
+                }
+            }
+            return (sum / (PI * r2), r);
+        }
+        let area = PI * reach.iter().map(|h| h * h).sum::<f32>() / BOUNDARY_PROBES as f32;
+        if !(area > 0.0) {
+            return (Vec3::ZERO, r);
+        }
         for &(_, i) in heap.items() {
-            if i != edge {
+            if i == edge {
+                continue;
+            }
+            let d = photons[i as usize].position() - p;
+            let (x, y) = (d.dot(frame.t), d.dot(frame.b));
+            let a = (y.atan2(x) - turn).rem_euclid(std::f32::consts::TAU);
+            let k = ((a / sector).round() as usize) % BOUNDARY_PROBES;
+            if x * x + y * y <= reach[k] * reach[k] {
                 sum += photons[i as usize].power();
             }
         }
-        (sum / (PI * r2), r2.sqrt())
+        (sum / area, r)
     }
+}
+
+/// A number in [0, 1) from the bits of `p`: the same for the same point on any thread, and for
+/// the point of a scene scaled by a power of two (signs and mantissas only).
+fn hash_unit(p: Vec3) -> f32 {
+    let bits = |x: f32| (x.to_bits() & 0x807F_FFFF) as u64;
+    let mut h = bits(p.x) ^ (bits(p.y) << 21) ^ (bits(p.z) << 42);
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
+    h ^= h >> 33;
+    h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
+    h ^= h >> 33;
+    (h >> 40) as f32 / (1u64 << 24) as f32
 }
 
 #[cfg(test)]
@@ -157,6 +228,23 @@ mod tests {
             assert!((a - b).abs() <= 1e-4 * a, "floor {x} m from the wall: {b} with the wall lit, {a} without");
             assert!(a > 0.5 && a < 1.1, "floor {x} m from the wall: {a}");
         }
+        // Within the boundary, the floor beside the wall reads the floor's own density.
+        struct Wall;
+        impl Boundary for Wall {
+            fn distance(&self, p: Vec3, _: Vec3, dir: Vec3, reach: f32) -> f32 {
+                if dir.x > 0.0 { (-p.x / dir.x).min(reach) } else { reach }
+            }
+        }
+        let mut sum = 0.0;
+        let xs: Vec<f32> = (0..200).map(|i| -0.002 - 0.001 * i as f32).collect();
+        for &x in &xs {
+            let p = Vec3::new(x, 0.37, 0.0);
+            sum += irradiance_within(&lit, p, Vec3::Z, &est, &mut heap, &Wall).0.x;
+        }
+        let mean = sum / xs.len() as f32;
+        assert!((mean - 1.0).abs() < 0.03, "floor within 0.2 m of the wall, bounded: mean {mean}, want 1");
+        let unbounded = xs.iter().map(|&x| irradiance(&lit, Vec3::new(x, 0.37, 0.0), Vec3::Z, &est, &mut heap).x).sum::<f32>() / xs.len() as f32;
+        assert!(unbounded < 0.95, "unbounded {unbounded}: the disc past the wall darkens the floor");
         // And the wall's own side reads the wall, not the outside.
         let e = irradiance(&lit, Vec3::new(0.0, 0.5, 0.5), Vec3::NEG_X, &est, &mut heap).x;
         assert!((e / 5.0 - 1.0).abs() < 0.1, "wall {e}, want 5");
