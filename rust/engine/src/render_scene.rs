@@ -239,18 +239,65 @@ impl crate::photon::estimate::Boundary for SurfaceBoundary<'_> {
         if !self.edges {
             return wall;
         }
-        // The surface under the probe, looked for as deep below as the step is far (a curved
-        // surface falls away by s²/2R, less than s while s < 2R).
+        // The surface under the probe, looked for from as high above to as deep below as the
+        // step is far (a curved surface rises or falls by s²/2R, less than s while s < 2R).
+        // Where it is there at the far end it is taken to run all the way (one ray for most
+        // probes); else the steps before find where it ends.
+        let under = |s: f32| {
+            let down = Ray::segment(origin + dir * s + n * s, -n, lift + 2.0 * s);
+            self.rs.tree.intersect(&down).is_some_and(|h| tris[h.prim as usize].ng.dot(n).abs() >= agreement)
+        };
+        // (Just short of a wall, not along its foot.)
+        if under(wall * 0.98) {
+            return wall;
+        }
         let mut before = 0.0;
-        for i in 1..=EDGE_STEPS {
+        for i in 1..EDGE_STEPS {
             let s = wall * i as f32 / EDGE_STEPS as f32;
-            let down = Ray::segment(origin + dir * s, -n, lift + s);
-            let found = self.rs.tree.intersect(&down).is_some_and(|h| tris[h.prim as usize].ng.dot(n).abs() >= agreement);
-            if !found {
+            if !under(s) {
                 return 0.5 * (before + s);
             }
             before = s;
         }
-        wall
+        0.5 * (before + wall)
+    }
+}
+
+#[cfg(test)]
+mod boundary_tests {
+    use super::*;
+    use crate::photon::estimate::Boundary;
+    use crate::testing::{soup_scene, uv_sphere};
+
+    #[test]
+    fn the_boundary_is_a_wall_standing_on_the_surface_or_where_the_surface_ends() {
+        // A floor x ∈ [-1, 0], y ∈ [0, 1] and a wall on its edge x = 0.
+        let (a, b, c, d) = (Vec3::new(-1.0, 0.0, 0.0), Vec3::new(0.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 0.0), Vec3::new(-1.0, 1.0, 0.0));
+        let (e, f) = (Vec3::new(0.0, 0.0, 1.0), Vec3::new(0.0, 1.0, 1.0));
+        let tris = [[a, b, c], [a, c, d], [b, e, f], [b, f, c]];
+        let s = soup_scene("Corner", &tris, Default::default(), 8);
+        let rs = RenderScene::build(&s, &Default::default(), &mut vec![]);
+        // The scene is re-centred on import: points in its frame.
+        let at = |x: f32, y: f32| Vec3::new(x, y, 0.0) - rs.origin;
+        let walls = SurfaceBoundary { rs: &rs, edges: false };
+        let edges = SurfaceBoundary { rs: &rs, edges: true };
+        let p = at(-0.1, 0.5);
+        assert!((walls.distance(p, Vec3::Z, Vec3::X, 0.5) - 0.1).abs() < 0.01, "the wall 0.1 m away");
+        assert_eq!(walls.distance(p, Vec3::Z, Vec3::Y, 0.3), 0.3, "open floor within reach");
+        // The floor's far edge (x = -1) is found only with `edges`, to a sixth of the reach.
+        let q = at(-0.8, 0.5);
+        assert_eq!(walls.distance(q, Vec3::Z, Vec3::NEG_X, 0.6), 0.6);
+        let got = edges.distance(q, Vec3::Z, Vec3::NEG_X, 0.6);
+        assert!((got - 0.2).abs() <= 0.1 + 1e-4, "edge 0.2 m away, found at {got}");
+        assert_eq!(edges.distance(q, Vec3::Z, Vec3::Y, 0.3), 0.3);
+
+        // Inside a sphere the surface curves up ahead and facing like the point: no boundary.
+        let sphere = soup_scene("Sphere", &uv_sphere(Vec3::ZERO, 1.0, 32, 64, true), Default::default(), 8);
+        let rs = RenderScene::build(&sphere, &Default::default(), &mut vec![]);
+        let bottom = Vec3::new(0.0, 0.0, -0.999) - rs.origin;
+        for dir in [Vec3::X, Vec3::Y, Vec3::NEG_X] {
+            let d = SurfaceBoundary { rs: &rs, edges: true }.distance(bottom, Vec3::Z, dir, 0.3);
+            assert_eq!(d, 0.3, "inside the sphere along {dir}");
+        }
     }
 }

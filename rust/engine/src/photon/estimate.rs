@@ -64,7 +64,7 @@ impl Boundary for Unbounded {
 }
 
 /// Tangent directions probed for a boundary around a density estimate (box filter only).
-pub const BOUNDARY_PROBES: usize = 8;
+pub const BOUNDARY_PROBES: usize = 6;
 
 /// Irradiance (W/m²) at `p` on a surface with unit normal `n`.
 pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut NearestHeap) -> Vec3 {
