@@ -11,9 +11,9 @@ use super::irradiance_points::IrradianceMap;
 use crate::geometry::{Frame, Ray};
 use crate::lightmap::SamplePoint;
 use crate::material::{reflect, refract};
-use crate::photon::estimate::{irradiance, Estimate};
+use crate::photon::estimate::{irradiance_within, Estimate};
 use crate::photon::{NearestHeap, PhotonMap};
-use crate::render_scene::RenderScene;
+use crate::render_scene::{RenderScene, SurfaceBoundary};
 use crate::sampling::Rng;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -100,7 +100,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, rng: &mut Rng, heap: &mut NearestHea
             let e = ctx
                 .irradiance
                 .lookup(hit.p, hit.ns, heap)
-                .unwrap_or_else(|| irradiance(ctx.global, hit.p, hit.ns, &ctx.fallback, heap));
+                .unwrap_or_else(|| irradiance_within(ctx.global, hit.p, hit.ns, &ctx.fallback, heap, &SurfaceBoundary { rs: ctx.rs, edges: false }).0);
             radiance += weight * lobes.diffuse * e / PI;
         }
         // Mirror and glass: follow one of them, picked by its share of the reflectance, and
