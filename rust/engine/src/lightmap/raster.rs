@@ -276,8 +276,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
         // more where the ray offset is larger than that on the surface.
         let margin = |t: u32| {
             let tri = &rs.tris[first_prim + t as usize];
-            let [a, b, c] = uvs[t as usize];
-            let texel_world = (tri.area / (0.5 * (b - a).perp_dot(c - a).abs())).sqrt();
+            let texel_world = texel_world(tri.area, &uvs[t as usize]);
             if texel_world.is_finite() && texel_world > 0.0 {
                 EDGE_MARGIN_TEXELS.max(EDGE_MARGIN_OFFSETS * tri.offset / texel_world)
             } else {
@@ -397,9 +396,18 @@ fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SampleP
     if ns == Vec3::ZERO {
         ns = a.ng;
     }
+    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world: texel_world(a.area, uv), sealed: false }
+}
+
+/// World-space length (metres) of one texel edge on a triangle of `area` m² whose lightmap UVs
+/// are `uv` (texel units); 0 for a triangle with no UV area.
+fn texel_world(area: f32, uv: &[Vec2; 3]) -> f32 {
     let uv_area = 0.5 * (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs();
-    let texel_world = if uv_area > 0.0 { (a.area / uv_area).sqrt() } else { 0.0 };
-    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world, sealed: false }
+    if uv_area > 0.0 {
+        (area / uv_area).sqrt()
+    } else {
+        0.0
+    }
 }
 
 #[cfg(test)]

@@ -46,11 +46,11 @@ pub struct Estimate {
     pub cone_filter: bool,
 }
 
-/// Where a surface ends against geometry standing on it (a wall on the floor), seen from a
-/// point of it.
+/// Where a surface ends, seen from a point of it: against geometry standing on it (a wall on
+/// the floor), or at its own edge.
 pub trait Boundary {
     /// Distance (metres) from `p` (on a surface with unit normal `n`) along the tangent `dir`
-    /// to the nearest such geometry, or `reach` when there is none that near.
+    /// to the nearest such end, or `reach` when there is none that near.
     fn distance(&self, p: Vec3, n: Vec3, dir: Vec3, reach: f32) -> f32;
 }
 
