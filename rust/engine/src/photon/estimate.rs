@@ -181,12 +181,7 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
 /// the point of a scene scaled by a power of two (signs and mantissas only).
 fn hash_unit(p: Vec3) -> f32 {
     let bits = |x: f32| (x.to_bits() & 0x807F_FFFF) as u64;
-    let mut h = bits(p.x) ^ (bits(p.y) << 21) ^ (bits(p.z) << 42);
-    h ^= h >> 33;
-    h = h.wrapping_mul(0xff51_afd7_ed55_8ccd);
-    h ^= h >> 33;
-    h = h.wrapping_mul(0xc4ce_b9fe_1a85_ec53);
-    h ^= h >> 33;
+    let h = crate::sampling::mix64(bits(p.x) ^ (bits(p.y) << 21) ^ (bits(p.z) << 42));
     (h >> 40) as f32 / (1u64 << 24) as f32
 }
 
