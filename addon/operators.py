@@ -59,6 +59,7 @@ class BakeJob:
         settings = scene.photonbake
         values = {k: getattr(settings, k) for k in params.PARAM_KEYS}
         chosen = (preset or settings.preset).upper()
+        self.chosen = chosen
         self.preset, self.overrides = params.bake_arguments(chosen, values)
         self.overrides.update(overrides or {})
         self.threads = threads
@@ -131,7 +132,7 @@ class BakeJob:
                         self.preset, dict(self.overrides))
 
     def preset_label(self) -> str:
-        return "CUSTOM" if self.overrides and self.preset == params.CUSTOM_BASE else self.preset.upper()
+        return self.chosen
 
 
 def bake_scene(context, progress=None, **kwargs) -> BakeInfo:

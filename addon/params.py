@@ -1,13 +1,17 @@
-"""Bake parameters: the presets, the parameters a scene stores, and the arguments of
-`photonbake.bake()` they turn into. No bpy here, so it is testable in plain Python.
+"""Bake parameters as the add-on shows and stores them, and the `photonbake.bake()` arguments
+they turn into. No bpy here, so it is testable in plain Python.
 
-The engine is the source of truth for values: every default and every preset's value comes from
-`photonbake.preset_settings()`. This module adds what the UI needs (labels, descriptions, ranges,
-groups) and the two add-on conventions: a radius of 0 means "auto" (chosen from the scene) and
-`indirect` is an enum in Blender's upper-case style.
+The engine's table (`photonbake.parameters()`) is the one source: every key, kind, range, label,
+group, description and preset value comes from it, so a parameter added to the engine appears
+here, in the properties and in the panel without an edit. This module adds only the add-on's
+two storage conventions: a radius of 0 means auto (a FloatProperty cannot hold None), and a
+memory size is in GiB; and Blender's upper-case enum style.
 """
+import math
 from dataclasses import dataclass
-from typing import Any, Optional
+from typing import Any, Optional, Tuple
+
+import photonbake
 
 PRESETS = ("DRAFT", "PREVIEW", "PRODUCTION", "ULTRA", "CUSTOM")
 DEFAULT_PRESET = "PRODUCTION"
@@ -22,66 +26,55 @@ PRESET_ITEMS = (
     ("CUSTOM", "Custom", "Every parameter as set below"),
 )
 
-INDIRECT_ITEMS = (
-    ("PHOTON_DENSITY", "Photon Density", "Density estimate of the global photon map at the texel (fast, blurry)"),
-    ("FINAL_GATHER", "Final Gather", "Gather from the photon map one bounce away, interpolated by the irradiance cache"),
-)
+#: The largest value an IntProperty holds.
+INT_MAX = 2**31 - 1
 
 
 @dataclass(frozen=True)
 class Param:
     key: str
-    kind: str  # int, float, radius (float, 0 = auto), bool, enum
+    #: The engine's kind: count, number, metres_or_auto, bool, choice or bytes.
+    kind: str
     label: str
     description: str
     group: str
-    min: Optional[float] = None
-    max: Optional[float] = None
-    soft_max: Optional[float] = None
-    precision: int = 3
+    machine: bool
+    min: Optional[float]
+    #: The lower bound is excluded: (min, max].
+    min_open: bool
+    max: Optional[float]
+    soft_max: Optional[float]
+    precision: int
+    #: EnumProperty items of a choice: (KEY, label, description).
+    items: Tuple[tuple, ...]
+    #: The engine value in each preset (draft … ultra).
+    presets: dict
+
+
+def _precision(row) -> int:
+    """Decimals enough to show every preset value of a number with two significant digits."""
+    small = [abs(v) for v in row["presets"].values() if isinstance(v, (int, float)) and v]
+    digits = max([3] + [int(math.ceil(-math.log10(v))) + 1 for v in small])
+    return min(digits, 6)
+
+
+def _param(row) -> Param:
+    items = tuple((c["key"].upper(), c["label"], c["doc"]) for c in row.get("choices") or ())
+    return Param(key=row["key"], kind=row["kind"], label=row["label"], description=row["doc"], group=row["group"],
+                 machine=bool(row["machine"]), min=row["min"], min_open=bool(row["min_open"]), max=row["max"], soft_max=row["soft_max"],
+                 precision=_precision(row) if row["kind"] in ("number", "metres_or_auto") else 3, items=items,
+                 presets=dict(row["presets"]))
 
 
 #: Every engine parameter, in the order the panel shows them.
-PARAMS = (
-    Param("photons", "int", "Photons", "Photons stored in the global photon map", "Photons", 0, 2**31 - 1, 50_000_000),
-    Param("max_dist", "radius", "Max Distance",
-          "Largest radius of a global photon-map estimate (0: chosen from the photon density and the scene size)",
-          "Photons", 0.0, None, 10.0, 4),
-    Param("num_nearest", "int", "Photons per Estimate", "Photons per global photon-map density estimate", "Photons", 1, 100_000, 1000),
-    Param("caustic_photons", "int", "Caustic Photons",
-          "Photons stored in the caustic map (0: no caustics; none either without mirrors or glass)", "Caustics", 0, 2**31 - 1, 50_000_000),
-    Param("caustic_max_dist", "radius", "Caustic Max Distance",
-          "Largest radius of a caustic estimate (0: 1/50 of the scene's diagonal)", "Caustics", 0.0, None, 1.0, 4),
-    Param("caustic_num_nearest", "int", "Photons per Caustic Estimate", "Photons per caustic density estimate", "Caustics", 1, 100_000, 1000),
-    Param("indirect", "enum", "Indirect Light", "How indirect light at a texel is estimated", "Indirect"),
-    Param("gather_rays", "int", "Gather Rays", "Hemisphere rays per final-gather batch", "Indirect", 1, 100_000, 4000),
-    Param("gather_eps", "float", "Gather Tolerance",
-          "A gather stops when a batch changes its estimate by less than this (relative)", "Indirect", 0.0, None, 0.1, 4),
-    Param("max_gather_rays", "int", "Max Gather Rays", "Upper bound of rays per gather (at least Gather Rays)", "Indirect", 1, 10_000_000, 20_000),
-    Param("max_depth", "int", "Max Depth", "Bounces per photon path and per gather path through specular surfaces", "Indirect", 1, 256),
-    Param("irradiance_cache", "bool", "Irradiance Cache", "Interpolate gathers with the irradiance cache (off: gather at every texel)", "Irradiance Cache"),
-    Param("max_cache_error", "float", "Max Cache Error",
-          "Ward's a: a cache record serves a point when its weight exceeds 1/a (smaller: more records)", "Irradiance Cache", 0.001, 10.0, 1.0, 3),
-    Param("in_front_test", "bool", "In-Front Test", "Reject cache records that lie in front of the point", "Irradiance Cache"),
-    Param("cache_gradients", "bool", "Gradients", "First-order interpolation with irradiance gradients (off: zeroth order)", "Irradiance Cache"),
-    Param("supersampling", "int", "Supersampling", "Sample points per texel side", "Texels", 1, 8),
-    Param("direct_samples", "int", "Direct Samples", "Shadow rays per texel for each area, mesh, soft or distant light", "Texels", 1, 4096, 1024),
-    Param("sample_emitters", "bool", "Sample Emitters", "Sample emissive meshes as lights (off: their light comes through the gather)", "Texels"),
-    Param("leak_guard", "bool", "Leak Guard", "Move sample points out of geometry they are buried in", "Texels"),
-    Param("dilation", "int", "Dilation", "Texels of gutter filled around each chart", "Texels", 0, 64),
-    Param("exr_float", "bool", "32-bit EXR", "Write 32-bit float EXRs instead of half floats", "Output"),
-    Param("seed", "int", "Seed", "Seed of every random sequence of the bake", "Output", 0, 2**31 - 1),
-    Param("memory_limit", "memory", "Memory Limit",
-          "Refuse a bake whose estimated peak memory exceeds this many GiB, with a message, instead of "
-          "running out of memory (0: no limit). Applies to every preset", "Output", 0.0, None, 256.0, 1),
-)
+PARAMS = tuple(_param(row) for row in photonbake.parameters())
 
 #: Parameters that belong to the machine, not to the quality: they apply to every preset and a
 #: preset change leaves them alone.
-MACHINE_KEYS = ("memory_limit",)
+MACHINE_KEYS = tuple(p.key for p in PARAMS if p.machine)
 
 PARAM_KEYS = tuple(p.key for p in PARAMS)
-GROUPS = tuple(dict.fromkeys(p.group for p in PARAMS))
+GROUPS = tuple(dict.fromkeys(p.group for p in PARAMS if not p.machine))
 
 
 def by_key(key: str) -> Param:
@@ -92,79 +85,77 @@ def by_key(key: str) -> Param:
 
 
 def engine_to_property(key: str, value: Any) -> Any:
-    """An engine setting as the scene property stores it."""
-    p = by_key(key)
-    if p.kind == "memory":
+    """An engine value as the scene property stores it."""
+    kind = by_key(key).kind
+    if kind == "bytes":
         return float(value) / 2**30
-    if p.kind == "radius":
+    if kind == "metres_or_auto":
         return 0.0 if value is None else float(value)
-    if p.kind == "enum":
+    if kind == "choice":
         return str(value).upper()
-    if p.kind == "bool":
+    if kind == "bool":
         return bool(value)
-    if p.kind == "int":
+    if kind == "count":
         return int(value)
     return float(value)
 
 
 def property_to_engine(key: str, value: Any) -> Any:
-    """A scene property value as a `photonbake.bake()` override."""
-    p = by_key(key)
-    if p.kind == "memory":
-        return str(int(round(max(float(value), 0.0) * 2**30)))
-    if p.kind == "radius":
-        return "auto" if value <= 0.0 else float(value)
-    if p.kind == "enum":
+    """A scene property value as a typed `photonbake.bake()` override."""
+    kind = by_key(key).kind
+    if kind == "bytes":
+        return int(round(max(float(value), 0.0) * 2**30))
+    if kind == "metres_or_auto":
+        return None if value <= 0.0 else float(value)
+    if kind == "choice":
         return str(value).lower()
-    if p.kind == "bool":
+    if kind == "bool":
         return bool(value)
-    if p.kind == "int":
+    if kind == "count":
         return int(value)
     return float(value)
 
 
-def preset_values(preset: str, settings_of=None) -> dict:
-    """The property values of a preset (DRAFT … ULTRA), from the engine's preset table.
-    `settings_of(name)` defaults to `photonbake.preset_settings`."""
+def preset_values(preset: str) -> dict:
+    """The property values of a preset (DRAFT … ULTRA), from the engine's table."""
     if preset == "CUSTOM":
         raise ValueError("CUSTOM has no values of its own")
-    if settings_of is None:
-        import photonbake
-        settings_of = photonbake.preset_settings
-    engine = settings_of(preset.lower())
-    return {k: engine_to_property(k, engine[k]) for k in PARAM_KEYS if k not in MACHINE_KEYS}
+    name = preset.lower()
+    return {p.key: engine_to_property(p.key, p.presets[name]) for p in PARAMS if not p.machine}
 
 
-def _ordered(overrides: dict, base: dict) -> dict:
-    """Orders overrides so that no intermediate state breaks a cross-parameter rule: the engine
-    checks `max_gather_rays >= gather_rays` after every single override."""
-    if "gather_rays" in overrides and "max_gather_rays" in overrides:
-        max_first = overrides["max_gather_rays"] >= base["gather_rays"]
-        first, second = ("max_gather_rays", "gather_rays") if max_first else ("gather_rays", "max_gather_rays")
-        rest = {k: v for k, v in overrides.items() if k not in (first, second)}
-        return {first: overrides[first], second: overrides[second], **rest}
-    return dict(overrides)
+def _same(a: Any, b: Any) -> bool:
+    """Whether a stored property value is the engine's (FloatProperty keeps 32 bits)."""
+    if isinstance(a, float) or isinstance(b, float):
+        if a is None or b is None:
+            return a is b
+        return math.isclose(float(a), float(b), rel_tol=1e-6, abs_tol=1e-12)
+    return a == b
 
 
-def bake_arguments(preset: str, values: dict, settings_of=None) -> tuple:
+def bake_arguments(preset: str, values: dict) -> tuple:
     """`(preset name, overrides)` for `photonbake.bake()`. A named preset bakes as the engine
-    defines it (the stored values are only a display copy); CUSTOM bakes CUSTOM_BASE with every
-    parameter overridden by the stored values."""
+    defines it (the stored values are only a display copy); CUSTOM bakes CUSTOM_BASE with the
+    stored values that differ from it. The engine applies overrides together and checks them
+    once, so their order does not matter."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
     machine = {k: property_to_engine(k, values[k]) for k in MACHINE_KEYS if values.get(k)}
     if preset != "CUSTOM":
         return preset.lower(), machine
-    if settings_of is None:
-        import photonbake
-        settings_of = photonbake.preset_settings
-    overrides = {k: property_to_engine(k, values[k]) for k in PARAM_KEYS if k not in MACHINE_KEYS}
-    return CUSTOM_BASE, {**_ordered(overrides, settings_of(CUSTOM_BASE)), **machine}
+    overrides = {}
+    for p in PARAMS:
+        if p.machine:
+            continue
+        v = property_to_engine(p.key, values[p.key])
+        if not _same(v, p.presets[CUSTOM_BASE]):
+            overrides[p.key] = v
+    return CUSTOM_BASE, {**overrides, **machine}
 
 
 def parse_set(pairs) -> dict:
-    """`key=value` strings (the CLI's --set) as overrides; values stay strings, the engine parses
-    and range-checks them and names the key when one is wrong."""
+    """`key=value` strings (the CLI's --set) as overrides; values stay strings, which the engine
+    parses as the CLI does and range-checks, naming the key when one is wrong."""
     out = {}
     for pair in pairs:
         key, sep, value = pair.partition("=")
@@ -172,4 +163,3 @@ def parse_set(pairs) -> dict:
             raise ValueError(f"'{pair}' is not key=value")
         out[key.strip()] = value.strip()
     return out
-

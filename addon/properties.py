@@ -36,35 +36,38 @@ def _preset_update(self, context):
 
 
 def _param_annotations() -> dict:
+    """A property per engine parameter, built from the engine's table (see `params.py`)."""
     defaults = params.preset_values(params.DEFAULT_PRESET)
     out = {}
     for p in params.PARAMS:
-        d = defaults[p.key] if p.key in defaults else params.engine_to_property(p.key, 0)
+        d = defaults[p.key] if p.key in defaults else params.engine_to_property(p.key, p.presets[params.CUSTOM_BASE])
         common = dict(name=p.label, description=p.description, default=d)
-        if p.kind == "int":
-            kw = dict(min=int(p.min))
-            if p.max is not None:
-                kw["max"] = int(p.max)
+        if p.kind == "count":
+            kw = dict(min=int(p.min), max=int(min(p.max, params.INT_MAX)))
             if p.soft_max is not None:
                 kw["soft_max"] = int(p.soft_max)
             out[p.key] = IntProperty(**common, **kw)
-        elif p.kind == "memory":
-            out[p.key] = FloatProperty(**common, min=0.0, soft_max=float(p.soft_max), precision=p.precision, step=100)
-        elif p.kind in ("float", "radius"):
-            kw = dict(min=float(p.min), precision=p.precision, step=0.1 if p.kind == "float" else 1)
+        elif p.kind == "bytes":
+            common["description"] = p.description + " In GiB (0: no limit); applies to every preset"
+            out[p.key] = FloatProperty(**common, min=0.0, soft_max=256.0, precision=1, step=100)
+        elif p.kind in ("number", "metres_or_auto"):
+            # An open lower bound, (0, 10], becomes the smallest step the field shows.
+            low = float(p.min) + (10.0 ** -p.precision if p.min_open else 0.0)
+            kw = dict(min=low, precision=p.precision, step=0.1 if p.kind == "number" else 1)
             if p.max is not None:
                 kw["max"] = float(p.max)
             if p.soft_max is not None:
                 kw["soft_max"] = float(p.soft_max)
-            if p.kind == "radius":
+            if p.kind == "metres_or_auto":
                 kw.update(subtype="DISTANCE", unit="LENGTH")
+                common["description"] = p.description + " (0: auto)"
             out[p.key] = FloatProperty(**common, **kw)
         elif p.kind == "bool":
             out[p.key] = BoolProperty(**common)
-        elif p.kind == "enum":
-            out[p.key] = EnumProperty(items=params.INDIRECT_ITEMS, **common)
+        elif p.kind == "choice":
+            out[p.key] = EnumProperty(items=p.items, **common)
         else:
-            raise ValueError(p.kind)
+            raise ValueError(f"parameter '{p.key}': kind '{p.kind}' has no property type")
     return out
 
 

@@ -68,7 +68,7 @@ def test_custom_values_reach_the_engine(mod):
     s.direct_samples = 3
     s.seed = 7
     s.gather_rays = 5000
-    s.max_gather_rays = 6000  # both above production's 3200: order of the overrides matters
+    s.max_gather_rays = 6000  # both above production's 3200: valid together, not one by one
     s.leak_guard = False
     for o in bpy.data.objects:
         if o.type == "MESH":
@@ -82,19 +82,31 @@ def test_custom_values_reach_the_engine(mod):
     assert info.report["photons"]["global_stored"] <= 12345 * 1.1
 
 
-def test_override_order_keeps_every_step_valid(mod):
+def test_custom_passes_only_what_differs_typed(mod):
     base = photonbake.preset_settings("production")
     values = mod.params.preset_values("PRODUCTION")
-    values.update(gather_rays=100, max_gather_rays=150)  # both below production's gather_rays
+    assert mod.params.bake_arguments("CUSTOM", values) == ("production", {})
+    values.update(gather_rays=5000, max_gather_rays=8000, max_dist=0.0, caustic_max_dist=0.5, indirect="PHOTON_DENSITY")
     preset, overrides = mod.params.bake_arguments("CUSTOM", values)
-    keys = list(overrides)
-    assert keys.index("gather_rays") < keys.index("max_gather_rays")
-    values.update(gather_rays=5000, max_gather_rays=8000)
-    _, overrides = mod.params.bake_arguments("CUSTOM", values)
-    keys = list(overrides)
-    assert keys.index("max_gather_rays") < keys.index("gather_rays")
-    assert overrides["max_dist"] == "auto"  # 0 = auto
+    # Typed, not strings; 0 = auto is the engine's None and equals production's, so it is left out.
+    assert overrides == {"gather_rays": 5000, "max_gather_rays": 8000, "caustic_max_dist": 0.5,
+                         "indirect": "photon_density"}
     assert base["max_dist"] is None
+
+
+def test_properties_come_from_the_engine_table(mod):
+    rows = {r["key"]: r for r in photonbake.parameters()}
+    assert list(rows) == list(mod.params.PARAM_KEYS)
+    s = bpy.context.scene.photonbake
+    for key, row in rows.items():
+        prop = s.bl_rna.properties[key]
+        assert prop.name == row["label"], key
+        assert prop.description.startswith(row["doc"]), key
+        if row["kind"] == "count":
+            assert prop.hard_min == row["min"] and prop.hard_max == min(row["max"], 2**31 - 1), key
+        if row["kind"] == "choice":
+            assert [i.identifier for i in prop.enum_items] == [c["key"].upper() for c in row["choices"]], key
+    assert s.bl_rna.properties["max_cache_error"].hard_min > 0.0  # the engine's range is (0, 10]
 
 
 def test_parse_set(mod):
@@ -107,7 +119,7 @@ def test_parse_set(mod):
 
 
 def test_memory_limit_applies_to_every_preset_and_refuses_a_bake_that_would_not_fit(mod):
-    assert mod.params.bake_arguments("DRAFT", {"memory_limit": 2.0}) == ("draft", {"memory_limit": str(2 << 30)})
+    assert mod.params.bake_arguments("DRAFT", {"memory_limit": 2.0}) == ("draft", {"memory_limit": 2 << 30})
     h.small_scene()
     s = bpy.context.scene.photonbake
     s.memory_limit = 3.0

@@ -5,10 +5,12 @@
 mod plot;
 mod trade;
 
-use clap::{Parser, Subcommand};
+use clap::{CommandFactory, FromArgMatches, Parser, Subcommand};
 use indicatif::{MultiProgress, ProgressBar, ProgressStyle};
+use photonbake::pool::run_in_pool;
 use photonbake::progress::{Progress, ProgressSink};
 use photonbake::scene::gltf_import;
+use photonbake::settings::schema::Value;
 use photonbake::{BakeSettings, Error};
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
@@ -37,7 +39,7 @@ struct BakeArgs {
     /// Lightmap resolution (texels per side) for every object.
     #[arg(long)]
     resolution: Option<u32>,
-    /// Override a parameter: --set photons=2000000 (repeatable).
+    /// Override a parameter: --set photons=2000000 (repeatable; every key is listed below).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
     /// Worker threads (default: all cores).
@@ -66,6 +68,12 @@ struct BakeArgs {
 
 #[derive(Subcommand)]
 enum Command {
+    /// Print every bake parameter: its values, meaning and value in each preset.
+    Parameters {
+        /// markdown (the README's table) or json (what the Python binding's parameters() gives).
+        #[arg(long, default_value = "markdown", value_parser = ["markdown", "json"])]
+        format: String,
+    },
     /// Bake a .gltf or .glb file.
     Bake {
         /// The scene file.
@@ -140,7 +148,8 @@ impl ProgressSink for Bars {
     }
 }
 
-fn settings_from(args: &BakeArgs, quiet: bool) -> Result<BakeSettings, Error> {
+/// The settings of a bake and the keys the user set (for the report of unused ones).
+fn settings_from(args: &BakeArgs, quiet: bool) -> Result<(BakeSettings, Vec<String>), Error> {
     let mut s = match args.target_error {
         Some(e) => {
             if !(e > 0.0 && e.is_finite()) {
@@ -167,20 +176,23 @@ fn settings_from(args: &BakeArgs, quiet: bool) -> Result<BakeSettings, Error> {
         }
         None => BakeSettings::preset(&args.preset)?,
     };
-    for pair in &args.set {
-        s.set_pair(pair)?;
-    }
+    // --seed and --memory-limit are --set seed=… and --set memory_limit=…, applied last; all are
+    // checked together once they are in.
+    let mut keys = args.set.iter().map(|p| s.set_pair(p)).collect::<Result<Vec<_>, Error>>()?;
     if let Some(seed) = args.seed {
-        s.seed = seed;
+        s.set("seed", Value::Int(seed))?;
+        keys.push("seed".into());
     }
     if let Some(limit) = &args.memory_limit {
-        s.set("memory_limit", limit).map_err(|e| Error::Settings(format!("--memory-limit: {e}")))?;
+        s.set_text("memory_limit", limit).map_err(|e| Error::Settings(format!("--memory-limit: {e}")))?;
+        keys.push("memory_limit".into());
     }
-    Ok(s)
+    s.validate()?;
+    Ok((s, keys))
 }
 
 fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quiet: bool) -> Result<(), Error> {
-    let settings = settings_from(args, quiet)?;
+    let (settings, overridden) = settings_from(args, quiet)?;
     let (mut scene, import) = match scene_bytes {
         Some(b) => gltf_import::load_bytes(b, None, &scene_path.display().to_string())?,
         None => gltf_import::load(scene_path)?,
@@ -192,21 +204,17 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
     }
     if !quiet {
         let e = photonbake::memory::MemoryEstimate::of(&scene, &settings);
-        println!("estimated peak memory {}", photonbake::memory::format_bytes(e.total));
+        println!("estimated peak memory {}", photonbake::settings::bytes::format_bytes(e.total));
     }
     let bars = Bars { multi: MultiProgress::new(), current: Mutex::new(None) };
     let sink: Option<&dyn ProgressSink> = if quiet { None } else { Some(&bars) };
     let progress = Progress::new(sink);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(args.threads.unwrap_or(0))
-        .build()
-        .map_err(|e| Error::Settings(format!("--threads: {e}")))?;
     // Scene errors name the object; the file is named here.
-    let mut result = pool.install(|| photonbake::bake(&mut scene, &settings, &progress)).map_err(|e| match e {
+    let mut result = run_in_pool(args.threads, || photonbake::bake(&mut scene, &settings, &progress)).map_err(|e| match e {
         Error::Scene(m) => Error::file(scene_path, m),
         other => other,
     })?;
-    result.report.warnings.splice(0..0, import.warnings);
+    result.report.warnings.splice(0..0, import.warnings.into_iter().chain(settings.unused(&overridden)));
     let mut written = photonbake::output::write_outputs(&args.out, &mut result, settings.exr_float)?;
     if let Some(out) = &args.gltf {
         use photonbake::output::gltf_export::{export_bytes, export_file, GltfMode};
@@ -252,7 +260,7 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
             println!("  {}", p.display());
         }
         if let Some(peak) = r.memory.peak_rss_bytes {
-            println!("peak memory {} (estimated {})", photonbake::memory::format_bytes(peak), photonbake::memory::format_bytes(r.memory.estimate_bytes));
+            println!("peak memory {} (estimated {})", photonbake::settings::bytes::format_bytes(peak), photonbake::settings::bytes::format_bytes(r.memory.estimate_bytes));
         }
     }
     Ok(())
@@ -264,7 +272,9 @@ fn main() {
         let msg = info.payload().downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| info.payload().downcast_ref::<String>().cloned()).unwrap_or_default();
         eprintln!("photonbake: internal error: {msg} (at {})", info.location().map(|l| l.to_string()).unwrap_or_default());
     }));
-    let cli = Cli::parse();
+    let help = photonbake::settings::doc::help_text();
+    let command = Cli::command().mut_subcommand("bake", |c| c.after_long_help(help));
+    let cli = Cli::from_arg_matches(&command.get_matches()).unwrap_or_else(|e| e.exit());
     let outcome = std::panic::catch_unwind(|| match &cli.command {
         None => {
             let args = BakeArgs {
@@ -283,6 +293,13 @@ fn main() {
             run_bake(Some(BUNDLED_SCENE), Path::new("scenes/cornell_box.glb (bundled)"), &args, cli.quiet)
         }
         Some(Command::Bake { scene, args }) => run_bake(None, scene, args, cli.quiet),
+        Some(Command::Parameters { format }) => {
+            match format.as_str() {
+                "json" => println!("{}", serde_json::to_string_pretty(&photonbake::settings::doc::json_table()).unwrap_or_default()),
+                _ => print!("{}", photonbake::settings::doc::markdown_table()),
+            }
+            Ok(())
+        }
         Some(Command::Trade { scene, reference, out, resolution, quick, cycles_blend, cycles_samples, threads, only }) => {
             let a = trade::TradeArgs {
                 scene: scene.clone(),
@@ -295,8 +312,7 @@ fn main() {
                 quiet: cli.quiet,
                 only: only.clone(),
             };
-            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().map_err(|e| Error::Settings(e.to_string()));
-            pool.and_then(|p| p.install(|| trade::run(&a))).map(|rows| {
+            run_in_pool(*threads, || trade::run(&a)).map(|rows| {
                 if !cli.quiet {
                     println!("{} rows -> {}/trade.csv, trade.md, trade.png", rows.len(), a.out.display());
                 }
@@ -305,10 +321,11 @@ fn main() {
     });
     match outcome {
         Ok(Ok(())) => {}
+        // The panic hook has already printed it.
+        Ok(Err(Error::Internal(_))) | Err(_) => std::process::exit(2),
         Ok(Err(e)) => {
             eprintln!("error: {e}");
             std::process::exit(1);
         }
-        Err(_) => std::process::exit(2),
     }
 }

@@ -86,9 +86,7 @@ pub fn plan(quick: bool, outdoor: bool) -> Vec<(String, String, String)> {
 
 pub fn settings_of(spec: &str) -> Result<BakeSettings, Error> {
     let mut s = BakeSettings::preset("production")?;
-    for pair in spec.split(';').filter(|p| !p.is_empty()) {
-        s.set_pair(pair)?;
-    }
+    s.apply_pairs(spec.split(';').filter(|p| !p.is_empty()))?;
     Ok(s)
 }
 

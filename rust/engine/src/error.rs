@@ -23,6 +23,9 @@ pub enum Error {
     /// The progress callback asked to stop.
     #[error("bake cancelled")]
     Cancelled,
+    /// A bug: a panic caught at the API boundary (see [`crate::pool`]).
+    #[error("internal error: {0}")]
+    Internal(String),
 }
 
 pub type Result<T> = std::result::Result<T, Error>;

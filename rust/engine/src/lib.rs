@@ -20,6 +20,7 @@ pub mod lights;
 #[cfg(test)]
 mod chi2;
 pub mod photon;
+pub mod pool;
 pub mod progress;
 pub mod lightmap;
 pub mod settings;

@@ -16,9 +16,7 @@ fn reference(p: &str) -> std::path::PathBuf {
 
 fn settings(preset: &str, pairs: &[&str]) -> BakeSettings {
     let mut s = BakeSettings::preset(preset).unwrap();
-    for p in pairs {
-        s.set_pair(p).unwrap();
-    }
+    s.apply_pairs(pairs.iter().copied()).unwrap();
     s
 }
 

@@ -22,9 +22,7 @@ fn cornell(resolution: u32) -> Scene {
 
 fn settings(preset: &str, pairs: &[&str]) -> BakeSettings {
     let mut s = BakeSettings::preset(preset).unwrap();
-    for p in pairs {
-        s.set_pair(p).unwrap();
-    }
+    s.apply_pairs(pairs.iter().copied()).unwrap();
     s
 }
 

@@ -15,6 +15,7 @@ pub fn to_py(e: Error) -> PyErr {
         Error::Io { .. } => PyOSError::new_err(e.to_string()),
         Error::Memory(m) => PyMemoryError::new_err(m),
         Error::Cancelled => Cancelled::new_err("bake cancelled"),
+        Error::Internal(m) => internal(m),
     }
 }
 

@@ -10,6 +10,7 @@ use convert::{finite, float_rows, floats, floats_or, index_rows, uvs, vec3s};
 use errors::{internal, to_py, Cancelled};
 use glam::{Mat4, Vec3, Vec4};
 use numpy::{PyArray, PyArrayMethods};
+use photonbake::pool::run_in_pool;
 use photonbake::progress::{Progress, ProgressSink};
 use photonbake::scene::{AreaShape, Light, LightKind, Material, Mesh, Scene as EngineScene, Texture, World};
 use photonbake::BakeSettings;
@@ -299,32 +300,26 @@ fn image<'py>(py: Python<'py>, px: &[Vec3], res: u32) -> PyResult<Bound<'py, PyA
 #[pyo3(signature = (scene, preset="production", progress=None, threads=None, **overrides))]
 fn bake(py: Python<'_>, scene: &Scene, preset: &str, progress: Option<Py<PyAny>>, threads: Option<usize>, overrides: Option<&Bound<'_, PyDict>>) -> PyResult<BakeResult> {
     let mut settings = BakeSettings::preset(preset).map_err(to_py)?;
-    if let Some(o) = overrides {
-        for (k, v) in o.iter() {
-            let key: String = k.extract()?;
-            let value = if v.is_instance_of::<pyo3::types::PyBool>() { if v.is_truthy()? { "true".to_string() } else { "false".to_string() } } else { v.str()?.to_string() };
-            settings.set(&key, &value).map_err(to_py)?;
-        }
+    let mut keys = Vec::new();
+    for (k, v) in overrides.into_iter().flat_map(|o| o.iter()) {
+        let key: String = k.extract()?;
+        set_from_python(&mut settings, &key, &v)?;
+        keys.push(key);
     }
+    settings.validate().map_err(to_py)?;
     let mut engine_scene = scene.inner.clone();
     let sink = progress.map(|callback| PyProgress { callback, error: Mutex::new(None) });
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads.unwrap_or(0)).build().map_err(internal)?;
     let outcome = py.detach(|| {
         let progress = Progress::new(sink.as_ref().map(|s| s as &dyn ProgressSink));
-        std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| pool.install(|| photonbake::bake(&mut engine_scene, &settings, &progress))))
+        run_in_pool(threads, || photonbake::bake(&mut engine_scene, &settings, &progress))
     });
     if let Some(s) = &sink {
         if let Some(e) = s.error.lock().unwrap().take() {
             return Err(e);
         }
     }
-    let result = match outcome {
-        Ok(r) => r.map_err(to_py)?,
-        Err(panic) => {
-            let msg = panic.downcast_ref::<&str>().map(|s| s.to_string()).or_else(|| panic.downcast_ref::<String>().cloned()).unwrap_or_else(|| "unknown panic".into());
-            return Err(internal(msg));
-        }
-    };
+    let mut result = outcome.map_err(to_py)?;
+    result.report.warnings.extend(settings.unused(&keys));
     let lightmaps = PyDict::new(py);
     let caustic_maps = PyDict::new(py);
     let lightmap_uvs = PyDict::new(py);
@@ -436,6 +431,37 @@ fn presets() -> Vec<&'static str> {
     photonbake::settings::PRESETS.to_vec()
 }
 
+/// One keyword override, typed: a bool, an int, a float or None (auto) crosses as that value; a
+/// string is parsed as the CLI's `--set` parses it (for names, sizes such as "4G", and "auto").
+fn set_from_python(settings: &mut BakeSettings, key: &str, v: &Bound<'_, PyAny>) -> PyResult<()> {
+    use photonbake::settings::schema::Value;
+    let value = if v.is_none() {
+        Value::Auto
+    } else if v.is_instance_of::<pyo3::types::PyBool>() {
+        Value::Bool(v.is_truthy()?)
+    } else if let Ok(text) = v.extract::<String>() {
+        return settings.set_text(key, &text).map_err(to_py);
+    } else if v.is_instance_of::<pyo3::types::PyInt>() || v.hasattr("__index__")? {
+        match v.extract::<u64>() {
+            Ok(n) => Value::Int(n),
+            Err(_) => return Err(PyValueError::new_err(format!("{key}: expected a value >= 0, got {v}"))),
+        }
+    } else if let Ok(x) = v.extract::<f64>() {
+        Value::Number(x)
+    } else {
+        return Err(PyValueError::new_err(format!("{key}: expected a number, bool, string or None, got {}", v.get_type().name()?)));
+    };
+    settings.set(key, value).map_err(to_py)
+}
+
+/// Every parameter: key, kind, bounds, label, group, unit, doc, choices and its value in each
+/// preset (the table the add-on builds its properties from).
+#[pyfunction]
+fn parameters(py: Python<'_>) -> PyResult<Py<PyAny>> {
+    let json = serde_json::to_string(&photonbake::settings::doc::json_table()).map_err(internal)?;
+    Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())
+}
+
 /// Every parameter of a preset, as a dict.
 #[pyfunction]
 #[pyo3(signature = (preset="production"))]
@@ -452,6 +478,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(bake, m)?)?;
     m.add_function(wrap_pyfunction!(presets, m)?)?;
     m.add_function(wrap_pyfunction!(preset_settings, m)?)?;
+    m.add_function(wrap_pyfunction!(parameters, m)?)?;
     m.add_function(wrap_pyfunction!(write_exr, m)?)?;
     m.add_function(wrap_pyfunction!(read_exr, m)?)?;
     m.add_function(wrap_pyfunction!(safe_names, m)?)?;

@@ -77,7 +77,9 @@ def bake(
     **overrides: Any,
 ) -> BakeResult:
     """Bakes the scene with a preset (draft, preview, production, ultra) and overrides
-    (e.g. photons=2000000). The GIL is released while baking; `progress(phase, fraction)` may
+    (e.g. photons=2000000, max_dist=None for auto, indirect="final_gather"; typed values, or
+    strings parsed as the CLI's --set parses them), applied together and then checked once.
+    The GIL is released while baking; `progress(phase, fraction)` may
     return False to cancel (raises Cancelled). `memory_limit="4G"` (bytes, or a K/M/G/T size)
     refuses a bake whose estimated peak memory is larger with MemoryError, before it starts;
     `report["memory"]` holds the estimate and the measured peak. Invalid input raises
@@ -85,6 +87,10 @@ def bake(
 
 def presets() -> list[str]: ...
 def preset_settings(preset: str = "production") -> dict[str, Any]: ...
+def parameters() -> list[dict[str, Any]]:
+    """Every bake parameter: key, kind (count, number, metres_or_auto, bool, choice, bytes), valid
+    (the range in words), min, max, min_open, soft_max, label, group, machine, unit, doc, choices
+    and presets (its value per preset: int, float, None for auto, bool or str)."""
 def write_exr(path: str, image: npt.NDArray[np.float32], float32: bool = False) -> Optional[str]:
     """Writes an (H, W, 3) image as an RGB EXR (row 0 at the top), half floats unless float32 or
     out of half range; through a temporary file and a rename. Returns a warning or None."""
