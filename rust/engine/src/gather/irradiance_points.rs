@@ -3,7 +3,7 @@
 //! its own. A final-gather ray's hit then reads radiance ρ/π·E from one nearest-point lookup
 //! instead of a full k-nearest density estimate.
 
-use crate::photon::estimate::{irradiance_within, Boundary, Estimate, KindMask};
+use crate::photon::estimate::{irradiance_within, Boundary, Estimate};
 use crate::photon::map::{NearestHeap, PointTree, TreePoint};
 use crate::photon::trace::TracedPhoton;
 use crate::photon::PhotonMap;
@@ -55,11 +55,11 @@ pub struct IrradianceMap {
 }
 
 impl IrradianceMap {
-    /// Precomputes irradiance at every [`PRECOMPUTE_EVERY`]-th traced photon (fewer when `k` is
-    /// large, see [`PRECOMPUTE_BUDGET`]), with `k` photons per estimate within `max_dist`, each
-    /// over the part of its disc inside the surface's `boundary`.
-    pub fn build(global: &PhotonMap, traced: &[TracedPhoton], k: usize, max_dist: f32, boundary: &(dyn Boundary + Sync)) -> IrradianceMap {
-        let est = Estimate { k, max_dist, kinds: KindMask::ALL, cone_filter: false };
+    /// Precomputes irradiance at every [`PRECOMPUTE_EVERY`]-th traced photon (fewer when `est.k`
+    /// is large, see [`PRECOMPUTE_BUDGET`]) by the estimate `est`, each over the part of its disc
+    /// inside the surface's `boundary`. Lookups search as far as `est.max_dist`.
+    pub fn build(global: &PhotonMap, traced: &[TracedPhoton], est: &Estimate, boundary: &(dyn Boundary + Sync)) -> IrradianceMap {
+        let (k, max_dist) = (est.k, est.max_dist);
         let points_wanted = (traced.len() / PRECOMPUTE_EVERY).min((PRECOMPUTE_BUDGET / k.max(1)).max(5000)).max(1);
         let stride = traced.len().div_ceil(points_wanted).max(PRECOMPUTE_EVERY);
         let points: Vec<IrradiancePoint> = traced
@@ -67,7 +67,7 @@ impl IrradianceMap {
             .step_by(stride)
             .map_init(NearestHeap::new, |heap, ph| {
                 let n = ph.normal();
-                let e = irradiance_within(global, ph.pos, n, &est, heap, boundary).0;
+                let e = irradiance_within(global, ph.pos, n, est, heap, boundary).0;
                 let q = |x: f32| (x.clamp(-1.0, 1.0) * 32767.0).round() as i16;
                 IrradiancePoint { pos: ph.pos.to_array(), normal: [q(n.x), q(n.y), q(n.z)], axis: 3, e: e.to_array() }
             })

@@ -1,0 +1,103 @@
+//! What `report.json` holds: timings, photon and cache statistics, objects, warnings, the
+//! effective settings and the memory estimate beside the measured peak.
+
+use crate::settings::BakeSettings;
+use serde::Serialize;
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PhotonReport {
+    pub emitted: u64,
+    pub global_stored: u64,
+    pub caustic_emitted: u64,
+    pub caustic_stored: u64,
+    pub bytes_per_photon: usize,
+    pub max_dist: f32,
+    pub caustic_max_dist: f32,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct CacheReport {
+    pub records: usize,
+    pub gathers: usize,
+    pub gather_rays: u64,
+}
+
+#[derive(Clone, Debug, Serialize)]
+pub struct ObjectReport {
+    pub texels: usize,
+    pub resolution: u32,
+    /// Output file name (set by the writer).
+    pub file: Option<String>,
+    pub caustics_file: Option<String>,
+}
+
+/// What `report.json` holds.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct Report {
+    pub seconds_total: f64,
+    /// Phase name → seconds, in the order the phases ran.
+    pub phases: indexmap_like::OrderedMap<f64>,
+    pub photons: PhotonReport,
+    pub irradiance_cache: CacheReport,
+    pub objects: indexmap_like::OrderedMap<ObjectReport>,
+    pub warnings: Vec<String>,
+    pub settings: Option<BakeSettings>,
+    pub triangles: usize,
+    pub threads: usize,
+    pub texels: usize,
+    pub sample_points: usize,
+    pub leak_guard_moved: usize,
+    pub memory: MemoryReport,
+}
+
+/// The memory estimate made before the bake, and what the process actually held.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct MemoryReport {
+    pub estimate_bytes: u64,
+    pub estimate: crate::memory::MemoryEstimate,
+    /// `memory_limit` (0: none).
+    pub limit_bytes: u64,
+    /// Peak resident set of the whole process at the end of the bake (Linux only).
+    pub peak_rss_bytes: Option<u64>,
+}
+
+/// A small insertion-ordered string map that serialises as a JSON object.
+pub mod indexmap_like {
+    use serde::ser::{Serialize, SerializeMap, Serializer};
+
+    #[derive(Clone, Debug)]
+    pub struct OrderedMap<V>(pub Vec<(String, V)>);
+
+    impl<V> Default for OrderedMap<V> {
+        fn default() -> Self {
+            Self(Vec::new())
+        }
+    }
+
+    impl<V> OrderedMap<V> {
+        pub fn insert(&mut self, k: impl Into<String>, v: V) {
+            let k = k.into();
+            if let Some(e) = self.0.iter_mut().find(|e| e.0 == k) {
+                e.1 = v;
+            } else {
+                self.0.push((k, v));
+            }
+        }
+        pub fn get(&self, k: &str) -> Option<&V> {
+            self.0.iter().find(|e| e.0 == k).map(|e| &e.1)
+        }
+        pub fn get_mut(&mut self, k: &str) -> Option<&mut V> {
+            self.0.iter_mut().find(|e| e.0 == k).map(|e| &mut e.1)
+        }
+    }
+
+    impl<V: Serialize> Serialize for OrderedMap<V> {
+        fn serialize<S: Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+            let mut m = s.serialize_map(Some(self.0.len()))?;
+            for (k, v) in &self.0 {
+                m.serialize_entry(k, v)?;
+            }
+            m.end()
+        }
+    }
+}
