@@ -8,6 +8,7 @@
 pub mod accel;
 pub mod geometry;
 pub mod sampling;
+pub mod srgb;
 #[doc(hidden)]
 pub mod testing;
 pub mod error;

@@ -2,7 +2,8 @@
 //! file holds one test so that the process' peak resident set is this bake's.
 
 use glam::{Vec2, Vec3};
-use photonbake::memory::{format_bytes, peak_rss_bytes, MemoryEstimate};
+use photonbake::memory::{peak_rss_bytes, MemoryEstimate};
+use photonbake::settings::bytes::format_bytes;
 use photonbake::progress::Progress;
 use photonbake::scene::{Light, LightKind, Material, Mesh, Scene};
 use photonbake::{bake, BakeSettings};

@@ -382,13 +382,13 @@ fn gltf_add_lightmaps(
     use photonbake::output::gltf_export::{attach, GltfMode, NodeLightmap};
     let mode = GltfMode::parse(mode).ok_or_else(|| PyValueError::new_err(format!("mode must be 'lightmap' or 'unlit', got '{mode}'")))?;
     let bytes = std::fs::read(&input).map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("{}: {e}", input.display())))?;
-    // Node names → indices, from the file's JSON.
-    let (doc, _) = photonbake::output::gltf_export::parse_json(&bytes, &input.display().to_string()).map_err(to_py)?;
+    let src = input.display().to_string();
+    let file = py.detach(|| photonbake::scene::gltf_file::open(&bytes, input.parent(), &src)).map_err(to_py)?;
     let mut items = Vec::new();
     for (k, v) in lightmaps.iter() {
         let name: String = k.extract()?;
         let owner = format!("lightmap '{name}'");
-        let node = doc["nodes"].as_array().and_then(|nodes| nodes.iter().position(|n| n.get("name").and_then(|x| x.as_str()) == Some(name.as_str()) && n.get("mesh").is_some()));
+        let node = file.document.nodes().find(|n| n.name() == Some(name.as_str()) && n.mesh().is_some()).map(|n| n.index());
         let Some(node) = node else {
             return Err(PyValueError::new_err(format!("{}: no node named '{name}' with a mesh", input.display())));
         };
@@ -411,9 +411,7 @@ fn gltf_add_lightmaps(
             reindex: None,
         });
     }
-    let src = input.display().to_string();
-    let base = input.parent().map(|p| p.to_path_buf());
-    let (glb, report) = py.detach(|| attach(&bytes, base.as_deref(), &src, &items, mode)).map_err(to_py)?;
+    let (glb, report) = py.detach(|| attach(&file, &items, mode)).map_err(to_py)?;
     photonbake::output::write_atomic(&output, |tmp| std::fs::write(tmp, &glb).map_err(|e| photonbake::Error::io(tmp, e))).map_err(to_py)?;
     let json = serde_json::to_string(&report).map_err(internal)?;
     Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())

@@ -12,12 +12,6 @@ const TILE: usize = 256;
 const LABEL: usize = 14;
 const PAD: usize = 6;
 
-fn srgb(x: f32) -> u8 {
-    let x = x.clamp(0.0, 1.0);
-    let v = if x <= 0.003_130_8 { 12.92 * x } else { 1.055 * x.powf(1.0 / 2.4) - 0.055 };
-    (v * 255.0 + 0.5) as u8
-}
-
 fn draw_text(img: &mut image::RgbImage, x0: usize, y0: usize, text: &str, max_w: usize) {
     let mut x = x0;
     for ch in text.chars() {
@@ -68,7 +62,7 @@ pub fn write_contact_sheet(path: &Path, maps: &[ObjectMaps], names: &[String]) -
                 // Reinhard on each channel after the exposure.
                 let t = v * exposure;
                 let t = t / (Vec3::ONE + t * 0.25);
-                img.put_pixel((ox + tx) as u32, (oy + ty) as u32, image::Rgb([srgb(t.x), srgb(t.y), srgb(t.z)]));
+                img.put_pixel((ox + tx) as u32, (oy + ty) as u32, image::Rgb([t.x, t.y, t.z].map(crate::srgb::encode_rounded)));
             }
         }
         draw_text(&mut img, ox, oy + TILE + 3, &names[k], TILE);

@@ -57,6 +57,11 @@ pub fn check(acc: &gltf::Accessor, buffers: &[gltf::buffer::Data], expected: Exp
     if expected.normalized_ints && acc.data_type() != DataType::F32 && !acc.normalized() {
         return Err(format!("{what} accessor has unnormalized integer components"));
     }
+    check_bounds(acc, buffers, what)
+}
+
+/// Checks that every byte `acc` (of any type) reads lies inside `buffers`.
+pub fn check_bounds(acc: &gltf::Accessor, buffers: &[gltf::buffer::Data], what: &str) -> Result<(), String> {
     let count = acc.count();
     if count == 0 {
         return Err(format!("{what} accessor is empty"));

@@ -4,7 +4,7 @@
 //! metallic-roughness model with the transmission, IOR, specular and emissive-strength
 //! extensions.
 
-use super::gltf_accessor;
+use super::{gltf_accessor, gltf_file};
 use super::units::{punctual_watts, spot_from_cones, sun_irradiance};
 use super::{Light, LightKind, Material, Mesh, MeshSource, PrimitiveRange, Scene, Texture, DEFAULT_RESOLUTION};
 use crate::error::{Error, Result};
@@ -27,62 +27,29 @@ pub fn load(path: &Path) -> Result<(Scene, ImportReport)> {
 
 /// Parses glTF/GLB bytes; `base` resolves external buffers and images of a `.gltf`.
 pub fn load_bytes(bytes: &[u8], base: Option<&Path>, source: &str) -> Result<(Scene, ImportReport)> {
-    // The gltf crate validates the document; a panic inside it on hostile input is turned into
-    // an error, never a crash.
-    let parsed = std::panic::catch_unwind(|| -> std::result::Result<_, String> {
-        let unchecked = gltf::Gltf::from_slice_without_validation(bytes).map_err(|e| format!("not a valid glTF file: {e}"))?;
-        check_attribute_indices(unchecked.document.as_json())?;
-        let document = gltf::Document::from_json(unchecked.document.into_json()).map_err(|e| format!("not a valid glTF file: {e}"))?;
-        let buffers = gltf::import_buffers(&document, base, unchecked.blob).map_err(|e| format!("cannot load buffers: {e}"))?;
-        let images = gltf::import_images(&document, base, &buffers);
-        Ok((document, buffers, images))
-    });
-    let (doc, buffers, images) = match parsed {
-        Ok(Ok(x)) => x,
-        Ok(Err(m)) => return Err(Error::file(source, m)),
-        Err(_) => return Err(Error::file(source, "malformed glTF (the parser failed)")),
-    };
-    let converted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| convert(&doc, &buffers, images, source)));
+    let file = gltf_file::open(bytes, base, source)?;
+    // The crate's readers trust the document: a panic on data the checks missed is an error.
+    let converted = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| convert(&file.document, &file.buffers, file.decoded_images(), source)));
     match converted {
         Ok(r) => r,
         Err(_) => Err(Error::file(source, "malformed glTF (accessor data out of range)")),
     }
 }
 
-/// The gltf crate's validator indexes the POSITION accessor before checking that it exists;
-/// every attribute and index accessor reference is checked here first.
-fn check_attribute_indices(root: &gltf::json::Root) -> std::result::Result<(), String> {
-    let n = root.accessors.len();
-    for (m, mesh) in root.meshes.iter().enumerate() {
-        for (p, prim) in mesh.primitives.iter().enumerate() {
-            let refs = prim.attributes.values().chain(prim.indices.as_ref());
-            if let Some(bad) = refs.map(|i| i.value()).find(|&i| i >= n) {
-                return Err(format!("mesh {m} primitive {p} refers to accessor {bad}, but the file has {n}"));
-            }
-        }
-    }
-    Ok(())
-}
-
+/// A mesh object being imported: its world positions stay in double precision until the scene
+/// is re-centred.
 struct Pending {
     mesh: Mesh,
     world: Vec<DVec3>,
 }
 
-fn srgb_to_linear(c: f32) -> f32 {
-    if c <= 0.04045 {
-        c / 12.92
-    } else {
-        ((c + 0.055) / 1.055).powf(2.4)
-    }
-}
-
-fn decode_image(name: &str, img: &gltf::image::Data) -> Option<Texture> {
+/// A decoded glTF image as a linear-RGB texture (8-bit sRGB codes; `None` for other formats).
+pub(crate) fn decode_texture(name: &str, img: &gltf::image::Data) -> Option<Texture> {
     use gltf::image::Format;
     let (w, h) = (img.width, img.height);
     let n = (w as usize) * (h as usize);
     let px = &img.pixels;
-    let lut: Vec<f32> = (0..256).map(|i| srgb_to_linear(i as f32 / 255.0)).collect();
+    let lut = crate::srgb::decode_table();
     let texels: Vec<Vec3> = match img.format {
         Format::R8G8B8 if px.len() >= 3 * n => px.chunks_exact(3).take(n).map(|c| Vec3::new(lut[c[0] as usize], lut[c[1] as usize], lut[c[2] as usize])).collect(),
         Format::R8G8B8A8 if px.len() >= 4 * n => px.chunks_exact(4).take(n).map(|c| Vec3::new(lut[c[0] as usize], lut[c[1] as usize], lut[c[2] as usize])).collect(),
@@ -101,8 +68,49 @@ fn convert(
 ) -> Result<(Scene, ImportReport)> {
     let mut report = ImportReport::default();
     let mut scene = Scene::new(source);
+    import_materials(doc, images, &mut scene, &mut report, source);
+    let gscene = doc.default_scene().or_else(|| doc.scenes().next());
+    let Some(gscene) = gscene else {
+        return Err(Error::file(source, "the file has no scene"));
+    };
+    // glTF's default material is white; a primitive without a material gets a white diffuse.
+    let mut default_material: Option<u32> = None;
+    let mut pending: Vec<Pending> = Vec::new();
+    let mut stack: Vec<(gltf::Node, DMat4)> = gscene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
+    stack.reverse();
+    let mut visited = 0usize;
+    while let Some((node, parent)) = stack.pop() {
+        visited += 1;
+        if visited > 1_000_000 {
+            return Err(Error::file(source, "node hierarchy is cyclic or too large"));
+        }
+        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(|x| x as f64)));
+        let world = parent * local;
+        if let Some(light) = node.light() {
+            scene.lights.push(import_light(&node, &light, world));
+        }
+        if let Some(gmesh) = node.mesh() {
+            let mut default = || {
+                *default_material.get_or_insert_with(|| {
+                    scene.materials.push(Material { name: "glTF default".into(), base_color: Vec3::ONE, ..Default::default() });
+                    (scene.materials.len() - 1) as u32
+                })
+            };
+            if let Some(p) = import_mesh(&node, &gmesh, world, buffers, &mut default, &mut report, source)? {
+                pending.push(p);
+            }
+        }
+        for child in node.children().collect::<Vec<_>>().into_iter().rev() {
+            stack.push((child, world));
+        }
+    }
+    place(&mut scene, pending);
+    Ok((scene, report))
+}
 
-    // Materials, with the textures they use decoded to linear RGB.
+/// Materials (PBR metallic-roughness with the transmission, IOR, specular and emissive-strength
+/// extensions), with the base colour textures they use decoded to linear RGB once per image.
+fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::image::Data>, gltf::Error>, scene: &mut Scene, report: &mut ImportReport, source: &str) {
     let images = match images {
         Ok(i) => i,
         Err(e) => {
@@ -123,7 +131,7 @@ fn convert(
             let img = info.texture().source().index();
             match (texture_of_image.get(img).copied().flatten(), images.get(img)) {
                 (Some(t), _) => base_color_texture = Some(t),
-                (None, Some(data)) => match decode_image(&name, data) {
+                (None, Some(data)) => match decode_texture(&name, data) {
                     Some(t) => {
                         scene.textures.push(t);
                         texture_of_image[img] = Some(scene.textures.len() - 1);
@@ -151,185 +159,158 @@ fn convert(
             emission: Vec3::new(e[0], e[1], e[2]) * strength,
         });
     }
-    // glTF's default material is white; a primitive without a material gets a white diffuse.
-    let mut default_material: Option<u32> = None;
+}
 
-    let gscene = doc.default_scene().or_else(|| doc.scenes().next());
-    let Some(gscene) = gscene else {
-        return Err(Error::file(source, "the file has no scene"));
+/// A `KHR_lights_punctual` light in Blender units, at the node's world transform.
+fn import_light(node: &gltf::Node, light: &gltf::khr_lights_punctual::Light, world: DMat4) -> Light {
+    let name = node.name().or_else(|| light.name()).map(str::to_string).unwrap_or_else(|| format!("light_{}", node.index()));
+    let position = world.transform_point3(DVec3::ZERO).as_vec3();
+    let direction = world.transform_vector3(DVec3::NEG_Z).normalize_or_zero().as_vec3();
+    let c = light.color();
+    let (kind, power) = match light.kind() {
+        gltf::khr_lights_punctual::Kind::Point => (LightKind::Point { position, radius: 0.0 }, punctual_watts(light.intensity())),
+        gltf::khr_lights_punctual::Kind::Spot { inner_cone_angle, outer_cone_angle } => {
+            let (spot_size, spot_blend) = spot_from_cones(inner_cone_angle, outer_cone_angle);
+            (LightKind::Spot { position, direction, spot_size, spot_blend, radius: 0.0 }, punctual_watts(light.intensity()))
+        }
+        gltf::khr_lights_punctual::Kind::Directional => (LightKind::Sun { direction, angle: 0.0 }, sun_irradiance(light.intensity())),
     };
-    let mut pending: Vec<Pending> = Vec::new();
-    let mut stack: Vec<(gltf::Node, DMat4)> = gscene.nodes().map(|n| (n, DMat4::IDENTITY)).collect();
-    stack.reverse();
-    let mut visited = 0usize;
-    while let Some((node, parent)) = stack.pop() {
-        visited += 1;
-        if visited > 1_000_000 {
-            return Err(Error::file(source, "node hierarchy is cyclic or too large"));
-        }
-        let local = DMat4::from_cols_array_2d(&node.transform().matrix().map(|c| c.map(|x| x as f64)));
-        let world = parent * local;
-        let node_name = node.name().map(str::to_string);
-        if let Some(light) = node.light() {
-            let name = node_name.clone().or_else(|| light.name().map(str::to_string)).unwrap_or_else(|| format!("light_{}", node.index()));
-            let position = world.transform_point3(DVec3::ZERO);
-            let direction = world.transform_vector3(DVec3::NEG_Z).normalize_or_zero();
-            let c = light.color();
-            let color = Vec3::new(c[0], c[1], c[2]);
-            let (kind, power) = match light.kind() {
-                gltf::khr_lights_punctual::Kind::Point => {
-                    (LightKind::Point { position: position.as_vec3(), radius: 0.0 }, punctual_watts(light.intensity()))
-                }
-                gltf::khr_lights_punctual::Kind::Spot { inner_cone_angle, outer_cone_angle } => {
-                    let (spot_size, spot_blend) = spot_from_cones(inner_cone_angle, outer_cone_angle);
-                    (
-                        LightKind::Spot { position: position.as_vec3(), direction: direction.as_vec3(), spot_size, spot_blend, radius: 0.0 },
-                        punctual_watts(light.intensity()),
-                    )
-                }
-                gltf::khr_lights_punctual::Kind::Directional => {
-                    (LightKind::Sun { direction: direction.as_vec3(), angle: 0.0 }, sun_irradiance(light.intensity()))
-                }
-            };
-            scene.lights.push(Light { name, kind, color, power });
-        }
-        if let Some(gmesh) = node.mesh() {
-            let name = node_name.clone().or_else(|| gmesh.name().map(str::to_string)).unwrap_or_else(|| format!("node_{}", node.index()));
-            let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
-            let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
-            let mut p = Pending { mesh: Mesh { name: name.clone(), resolution: DEFAULT_RESOLUTION, bake: true, ..Default::default() }, world: Vec::new() };
-            let mut ranges: Vec<PrimitiveRange> = Vec::new();
-            let mut normals: Vec<Vec3> = Vec::new();
-            let mut uvs: Vec<Vec2> = Vec::new();
-            let mut lm: Vec<Vec2> = Vec::new();
-            let (mut all_normals, mut all_uvs, mut all_lm) = (true, true, true);
-            for prim in gmesh.primitives() {
-                if prim.mode() != gltf::mesh::Mode::Triangles {
-                    report.warnings.push(format!("mesh '{name}': a primitive in mode {:?} is skipped (only triangles are baked)", prim.mode()));
-                    continue;
-                }
-                // The reader trusts the document; check every accessor it will walk first.
-                use gltf::mesh::Semantic;
-                let checks = [
-                    (prim.get(&Semantic::Positions), gltf_accessor::POSITION),
-                    (prim.get(&Semantic::Normals), gltf_accessor::NORMAL),
-                    (prim.get(&Semantic::TexCoords(0)), gltf_accessor::TEXCOORD),
-                    (prim.get(&Semantic::TexCoords(1)), gltf_accessor::TEXCOORD),
-                    (prim.indices(), gltf_accessor::INDICES),
-                ];
-                for (acc, expected) in checks {
-                    if let Some(acc) = acc {
-                        gltf_accessor::check(&acc, buffers, expected).map_err(|m| Error::file(source, format!("mesh '{name}': {m}")))?;
-                    }
-                }
-                let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
-                let Some(pos) = reader.read_positions() else {
-                    report.warnings.push(format!("mesh '{name}': a primitive without POSITION is skipped"));
-                    continue;
-                };
-                let base = p.world.len() as u32;
-                let first_triangle = p.mesh.indices.len() as u32;
-                let local_pos: Vec<[f32; 3]> = pos.collect();
-                let n = local_pos.len();
-                p.world.extend(local_pos.iter().map(|q| world.transform_point3(DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64))));
-                match reader.read_normals() {
-                    Some(it) => {
-                        let v: Vec<Vec3> = it
-                            .map(|q| (normal_matrix * DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).normalize_or_zero().as_vec3())
-                            .collect();
-                        if v.len() != n {
-                            return Err(Error::file(source, format!("mesh '{name}': NORMAL count {} differs from POSITION count {n}", v.len())));
-                        }
-                        normals.extend(v);
-                    }
-                    None => {
-                        all_normals = false;
-                        normals.extend(std::iter::repeat(Vec3::ZERO).take(n));
-                    }
-                }
-                for (set, out, all) in [(0u32, &mut uvs, &mut all_uvs), (1, &mut lm, &mut all_lm)] {
-                    match reader.read_tex_coords(set) {
-                        Some(it) => {
-                            let v: Vec<Vec2> = it.into_f32().map(Vec2::from).collect();
-                            if v.len() != n {
-                                return Err(Error::file(source, format!("mesh '{name}': TEXCOORD_{set} count {} differs from POSITION count {n}", v.len())));
-                            }
-                            out.extend(v);
-                        }
-                        None => {
-                            *all = false;
-                            out.extend(std::iter::repeat(Vec2::ZERO).take(n));
-                        }
-                    }
-                }
-                let idx: Vec<u32> = match reader.read_indices() {
-                    Some(i) => i.into_u32().collect(),
-                    None => (0..n as u32).collect(),
-                };
-                if idx.len() % 3 != 0 {
-                    report.warnings.push(format!("mesh '{name}': index count {} is not a multiple of 3; the rest is dropped", idx.len()));
-                }
-                let mat = match prim.material().index() {
-                    Some(i) => i as u32,
-                    None => *default_material.get_or_insert_with(|| {
-                        scene.materials.push(Material { name: "glTF default".into(), base_color: Vec3::ONE, ..Default::default() });
-                        (scene.materials.len() - 1) as u32
-                    }),
-                };
-                for t in idx.chunks_exact(3) {
-                    if t.iter().any(|&i| i as usize >= n) {
-                        return Err(Error::file(source, format!("mesh '{name}': index {:?} out of range for {n} vertices", t)));
-                    }
-                    let tri = if mirrored { [base + t[0], base + t[2], base + t[1]] } else { [base + t[0], base + t[1], base + t[2]] };
-                    p.mesh.indices.push(tri);
-                    p.mesh.material_indices.push(mat);
-                }
-                ranges.push(PrimitiveRange {
-                    primitive: prim.index(),
-                    first_vertex: base,
-                    vertex_count: n as u32,
-                    first_triangle,
-                    triangle_count: p.mesh.indices.len() as u32 - first_triangle,
-                });
+    Light { name, kind, color: Vec3::new(c[0], c[1], c[2]), power }
+}
+
+/// One vertex attribute gathered over a mesh's primitives: present only if every primitive has it.
+struct Gathered<T> {
+    values: Vec<T>,
+    everywhere: bool,
+}
+
+impl<T: Copy> Gathered<T> {
+    fn new() -> Self {
+        Gathered { values: Vec::new(), everywhere: true }
+    }
+    /// Appends a primitive's values, or `n` fillers when it has none.
+    fn push(&mut self, v: Option<Vec<T>>, n: usize, filler: T, what: &str, mesh: &str, source: &str) -> Result<()> {
+        match v {
+            Some(v) if v.len() != n => Err(Error::file(source, format!("mesh '{mesh}': {what} count {} differs from POSITION count {n}", v.len()))),
+            Some(v) => {
+                self.values.extend(v);
+                Ok(())
             }
-            if p.mesh.indices.is_empty() {
-                continue;
+            None => {
+                self.everywhere = false;
+                self.values.extend(std::iter::repeat(filler).take(n));
+                Ok(())
             }
-            p.mesh.source = Some(MeshSource {
-                node: node.index(),
-                mesh: gmesh.index(),
-                primitives: ranges,
-                mirrored,
-                vertex_origin: (0..p.world.len() as u32).collect(),
-                triangle_origin: (0..p.mesh.indices.len() as u32).collect(),
-            });
-            if all_normals {
-                p.mesh.normals = Some(normals);
-            } else if normals.iter().any(|n| *n != Vec3::ZERO) {
-                report.warnings.push(format!("mesh '{name}': some primitives lack normals; flat shading is used for all"));
-            }
-            if all_uvs {
-                p.mesh.uvs = Some(uvs);
-            }
-            if all_lm {
-                p.mesh.lightmap_uvs = Some(lm);
-            }
-            pending.push(p);
-        }
-        for child in node.children().collect::<Vec<_>>().into_iter().rev() {
-            stack.push((child, world));
         }
     }
+    fn complete(self) -> Option<Vec<T>> {
+        self.everywhere.then_some(self.values)
+    }
+}
 
-    // Re-centre in double precision before rounding to f32.
+/// A node's mesh as one object: its triangle primitives merged, every accessor checked before
+/// it is read, positions in world space (double precision), normals by the inverse transpose.
+/// `None` when it has no triangles.
+fn import_mesh(
+    node: &gltf::Node,
+    gmesh: &gltf::Mesh,
+    world: DMat4,
+    buffers: &[gltf::buffer::Data],
+    default_material: &mut dyn FnMut() -> u32,
+    report: &mut ImportReport,
+    source: &str,
+) -> Result<Option<Pending>> {
+    use gltf::mesh::Semantic;
+    let name = node.name().or_else(|| gmesh.name()).map(str::to_string).unwrap_or_else(|| format!("node_{}", node.index()));
+    let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
+    let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
+    let mut p = Pending { mesh: Mesh { name: name.clone(), resolution: DEFAULT_RESOLUTION, bake: true, ..Default::default() }, world: Vec::new() };
+    let mut ranges: Vec<PrimitiveRange> = Vec::new();
+    let (mut normals, mut uvs, mut lm) = (Gathered::new(), Gathered::new(), Gathered::new());
+    for prim in gmesh.primitives() {
+        if prim.mode() != gltf::mesh::Mode::Triangles {
+            report.warnings.push(format!("mesh '{name}': a primitive in mode {:?} is skipped (only triangles are baked)", prim.mode()));
+            continue;
+        }
+        // The reader trusts the document; check every accessor it will walk first.
+        let checks = [
+            (prim.get(&Semantic::Positions), gltf_accessor::POSITION),
+            (prim.get(&Semantic::Normals), gltf_accessor::NORMAL),
+            (prim.get(&Semantic::TexCoords(0)), gltf_accessor::TEXCOORD),
+            (prim.get(&Semantic::TexCoords(1)), gltf_accessor::TEXCOORD),
+            (prim.indices(), gltf_accessor::INDICES),
+        ];
+        for (acc, expected) in checks {
+            if let Some(acc) = acc {
+                gltf_accessor::check(&acc, buffers, expected).map_err(|m| Error::file(source, format!("mesh '{name}': {m}")))?;
+            }
+        }
+        let reader = prim.reader(|b| buffers.get(b.index()).map(|d| &d.0[..]));
+        let Some(pos) = reader.read_positions() else {
+            report.warnings.push(format!("mesh '{name}': a primitive without POSITION is skipped"));
+            continue;
+        };
+        let base = p.world.len() as u32;
+        let first_triangle = p.mesh.indices.len() as u32;
+        let local_pos: Vec<[f32; 3]> = pos.collect();
+        let n = local_pos.len();
+        p.world.extend(local_pos.iter().map(|q| world.transform_point3(DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64))));
+        let prim_normals =
+            reader.read_normals().map(|it| it.map(|q| (normal_matrix * DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).normalize_or_zero().as_vec3()).collect());
+        normals.push(prim_normals, n, Vec3::ZERO, "NORMAL", &name, source)?;
+        uvs.push(reader.read_tex_coords(0).map(|it| it.into_f32().map(Vec2::from).collect()), n, Vec2::ZERO, "TEXCOORD_0", &name, source)?;
+        lm.push(reader.read_tex_coords(1).map(|it| it.into_f32().map(Vec2::from).collect()), n, Vec2::ZERO, "TEXCOORD_1", &name, source)?;
+        let idx: Vec<u32> = match reader.read_indices() {
+            Some(i) => i.into_u32().collect(),
+            None => (0..n as u32).collect(),
+        };
+        if idx.len() % 3 != 0 {
+            report.warnings.push(format!("mesh '{name}': index count {} is not a multiple of 3; the rest is dropped", idx.len()));
+        }
+        let mat = match prim.material().index() {
+            Some(i) => i as u32,
+            None => default_material(),
+        };
+        for t in idx.chunks_exact(3) {
+            if t.iter().any(|&i| i as usize >= n) {
+                return Err(Error::file(source, format!("mesh '{name}': index {:?} out of range for {n} vertices", t)));
+            }
+            let tri = if mirrored { [base + t[0], base + t[2], base + t[1]] } else { [base + t[0], base + t[1], base + t[2]] };
+            p.mesh.indices.push(tri);
+            p.mesh.material_indices.push(mat);
+        }
+        ranges.push(PrimitiveRange { primitive: prim.index(), first_vertex: base, vertex_count: n as u32, first_triangle, triangle_count: p.mesh.indices.len() as u32 - first_triangle });
+    }
+    if p.mesh.indices.is_empty() {
+        return Ok(None);
+    }
+    p.mesh.source = Some(MeshSource {
+        node: node.index(),
+        mesh: gmesh.index(),
+        primitives: ranges,
+        mirrored,
+        vertex_origin: (0..p.world.len() as u32).collect(),
+        triangle_origin: (0..p.mesh.indices.len() as u32).collect(),
+    });
+    let some_normals = normals.values.iter().any(|n| *n != Vec3::ZERO);
+    p.mesh.normals = normals.complete();
+    if p.mesh.normals.is_none() && some_normals {
+        report.warnings.push(format!("mesh '{name}': some primitives lack normals; flat shading is used for all"));
+    }
+    p.mesh.uvs = uvs.complete();
+    p.mesh.lightmap_uvs = lm.complete();
+    Ok(Some(p))
+}
+
+/// Re-centres the scene on its geometry's bounds in double precision, then rounds the
+/// positions to f32 and moves the lights alike.
+fn place(scene: &mut Scene, pending: Vec<Pending>) {
     let mut lo = DVec3::splat(f64::INFINITY);
     let mut hi = DVec3::splat(f64::NEG_INFINITY);
-    for p in &pending {
-        for q in &p.world {
-            if q.is_finite() {
-                lo = lo.min(*q);
-                hi = hi.max(*q);
-            }
+    for q in pending.iter().flat_map(|p| &p.world) {
+        if q.is_finite() {
+            lo = lo.min(*q);
+            hi = hi.max(*q);
         }
     }
     let center = if lo.x <= hi.x { (lo + hi) * 0.5 } else { DVec3::ZERO };
@@ -346,7 +327,6 @@ fn convert(
             LightKind::Sun { .. } => {}
         }
     }
-    Ok((scene, report))
 }
 
 #[cfg(test)]

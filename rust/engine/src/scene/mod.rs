@@ -3,6 +3,7 @@
 //! checks it before a bake.
 
 mod gltf_accessor;
+pub mod gltf_file;
 pub mod gltf_import;
 pub mod units;
 mod validate;
