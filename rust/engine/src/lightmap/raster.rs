@@ -197,15 +197,39 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
 
 /// One object's texels (their point ranges start at 0), its sample points and its warnings.
 fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (ObjectLayout, Vec<SamplePoint>, Vec<String>) {
-    let mut layout = LightmapLayout::default();
-    let mut warnings = Vec::new();
     let mesh = &scene.meshes[o];
     let n = mesh.resolution as usize;
     let first_prim = rs.mesh_offsets[o] as usize;
-    let tri_count = mesh.indices.len();
     // Texel-space UVs of each triangle.
-    let uvs: Vec<[Vec2; 3]> = (0..tri_count).map(|t| rs.tris[first_prim + t].lightmap_uv.map(|q| q * n as f32)).collect();
-    // Candidate triangles per texel (CSR), and the owner of each texel centre.
+    let uvs: Vec<[Vec2; 3]> = (0..mesh.indices.len()).map(|t| rs.tris[first_prim + t].lightmap_uv.map(|q| q * n as f32)).collect();
+    let (pairs, mut warnings) = texel_candidates(&uvs, n, &mesh.name);
+    let object = ObjectTriangles { rs, first_prim, uvs: &uvs };
+    let mut samples = Vec::new();
+    let mut texels = Vec::new();
+    let mut overlapping = 0usize;
+    for group in pairs.chunk_by(|p, q| p.0 == q.0) {
+        let texel = group[0].0 as usize;
+        let candidates: Vec<u32> = group.iter().map(|p| p.1).collect();
+        let (x, y) = (texel % n, texel / n);
+        let first = samples.len() as u32;
+        let (covered, overlap) = object.texel_points(x, y, &candidates, s, &mut samples);
+        overlapping += overlap as usize;
+        texels.push(Texel { x: x as u32, y: y as u32, first, count: samples.len() as u32 - first, covered });
+    }
+    if overlapping > 0 {
+        warnings.push(format!(
+            "mesh '{}': {overlapping} texel(s) ({:.1} % of its texels) are covered by more than one triangle (overlapping lightmap UVs); each takes the light of one of them",
+            mesh.name,
+            100.0 * overlapping as f64 / texels.len().max(1) as f64
+        ));
+    }
+    (ObjectLayout { object: o as u32, name: mesh.name.clone(), resolution: mesh.resolution, texels }, samples, warnings)
+}
+
+/// Every (texel, triangle) pair whose triangle overlaps the texel, sorted by texel, and the
+/// warnings about UVs that get no texels (degenerate, or outside the map).
+fn texel_candidates(uvs: &[[Vec2; 3]], n: usize, name: &str) -> (Vec<(u32, u32)>, Vec<String>) {
+    let mut warnings = Vec::new();
     let mut pairs: Vec<(u32, u32)> = Vec::new();
     let mut degenerate = 0usize;
     let (mut uv_area, mut uv_area_outside) = (0.0f64, 0.0f64);
@@ -232,34 +256,57 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
         }
     }
     if degenerate > 0 {
-        warnings.push(format!("mesh '{}': {degenerate} triangle(s) have zero or non-finite lightmap-UV area and get no texels", mesh.name));
+        warnings.push(format!("mesh '{name}': {degenerate} triangle(s) have zero or non-finite lightmap-UV area and get no texels"));
     }
     if uv_area_outside > 1e-6 * uv_area {
-        warnings.push(format!(
-            "mesh '{}': {:.1} % of its lightmap-UV area lies outside [0, 1] and gets no texels",
-            mesh.name,
-            100.0 * uv_area_outside / uv_area
-        ));
+        warnings.push(format!("mesh '{name}': {:.1} % of its lightmap-UV area lies outside [0, 1] and gets no texels", 100.0 * uv_area_outside / uv_area));
     }
-    let mut overlapping = 0usize;
     pairs.sort_unstable();
-    let mut texels = Vec::new();
-    let mut i = 0;
-    while i < pairs.len() {
-        let texel = pairs[i].0;
-        let mut j = i;
-        while j < pairs.len() && pairs[j].0 == texel {
-            j += 1;
+    (pairs, warnings)
+}
+
+/// An object's triangles as the rasteriser sees them: texel-space UVs, render-scene data from
+/// `first_prim` on.
+struct ObjectTriangles<'a> {
+    rs: &'a RenderScene,
+    first_prim: usize,
+    uvs: &'a [[Vec2; 3]],
+}
+
+impl ObjectTriangles<'_> {
+    /// Triangle `t` and the barycentrics of `q` in it, when `q` lies inside.
+    fn under(&self, t: u32, q: Vec2) -> Option<(u32, Vec3)> {
+        let [a, b, c] = self.uvs[t as usize];
+        barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
+    }
+
+    /// Sample points' margin from their triangle's edges in texels: EDGE_MARGIN_TEXELS, or more
+    /// where the ray offset is larger than that on the surface.
+    fn margin(&self, t: u32) -> f32 {
+        let tri = &self.rs.tris[self.first_prim + t as usize];
+        let texel_world = texel_world(tri.area, &self.uvs[t as usize]);
+        if texel_world.is_finite() && texel_world > 0.0 {
+            EDGE_MARGIN_TEXELS.max(EDGE_MARGIN_OFFSETS * tri.offset / texel_world)
+        } else {
+            EDGE_MARGIN_TEXELS
         }
-        let candidates: Vec<u32> = pairs[i..j].iter().map(|p| p.1).collect();
-        i = j;
-        let (x, y) = (texel as usize % n, texel as usize / n);
+    }
+
+    fn place(&self, t: u32, bary: Vec3, samples: &mut Vec<SamplePoint>) {
+        let uv = &self.uvs[t as usize];
+        let bary = keep_inside(bary, uv, self.margin(t));
+        samples.push(sample_point(self.rs, (self.first_prim + t as usize) as u32, bary, uv));
+    }
+
+    /// Appends the sample points of texel `(x, y)` given the triangles that overlap it.
+    /// Returns whether a triangle covers its centre, and whether two do (overlapping UVs).
+    fn texel_points(&self, x: usize, y: usize, candidates: &[u32], s: usize, samples: &mut Vec<SamplePoint>) -> (bool, bool) {
         let center = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
         // The first triangle under the texel centre owns it; two strictly under it are
         // overlapping UVs (a shared edge through the centre is not an overlap).
         let (mut owner, mut strictly_over) = (None, 0usize);
-        for &t in &candidates {
-            let [a, b, c] = uvs[t as usize];
+        for &t in candidates {
+            let [a, b, c] = self.uvs[t as usize];
             if let Some(bary) = barycentric(center, a, b, c) {
                 if owner.is_none() && inside(bary) {
                     owner = Some(t);
@@ -269,25 +316,6 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
                 }
             }
         }
-        if strictly_over > 1 {
-            overlapping += 1;
-        }
-        // Sample points' margin from their triangle's edges in texels: EDGE_MARGIN_TEXELS, or
-        // more where the ray offset is larger than that on the surface.
-        let margin = |t: u32| {
-            let tri = &rs.tris[first_prim + t as usize];
-            let texel_world = texel_world(tri.area, &uvs[t as usize]);
-            if texel_world.is_finite() && texel_world > 0.0 {
-                EDGE_MARGIN_TEXELS.max(EDGE_MARGIN_OFFSETS * tri.offset / texel_world)
-            } else {
-                EDGE_MARGIN_TEXELS
-            }
-        };
-        let first = layout.samples.len() as u32;
-        let place = |t: u32, bary: Vec3, layout: &mut LightmapLayout| {
-            let bary = keep_inside(bary, &uvs[t as usize], margin(t));
-            layout.samples.push(sample_point(rs, first_prim as u32 + t, bary, &uvs[t as usize]));
-        };
         match owner {
             Some(owner) => {
                 // Grid over the central half-texel square, each point on the triangle under
@@ -296,52 +324,36 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
                     for sx in 0..s {
                         let off = Vec2::new((sx as f32 + 0.5) / s as f32 - 0.5, (sy as f32 + 0.5) / s as f32 - 0.5) * 0.5;
                         let q = center + off;
-                        let found = std::iter::once(owner).chain(candidates.iter().copied()).find_map(|t| {
-                            let [a, b, c] = uvs[t as usize];
-                            barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
-                        });
+                        let found = std::iter::once(owner).chain(candidates.iter().copied()).find_map(|t| self.under(t, q));
                         let (t, b) = found.unwrap_or_else(|| {
-                            let [a, b, c] = uvs[owner as usize];
+                            let [a, b, c] = self.uvs[owner as usize];
                             (owner, barycentric(q, a, b, c).unwrap())
                         });
-                        place(t, b, &mut layout);
+                        self.place(t, b, samples);
                     }
                 }
             }
             None => {
                 // Partly covered: the points of a full-texel grid that land on a triangle.
                 let g = s.max(3);
-                let mut placed = false;
+                let before = samples.len();
                 for sy in 0..g {
                     for sx in 0..g {
                         let q = Vec2::new(x as f32 + (sx as f32 + 0.5) / g as f32, y as f32 + (sy as f32 + 0.5) / g as f32);
-                        if let Some((t, b)) = candidates.iter().find_map(|&t| {
-                            let [a, b, c] = uvs[t as usize];
-                            barycentric(q, a, b, c).filter(|b| inside(*b)).map(|b| (t, b))
-                        }) {
-                            place(t, b, &mut layout);
-                            placed = true;
+                        if let Some((t, b)) = candidates.iter().find_map(|&t| self.under(t, q)) {
+                            self.place(t, b, samples);
                         }
                     }
                 }
-                if !placed {
+                if samples.len() == before {
                     let t = candidates[0];
-                    let [a, b, c] = uvs[t as usize];
-                    place(t, barycentric(center, a, b, c).unwrap(), &mut layout);
+                    let [a, b, c] = self.uvs[t as usize];
+                    self.place(t, barycentric(center, a, b, c).unwrap(), samples);
                 }
             }
         }
-        let count = layout.samples.len() as u32 - first;
-        texels.push(Texel { x: x as u32, y: y as u32, first, count, covered: owner.is_some() });
+        (owner.is_some(), strictly_over > 1)
     }
-    if overlapping > 0 {
-        warnings.push(format!(
-            "mesh '{}': {overlapping} texel(s) ({:.1} % of its texels) are covered by more than one triangle (overlapping lightmap UVs); each takes the light of one of them",
-            mesh.name,
-            100.0 * overlapping as f64 / texels.len().max(1) as f64
-        ));
-    }
-    (ObjectLayout { object: o as u32, name: mesh.name.clone(), resolution: mesh.resolution, texels }, layout.samples, warnings)
 }
 
 /// Finds sample points sealed by a surface lying on them. A short probe from just in front of

@@ -2,7 +2,10 @@ use super::*;
 use crate::accel::KdTreeParams;
 use crate::chi2::{chi2_test, direction_to_unit, unit_to_direction};
 use crate::sampling::{cosine_hemisphere, uniform_cone, uniform_sphere, uniform_triangle, Rng};
-use crate::scene::{Light, Material, Mesh, Scene, World};
+use crate::render_scene::RenderScene;
+use crate::sampling::{sample_prefix_sum, uniform_cone_pdf};
+use crate::scene::{AreaShape, Light, LightKind, Material, Mesh, Scene, World};
+use std::f32::consts::PI;
 use glam::{Vec2, Vec3};
 
 const N: usize = 1_000_000;

@@ -1,7 +1,7 @@
 //! Scene validation: every problem that would make a bake wrong or crash is an error naming the
 //! object; what can be repaired (degenerate triangles) is repaired with a warning.
 
-use super::{LightKind, Scene};
+use super::{Light, LightKind, Material, Mesh, Scene};
 use crate::error::{Error, Result};
 use glam::Vec3;
 
@@ -30,156 +30,18 @@ impl Scene {
             return Err(Error::Scene(format!("{src}: the scene has no meshes, so there is nothing to bake")));
         }
         for (i, m) in self.materials.iter().enumerate() {
-            let name = if m.name.is_empty() { format!("#{i}") } else { m.name.clone() };
-            let values = [m.metallic, m.roughness, m.transmission, m.ior, m.specular];
-            if !finite3(m.base_color) || !finite3(m.emission) || values.iter().any(|v| !v.is_finite()) {
-                return Err(Error::Scene(format!("material '{name}': a parameter is NaN or infinite")));
-            }
-            if m.base_color.min_element() < 0.0 || m.emission.min_element() < 0.0 {
-                return Err(Error::Scene(format!("material '{name}': negative colour or emission")));
-            }
-            if m.ior <= 0.0 {
-                return Err(Error::Scene(format!("material '{name}': IOR must be > 0, got {}", m.ior)));
-            }
-            if let Some(t) = m.base_color_texture {
-                if t >= self.textures.len() {
-                    return Err(Error::Scene(format!("material '{name}': texture index {t} out of range")));
-                }
-            }
+            check_material(i, m, self.textures.len())?;
         }
+        let materials = self.materials.len();
         for (i, m) in self.meshes.iter_mut().enumerate() {
             if m.name.is_empty() {
                 m.name = format!("mesh_{i}");
             }
-            let name = m.name.clone();
-            let n = m.positions.len();
-            if let Some(v) = m.positions.iter().position(|p| !p.is_finite()) {
-                return Err(Error::Scene(format!("mesh '{name}': vertex {v} has a non-finite position {:?}", m.positions[v])));
-            }
-            for (what, len) in [
-                ("normals", m.normals.as_ref().map(|v| v.len())),
-                ("uvs", m.uvs.as_ref().map(|v| v.len())),
-                ("lightmap_uvs", m.lightmap_uvs.as_ref().map(|v| v.len())),
-            ] {
-                if let Some(len) = len {
-                    if len != n {
-                        return Err(Error::Scene(format!("mesh '{name}': {len} {what} for {n} vertices")));
-                    }
-                }
-            }
-            if let Some(normals) = &m.normals {
-                if let Some(v) = normals.iter().position(|p| !p.is_finite()) {
-                    return Err(Error::Scene(format!("mesh '{name}': normal {v} is not finite")));
-                }
-            }
-            for (what, uvs) in [("uv", &m.uvs), ("lightmap uv", &m.lightmap_uvs)] {
-                if let Some(uvs) = uvs {
-                    if let Some(v) = uvs.iter().position(|p| !p.is_finite()) {
-                        return Err(Error::Scene(format!("mesh '{name}': {what} of vertex {v} is not finite")));
-                    }
-                }
-            }
-            if let Some(t) = m.indices.iter().position(|t| t.iter().any(|&i| i as usize >= n)) {
-                return Err(Error::Scene(format!(
-                    "mesh '{name}': triangle {t} has index {:?} but the mesh has {n} vertices",
-                    m.indices[t]
-                )));
-            }
-            if m.material_indices.len() != m.indices.len() {
-                return Err(Error::Scene(format!(
-                    "mesh '{name}': {} material indices for {} triangles",
-                    m.material_indices.len(),
-                    m.indices.len()
-                )));
-            }
-            if let Some(t) = m.material_indices.iter().position(|&k| k as usize >= self.materials.len()) {
-                return Err(Error::Scene(format!(
-                    "mesh '{name}': triangle {t} uses material {} but the scene has {}",
-                    m.material_indices[t],
-                    self.materials.len()
-                )));
-            }
-            if m.resolution == 0 || m.resolution > MAX_RESOLUTION {
-                return Err(Error::Scene(format!(
-                    "mesh '{name}': lightmap resolution {} is outside 1..={MAX_RESOLUTION}",
-                    m.resolution
-                )));
-            }
-            // Degenerate triangles (repeated vertices, zero or non-finite area) are dropped.
-            let before = m.indices.len();
-            let pos = &m.positions;
-            let keep: Vec<bool> = m
-                .indices
-                .iter()
-                .map(|t| {
-                    let (a, b, c) = (pos[t[0] as usize], pos[t[1] as usize], pos[t[2] as usize]);
-                    let area2 = (b - a).cross(c - a).length();
-                    area2.is_finite() && area2 > 0.0
-                })
-                .collect();
-            let mut k = keep.iter();
-            m.indices.retain(|_| *k.next().unwrap());
-            let mut k = keep.iter();
-            m.material_indices.retain(|_| *k.next().unwrap());
-            if let Some(src) = &mut m.source {
-                if src.triangle_origin.len() == keep.len() {
-                    let mut k = keep.iter();
-                    src.triangle_origin.retain(|_| *k.next().unwrap());
-                }
-            }
-            let dropped = before - m.indices.len();
-            if dropped > 0 {
-                report.dropped_triangles += dropped;
-                report.warnings.push(format!("mesh '{name}': dropped {dropped} degenerate triangle(s) of {before}"));
-            }
-            if m.indices.is_empty() {
-                report.warnings.push(format!("mesh '{name}': no triangles left; it gets no lightmap"));
-                m.bake = false;
-            }
+            check_mesh(m, materials)?;
+            drop_degenerate(m, &mut report);
         }
         for l in &self.lights {
-            let name = &l.name;
-            if !l.power.is_finite() || l.power < 0.0 {
-                return Err(Error::Scene(format!("light '{name}': power must be finite and >= 0, got {}", l.power)));
-            }
-            if !finite3(l.color) || l.color.min_element() < 0.0 {
-                return Err(Error::Scene(format!("light '{name}': colour must be finite and >= 0, got {:?}", l.color)));
-            }
-            let bad_vec = |v: Vec3| !v.is_finite() || v.length_squared() == 0.0;
-            match &l.kind {
-                LightKind::Point { position, radius } => {
-                    if !position.is_finite() || !radius.is_finite() || *radius < 0.0 {
-                        return Err(Error::Scene(format!("light '{name}': position or radius is invalid")));
-                    }
-                }
-                LightKind::Spot { position, direction, spot_size, spot_blend, radius } => {
-                    if !position.is_finite() || bad_vec(*direction) || !radius.is_finite() || *radius < 0.0 {
-                        return Err(Error::Scene(format!("light '{name}': position, direction or radius is invalid")));
-                    }
-                    if !(*spot_size > 0.0 && *spot_size <= std::f32::consts::PI) {
-                        return Err(Error::Scene(format!("light '{name}': spot_size must be in (0, π], got {spot_size}")));
-                    }
-                    if !(0.0..=1.0).contains(spot_blend) {
-                        return Err(Error::Scene(format!("light '{name}': spot_blend must be in [0, 1], got {spot_blend}")));
-                    }
-                }
-                LightKind::Sun { direction, angle } => {
-                    if bad_vec(*direction) {
-                        return Err(Error::Scene(format!("light '{name}': direction is zero or not finite")));
-                    }
-                    if !(*angle >= 0.0 && *angle < std::f32::consts::PI) {
-                        return Err(Error::Scene(format!("light '{name}': sun angle must be in [0, π), got {angle}")));
-                    }
-                }
-                LightKind::Area { position, axis_x, axis_y, size_x, size_y, .. } => {
-                    if !position.is_finite() || bad_vec(*axis_x) || bad_vec(*axis_y) || bad_vec(axis_x.cross(*axis_y)) {
-                        return Err(Error::Scene(format!("light '{name}': position or axes are invalid")));
-                    }
-                    if !(size_x.is_finite() && *size_x > 0.0 && size_y.is_finite() && *size_y >= 0.0) {
-                        return Err(Error::Scene(format!("light '{name}': size must be > 0, got {size_x} x {size_y}")));
-                    }
-                }
-            }
+            check_light(l)?;
         }
         if let Some(w) = &self.world {
             if !finite3(w.color) || w.color.min_element() < 0.0 {
@@ -195,6 +57,169 @@ impl Scene {
         }
         Ok(report)
     }
+}
+
+/// Finite, non-negative values and a texture that exists.
+fn check_material(i: usize, m: &Material, textures: usize) -> Result<()> {
+    let name = if m.name.is_empty() { format!("#{i}") } else { m.name.clone() };
+    let values = [m.metallic, m.roughness, m.transmission, m.ior, m.specular];
+    if !finite3(m.base_color) || !finite3(m.emission) || values.iter().any(|v| !v.is_finite()) {
+        return Err(Error::Scene(format!("material '{name}': a parameter is NaN or infinite")));
+    }
+    if m.base_color.min_element() < 0.0 || m.emission.min_element() < 0.0 {
+        return Err(Error::Scene(format!("material '{name}': negative colour or emission")));
+    }
+    if m.ior <= 0.0 {
+        return Err(Error::Scene(format!("material '{name}': IOR must be > 0, got {}", m.ior)));
+    }
+    if let Some(t) = m.base_color_texture {
+        if t >= textures {
+            return Err(Error::Scene(format!("material '{name}': texture index {t} out of range")));
+        }
+    }
+    Ok(())
+}
+
+/// Attribute counts, finite values, indices and materials in range, a valid resolution.
+fn check_mesh(m: &Mesh, materials: usize) -> Result<()> {
+    let name = &m.name;
+    let n = m.positions.len();
+    if let Some(v) = m.positions.iter().position(|p| !p.is_finite()) {
+        return Err(Error::Scene(format!("mesh '{name}': vertex {v} has a non-finite position {:?}", m.positions[v])));
+    }
+    for (what, len) in [
+        ("normals", m.normals.as_ref().map(|v| v.len())),
+        ("uvs", m.uvs.as_ref().map(|v| v.len())),
+        ("lightmap_uvs", m.lightmap_uvs.as_ref().map(|v| v.len())),
+    ] {
+        if let Some(len) = len {
+            if len != n {
+                return Err(Error::Scene(format!("mesh '{name}': {len} {what} for {n} vertices")));
+            }
+        }
+    }
+    if let Some(normals) = &m.normals {
+        if let Some(v) = normals.iter().position(|p| !p.is_finite()) {
+            return Err(Error::Scene(format!("mesh '{name}': normal {v} is not finite")));
+        }
+    }
+    for (what, uvs) in [("uv", &m.uvs), ("lightmap uv", &m.lightmap_uvs)] {
+        if let Some(uvs) = uvs {
+            if let Some(v) = uvs.iter().position(|p| !p.is_finite()) {
+                return Err(Error::Scene(format!("mesh '{name}': {what} of vertex {v} is not finite")));
+            }
+        }
+    }
+    if let Some(t) = m.indices.iter().position(|t| t.iter().any(|&i| i as usize >= n)) {
+        return Err(Error::Scene(format!(
+            "mesh '{name}': triangle {t} has index {:?} but the mesh has {n} vertices",
+            m.indices[t]
+        )));
+    }
+    if m.material_indices.len() != m.indices.len() {
+        return Err(Error::Scene(format!(
+            "mesh '{name}': {} material indices for {} triangles",
+            m.material_indices.len(),
+            m.indices.len()
+        )));
+    }
+    if let Some(t) = m.material_indices.iter().position(|&k| k as usize >= materials) {
+        return Err(Error::Scene(format!(
+            "mesh '{name}': triangle {t} uses material {} but the scene has {}",
+            m.material_indices[t],
+            materials
+        )));
+    }
+    if m.resolution == 0 || m.resolution > MAX_RESOLUTION {
+        return Err(Error::Scene(format!(
+            "mesh '{name}': lightmap resolution {} is outside 1..={MAX_RESOLUTION}",
+            m.resolution
+        )));
+    }
+    Ok(())
+}
+
+/// Drops triangles with repeated vertices, zero or non-finite area (with a warning); a mesh
+/// left without triangles gets no lightmap.
+fn drop_degenerate(m: &mut Mesh, report: &mut ValidationReport) {
+    let name = m.name.clone();
+    let before = m.indices.len();
+    let pos = &m.positions;
+    let keep: Vec<bool> = m
+        .indices
+        .iter()
+        .map(|t| {
+            let (a, b, c) = (pos[t[0] as usize], pos[t[1] as usize], pos[t[2] as usize]);
+            let area2 = (b - a).cross(c - a).length();
+            area2.is_finite() && area2 > 0.0
+        })
+        .collect();
+    let mut k = keep.iter();
+    m.indices.retain(|_| *k.next().unwrap());
+    let mut k = keep.iter();
+    m.material_indices.retain(|_| *k.next().unwrap());
+    if let Some(src) = &mut m.source {
+        if src.triangle_origin.len() == keep.len() {
+            let mut k = keep.iter();
+            src.triangle_origin.retain(|_| *k.next().unwrap());
+        }
+    }
+    let dropped = before - m.indices.len();
+    if dropped > 0 {
+        report.dropped_triangles += dropped;
+        report.warnings.push(format!("mesh '{name}': dropped {dropped} degenerate triangle(s) of {before}"));
+    }
+    if m.indices.is_empty() {
+        report.warnings.push(format!("mesh '{name}': no triangles left; it gets no lightmap"));
+        m.bake = false;
+    }
+}
+
+/// Finite, non-negative power and colour, and a valid shape for its kind.
+fn check_light(l: &Light) -> Result<()> {
+    let name = &l.name;
+    if !l.power.is_finite() || l.power < 0.0 {
+        return Err(Error::Scene(format!("light '{name}': power must be finite and >= 0, got {}", l.power)));
+    }
+    if !finite3(l.color) || l.color.min_element() < 0.0 {
+        return Err(Error::Scene(format!("light '{name}': colour must be finite and >= 0, got {:?}", l.color)));
+    }
+    let bad_vec = |v: Vec3| !v.is_finite() || v.length_squared() == 0.0;
+    match &l.kind {
+        LightKind::Point { position, radius } => {
+            if !position.is_finite() || !radius.is_finite() || *radius < 0.0 {
+                return Err(Error::Scene(format!("light '{name}': position or radius is invalid")));
+            }
+        }
+        LightKind::Spot { position, direction, spot_size, spot_blend, radius } => {
+            if !position.is_finite() || bad_vec(*direction) || !radius.is_finite() || *radius < 0.0 {
+                return Err(Error::Scene(format!("light '{name}': position, direction or radius is invalid")));
+            }
+            if !(*spot_size > 0.0 && *spot_size <= std::f32::consts::PI) {
+                return Err(Error::Scene(format!("light '{name}': spot_size must be in (0, π], got {spot_size}")));
+            }
+            if !(0.0..=1.0).contains(spot_blend) {
+                return Err(Error::Scene(format!("light '{name}': spot_blend must be in [0, 1], got {spot_blend}")));
+            }
+        }
+        LightKind::Sun { direction, angle } => {
+            if bad_vec(*direction) {
+                return Err(Error::Scene(format!("light '{name}': direction is zero or not finite")));
+            }
+            if !(*angle >= 0.0 && *angle < std::f32::consts::PI) {
+                return Err(Error::Scene(format!("light '{name}': sun angle must be in [0, π), got {angle}")));
+            }
+        }
+        LightKind::Area { position, axis_x, axis_y, size_x, size_y, .. } => {
+            if !position.is_finite() || bad_vec(*axis_x) || bad_vec(*axis_y) || bad_vec(axis_x.cross(*axis_y)) {
+                return Err(Error::Scene(format!("light '{name}': position or axes are invalid")));
+            }
+            if !(size_x.is_finite() && *size_x > 0.0 && size_y.is_finite() && *size_y >= 0.0) {
+                return Err(Error::Scene(format!("light '{name}': size must be > 0, got {size_x} x {size_y}")));
+            }
+        }
+    }
+    Ok(())
 }
 
 #[cfg(test)]

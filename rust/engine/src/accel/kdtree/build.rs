@@ -396,6 +396,15 @@ impl<'a> Builder<'a> {
     /// lists at the end of the arena, in order, re-bounding the straddlers by clipping.
     /// Returns (left lists, right lists, n_left, n_right).
     fn split_events(&mut self, lists: &Lists, n: usize, s: &Split, bounds: &Aabb) -> (Lists, Lists, usize, usize) {
+        let (n_left, n_right, n_straddlers) = self.classify(lists, n, s);
+        let (parts_left, parts_right) = self.clip_straddlers(n_straddlers, s, bounds);
+        let [left, right] = self.write_children(lists);
+        (left, right, n_left + parts_left, n_right + parts_right)
+    }
+
+    /// Sets every triangle's side of the split (`self.side`) and lists the straddlers first in
+    /// `self.straddlers`. Returns (n_left, n_right, n_straddlers).
+    fn classify(&mut self, lists: &Lists, n: usize, s: &Split) -> (usize, usize, usize) {
         let split_key = ordered(if s.pos == 0.0 { 0.0 } else { s.pos });
         // One pass over the split axis decides every triangle's side: its START comes before
         // its END in the list, so START sets "right" or "both" and END may then make it "left";
@@ -426,8 +435,15 @@ impl<'a> Builder<'a> {
                 n_straddlers += (last & (new == SIDE_BOTH)) as usize;
             }
         }
+        (n_left, n_right, n_straddlers)
+    }
+
+    /// New events (`self.fresh`, cleared first) of the first `n_straddlers` straddlers from
+    /// their clipped parts on each side, and which of their parent's events each part keeps.
+    /// Returns how many parts went (left, right).
+    fn clip_straddlers(&mut self, n_straddlers: usize, s: &Split, bounds: &Aabb) -> (usize, usize) {
+        let (mut n_left, mut n_right) = (0usize, 0usize);
         let straddlers = std::mem::take(&mut self.straddlers);
-        // New events of the straddlers from their clipped parts on each side.
         for side in self.fresh.iter_mut() {
             for l in side.iter_mut() {
                 l.clear();
@@ -488,6 +504,11 @@ impl<'a> Builder<'a> {
             }
         }
         self.straddlers = straddlers;
+        (n_left, n_right)
+    }
+
+    /// The children's event lists, appended to the arena: (left, right).
+    fn write_children(&mut self, lists: &Lists) -> [Lists; 2] {
         // Children's lists in one pass over the parent's: each event is written to both sides'
         // scratch and kept by the side it belongs to (selected, not branched on: on the other
         // axes the side is a coin toss per event), and each side's fresh events go in before
@@ -538,8 +559,7 @@ impl<'a> Builder<'a> {
             out[1][k] = start..self.arena.len();
         }
         self.parts = parts;
-        let [left, right] = out;
-        (left, right, n_left, n_right)
+        out
     }
 }
 
