@@ -27,7 +27,7 @@ class PHOTONBAKE_PT_render(bpy.types.Panel):
         s = scene.photonbake
         state = properties.runtime(scene)
         layout.prop(s, "preset")
-        for key in params.MACHINE_KEYS:
+        for key in params.SCENE_KEYS:
             layout.prop(s, key)
         if s.preset == "CUSTOM":
             for group in params.GROUPS:
@@ -35,7 +35,7 @@ class PHOTONBAKE_PT_render(bpy.types.Panel):
                 box.label(text=group)
                 col = box.column()
                 for p in params.PARAMS:
-                    if p.group == group and p.key not in params.MACHINE_KEYS:
+                    if p.group == group and p.key not in params.SCENE_KEYS:
                         col.prop(s, p.key)
         row = layout.row()
         row.scale_y = 1.4

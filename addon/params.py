@@ -38,7 +38,9 @@ class Param:
     label: str
     description: str
     group: str
-    machine: bool
+    #: The scene's or the machine's (texel density, atlas, memory limit), not the quality's:
+    #: every preset has the same value and a preset change leaves it alone.
+    same_in_every_preset: bool
     min: Optional[float]
     #: The lower bound is excluded: (min, max].
     min_open: bool
@@ -61,7 +63,7 @@ def _precision(row) -> int:
 def _param(row) -> Param:
     items = tuple((c["key"].upper(), c["label"], c["doc"]) for c in row.get("choices") or ())
     return Param(key=row["key"], kind=row["kind"], label=row["label"], description=row["doc"], group=row["group"],
-                 machine=bool(row["machine"]), min=row["min"], min_open=bool(row["min_open"]), max=row["max"], soft_max=row["soft_max"],
+                 same_in_every_preset=bool(row["same_in_every_preset"]), min=row["min"], min_open=bool(row["min_open"]), max=row["max"], soft_max=row["soft_max"],
                  precision=_precision(row) if row["kind"] in ("number", "metres_or_auto") else 3, items=items,
                  presets=dict(row["presets"]))
 
@@ -69,12 +71,12 @@ def _param(row) -> Param:
 #: Every engine parameter, in the order the panel shows them.
 PARAMS = tuple(_param(row) for row in photonbake.parameters())
 
-#: Parameters that belong to the machine, not to the quality: they apply to every preset and a
-#: preset change leaves them alone.
-MACHINE_KEYS = tuple(p.key for p in PARAMS if p.machine)
+#: Parameters of the scene or the machine, not of the quality: they apply to every preset, a
+#: preset change leaves them alone, and the panel shows them above the preset.
+SCENE_KEYS = tuple(p.key for p in PARAMS if p.same_in_every_preset)
 
 PARAM_KEYS = tuple(p.key for p in PARAMS)
-GROUPS = tuple(dict.fromkeys(p.group for p in PARAMS if not p.machine))
+GROUPS = tuple(dict.fromkeys(p.group for p in PARAMS if not p.same_in_every_preset))
 
 
 def by_key(key: str) -> Param:
@@ -121,7 +123,7 @@ def preset_values(preset: str) -> dict:
     if preset == "CUSTOM":
         raise ValueError("CUSTOM has no values of its own")
     name = preset.lower()
-    return {p.key: engine_to_property(p.key, p.presets[name]) for p in PARAMS if not p.machine}
+    return {p.key: engine_to_property(p.key, p.presets[name]) for p in PARAMS if not p.same_in_every_preset}
 
 
 def _same(a: Any, b: Any) -> bool:
@@ -140,17 +142,18 @@ def bake_arguments(preset: str, values: dict) -> tuple:
     once, so their order does not matter."""
     if preset not in PRESETS:
         raise ValueError(f"unknown preset '{preset}'; valid: {', '.join(PRESETS)}")
-    machine = {k: property_to_engine(k, values[k]) for k in MACHINE_KEYS if values.get(k)}
+    scene = {k: property_to_engine(k, values[k]) for k in SCENE_KEYS
+             if k in values and not _same(property_to_engine(k, values[k]), by_key(k).presets[CUSTOM_BASE])}
     if preset != "CUSTOM":
-        return preset.lower(), machine
+        return preset.lower(), scene
     overrides = {}
     for p in PARAMS:
-        if p.machine:
+        if p.same_in_every_preset:
             continue
         v = property_to_engine(p.key, values[p.key])
         if not _same(v, p.presets[CUSTOM_BASE]):
             overrides[p.key] = v
-    return CUSTOM_BASE, {**overrides, **machine}
+    return CUSTOM_BASE, {**overrides, **scene}
 
 
 def parse_set(pairs) -> dict:

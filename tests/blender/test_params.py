@@ -53,8 +53,11 @@ def test_choosing_a_preset_copies_its_values(mod):
 
 
 def test_named_presets_bake_as_the_engine_defines_them(mod):
-    args = mod.params.bake_arguments("PREVIEW", {k: 0 for k in mod.params.PARAM_KEYS})
-    assert args == ("preview", {})
+    stored = {k: 0 for k in mod.params.PARAM_KEYS if k not in mod.params.SCENE_KEYS}
+    assert mod.params.bake_arguments("PREVIEW", stored) == ("preview", {})
+    # The scene's own keys apply to every preset.
+    assert mod.params.bake_arguments("PREVIEW", {**stored, "texel_density": 10.0, "atlas": 1024}) == \
+        ("preview", {"texel_density": 10.0, "atlas": 1024})
 
 
 def test_custom_values_reach_the_engine(mod):

@@ -36,9 +36,16 @@ struct BakeArgs {
     /// draft, preview, production or ultra.
     #[arg(long, default_value = "preview")]
     preset: String,
-    /// Lightmap resolution (texels per side) for every object.
+    /// Lightmap resolution (texels per side) forced on every object (default: from the texel
+    /// density and each object's area).
     #[arg(long)]
     resolution: Option<u32>,
+    /// Lightmap texels per metre of surface (--set texel_density=T).
+    #[arg(long, value_name = "T")]
+    texel_density: Option<f32>,
+    /// Pack every object's map into SIZE×SIZE atlas pages (--set atlas=SIZE).
+    #[arg(long, value_name = "SIZE")]
+    atlas: Option<u32>,
     /// Override a parameter: --set photons=2000000 (repeatable; every key is listed below).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
@@ -183,6 +190,14 @@ fn settings_from(args: &BakeArgs, quiet: bool) -> Result<(BakeSettings, Vec<Stri
         s.set("seed", Value::Int(seed))?;
         keys.push("seed".into());
     }
+    if let Some(t) = args.texel_density {
+        s.set("texel_density", Value::Number(t as f64)).map_err(|e| Error::Settings(format!("--texel-density: {e}")))?;
+        keys.push("texel_density".into());
+    }
+    if let Some(size) = args.atlas {
+        s.set("atlas", Value::Int(size as u64))?;
+        keys.push("atlas".into());
+    }
     if let Some(limit) = &args.memory_limit {
         s.set_text("memory_limit", limit).map_err(|e| Error::Settings(format!("--memory-limit: {e}")))?;
         keys.push("memory_limit".into());
@@ -221,11 +236,11 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         let mode = GltfMode::parse(&args.gltf_mode).unwrap_or(GltfMode::Lightmap);
         let exported = match scene_bytes {
             Some(b) => {
-                let (glb, report) = export_bytes(b, None, &scene_path.display().to_string(), &scene, &result.maps, mode)?;
+                let (glb, report) = export_bytes(b, None, &scene_path.display().to_string(), &scene, &result, mode)?;
                 photonbake::output::write_atomic(out, |tmp| std::fs::write(tmp, &glb).map_err(|e| Error::io(tmp, e)))?;
                 report
             }
-            None => export_file(scene_path, &scene, &result.maps, out, mode)?,
+            None => export_file(scene_path, &scene, &result, out, mode)?,
         };
         for t in &exported.textures {
             if !quiet {
@@ -247,9 +262,10 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
             eprintln!("warning: {w}");
         }
         let r = &result.report;
+        let pages = r.atlas.as_ref().map(|a| format!(" on {} atlas page(s) of {}²", a.pages.len(), a.size)).unwrap_or_default();
         println!(
-            "baked {} object(s), {} texels, {} photons ({} caustic) in {:.2} s -> {}",
-            result.maps.len(),
+            "baked {} object(s){pages}, {} texels, {} photons ({} caustic) in {:.2} s -> {}",
+            result.objects.len(),
             r.texels,
             r.photons.global_stored,
             r.photons.caustic_stored,
@@ -281,6 +297,8 @@ fn main() {
                 out: "out".into(),
                 preset: "preview".into(),
                 resolution: None,
+                texel_density: None,
+                atlas: None,
                 set: vec![],
                 threads: None,
                 seed: None,

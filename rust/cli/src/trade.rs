@@ -189,7 +189,7 @@ pub fn run(a: &TradeArgs) -> Result<Vec<Row>, Error> {
         let t = Instant::now();
         let out = photonbake::bake(&mut scene, &settings, &Progress::none())?;
         let seconds = t.elapsed().as_secs_f64();
-        let score = reference.score_bake(&out.maps);
+        let score = reference.score_bake(&out.images);
         let row = Row {
             sweep: sweep.clone(),
             label: label.clone(),

@@ -143,7 +143,7 @@ impl Reference {
     }
 
     /// Scores a bake's maps (lightmap and caustic map summed).
-    pub fn score_bake(&self, maps: &[crate::bake::ObjectMaps]) -> Score {
+    pub fn score_bake(&self, maps: &[crate::bake::LightmapImage]) -> Score {
         self.score(|name| {
             maps.iter().find(|m| m.name == name).map(|m| {
                 let v = match &m.caustics {

@@ -28,7 +28,7 @@ pub mod settings;
 pub mod bake;
 pub mod gather;
 
-pub use bake::{bake, BakeOutput, ObjectMaps, Report};
+pub use bake::{bake, BakeOutput, BakedObject, LightmapImage, Report};
 pub use settings::BakeSettings;
 pub mod output;
 pub mod compare;

@@ -84,7 +84,7 @@ impl MemoryEstimate {
         let ss = settings.supersampling.max(1) as usize;
         let per_point = size_of::<SamplePoint>() + 3 * size_of::<Vec3>();
         let per_texel = size_of::<Texel>() + 2 * 8 + size_of::<Vec3>() + 4 * (size_of::<Vec3>() + 1) + DENSITY_LATTICE_BYTES_PER_TEXEL;
-        let texels: usize = scene.meshes.iter().filter(|m| m.bake).map(|m| (m.resolution as usize).pow(2)).sum();
+        let texels: usize = scene.meshes.iter().filter(|m| m.bake).map(|m| (predicted_side(m, settings) as usize).pow(2)).sum();
         // Partly covered texels sample up to a 3×3 grid: allow an eighth more points.
         let points = texels * ss * ss * 9 / 8;
         e.texels = (points * per_point + texels * per_texel) as u64;
@@ -112,6 +112,18 @@ impl MemoryEstimate {
             format_bytes(limit)
         )))
     }
+}
+
+/// A mesh's map side as the bake will choose it: its own resolution, or from the texel density
+/// (for a mesh still to unwrap, assuming xatlas' charts fill 60 % of their map).
+fn predicted_side(m: &crate::scene::Mesh, settings: &BakeSettings) -> u32 {
+    use crate::lightmap::layout;
+    if m.resolution > 0 {
+        return m.resolution;
+    }
+    let density = settings.texel_density * m.lightmap_scale;
+    let uv_area = m.lightmap_uvs.as_ref().map_or(0.6, |uv| layout::uv_area(uv, &m.indices));
+    layout::side_for_density(density, layout::world_area(&m.positions, &m.indices), uv_area)
 }
 
 /// The process' peak resident set so far, bytes (Linux `VmHWM`; `None` elsewhere).

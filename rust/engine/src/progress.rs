@@ -1,5 +1,6 @@
 //! Progress reporting and cancellation. Stages call [`Progress::update`] between chunks of
-//! parallel work, from the thread that started the bake; a sink returning `false` cancels.
+//! parallel work (from any thread: sinks are `Sync`, and updates are serialised); a sink
+//! returning `false` cancels.
 
 use crate::error::{Error, Result};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -38,14 +39,14 @@ impl<'a> Progress<'a> {
         }
         if let Some(sink) = self.sink {
             let f = fraction.clamp(0.0, 1.0);
-            {
-                let mut last = self.last.lock().unwrap();
-                // Skip repeats of the same figure (a sink may be slow, e.g. a GUI).
-                if last.0 == phase && (f - last.1).abs() < 1e-3 && f < 1.0 {
-                    return Ok(());
-                }
-                *last = (phase.to_string(), f);
+            // Held while the sink runs: one report at a time, in order.
+            let mut last = self.last.lock().unwrap_or_else(|e| e.into_inner());
+            // Skip repeats of the same figure (a sink may be slow, e.g. a GUI), and figures a
+            // thread that finished earlier would take back.
+            if last.0 == phase && (f - last.1 < 1e-3 && f < 1.0) {
+                return Ok(());
             }
+            *last = (phase.to_string(), f);
             if !sink.report(phase, f) {
                 self.cancelled.store(true, Ordering::Relaxed);
                 return Err(Error::Cancelled);

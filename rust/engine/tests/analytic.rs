@@ -34,7 +34,7 @@ fn point_light_over_a_plane_matches_the_inverse_square_cosine_law() {
         m.resolution = 64;
     }
     let out = bake(&mut scene, &settings("preview", &["photons=20000", "caustic_photons=0"]), &Progress::none()).unwrap();
-    let plane = &out.maps[0];
+    let plane = &out.images[0];
     let (lo, hi) = (0.002004f32, 0.997996f32);
     let mut errors = Vec::new();
     for row in 0..64 {
@@ -81,7 +81,7 @@ fn closed_sphere(albedo: f32, emission: f32, lamp: bool) -> photonbake::scene::S
 
 /// Mean texel value over the texels whose centre a triangle covers.
 fn mean_covered(out: &photonbake::BakeOutput) -> f32 {
-    let m = &out.maps[0];
+    let m = &out.images[0];
     let vals: Vec<f32> = m.lightmap.iter().map(|v| v.x).filter(|v| *v > 0.0).collect();
     vals.iter().sum::<f32>() / vals.len() as f32
 }
@@ -130,9 +130,9 @@ fn a_bake_is_the_same_bytes_on_one_and_two_threads() {
             pool.install(|| bake(&mut scene, &s, &Progress::none()).unwrap())
         };
         let (a, b) = (run(1), run(2));
-        assert_eq!(a.maps.len(), b.maps.len());
-        for (x, y) in a.maps.iter().zip(&b.maps) {
-            let bits = |m: &photonbake::ObjectMaps| m.lightmap.iter().flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<_>>();
+        assert_eq!(a.images.len(), b.images.len());
+        for (x, y) in a.images.iter().zip(&b.images) {
+            let bits = |m: &photonbake::LightmapImage| m.lightmap.iter().flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<_>>();
             assert_eq!(bits(x), bits(y), "{preset}: object {}", x.name);
         }
         assert_eq!(a.report.irradiance_cache.records, b.report.irradiance_cache.records);
@@ -151,7 +151,7 @@ fn the_irradiance_cache_leaves_no_texel_black_that_a_gather_lights() {
         bake(&mut scene, &settings("production", overrides), &Progress::none()).unwrap()
     };
     let (cached, every) = (bake_with(&[]), bake_with(&["irradiance_cache=false"]));
-    for (c, e) in cached.maps.iter().zip(&every.maps) {
+    for (c, e) in cached.images.iter().zip(&every.images) {
         let mean = e.lightmap.iter().map(|v| v.x).sum::<f32>() / e.lightmap.len() as f32;
         let holes = c.lightmap.iter().zip(&e.lightmap).filter(|(c, e)| e.x > 0.2 * mean && c.x < 0.02 * mean).count();
         assert_eq!(holes, 0, "{}: {holes} texels black in the cached bake, lit by the gather at every texel", c.name);
@@ -188,7 +188,7 @@ fn sunlight_does_not_leak_into_a_closed_room_at_the_chart_edges() {
     for preset in ["draft", "production"] {
         let out = bake(&mut scene, &settings(preset, &["photons=50000", "gather_rays=64", "max_gather_rays=256"]), &Progress::none()).unwrap();
         // An open floor under this sun reads 4·0.57/π ≈ 0.73.
-        let worst = out.maps[0].lightmap.iter().map(|v| v.max_element()).fold(0.0f32, f32::max);
+        let worst = out.images[0].lightmap.iter().map(|v| v.max_element()).fold(0.0f32, f32::max);
         assert!(worst < 1e-4, "{preset}: a texel inside the closed room reads {worst}");
     }
 }

@@ -51,7 +51,7 @@ fn transform(scene: &mut Scene, scale: f32, shift: Vec3) {
 }
 
 fn all_finite(out: &BakeOutput) -> bool {
-    out.maps.iter().all(|m| m.lightmap.iter().chain(m.caustics.iter().flatten()).all(|v| v.is_finite() && v.min_element() >= 0.0))
+    out.images.iter().all(|m| m.lightmap.iter().chain(m.caustics.iter().flatten()).all(|v| v.is_finite() && v.min_element() >= 0.0))
 }
 
 /// RMS of the difference over the RMS of `a`.
@@ -66,7 +66,7 @@ fn relative_rmse(a: &[Vec3], b: &[Vec3]) -> f64 {
 
 /// Relative RMSE of `b` (times `scale_b`) against `a`, over every object's texels.
 fn map_error(a: &BakeOutput, b: &BakeOutput, scale_b: f32) -> f64 {
-    let flat = |o: &BakeOutput, k: f32| -> Vec<Vec3> { o.maps.iter().flat_map(|m| m.lightmap.iter().map(move |v| *v * k)).collect() };
+    let flat = |o: &BakeOutput, k: f32| -> Vec<Vec3> { o.images.iter().flat_map(|m| m.lightmap.iter().map(move |v| *v * k)).collect() };
     relative_rmse(&flat(a, 1.0), &flat(b, scale_b))
 }
 
@@ -103,12 +103,12 @@ fn scaled_and_translated_scenes_bake_the_same_lightmaps() {
     // With mirror and glass, at scales that round exactly (2^-10 ≈ 1e-3, 2^13 ≈ 1e4): the same
     // bytes, so no epsilon, radius or offset anywhere is absolute.
     let base = bake(&mut cornell(RES), &s, &Progress::none()).unwrap();
-    assert!(base.maps.iter().any(|m| m.caustics.is_some()));
+    assert!(base.images.iter().any(|m| m.caustics.is_some()));
     for scale in [2f32.powi(-10), 2f32.powi(13)] {
         let mut scene = cornell(RES);
         transform(&mut scene, scale, Vec3::ZERO);
         let out = bake(&mut scene, &s, &Progress::none()).unwrap();
-        for (a, b) in base.maps.iter().zip(&out.maps) {
+        for (a, b) in base.images.iter().zip(&out.images) {
             assert!(a.lightmap == b.lightmap && a.caustics == b.caustics, "scale {scale}: object '{}' baked differently", a.name);
         }
     }
@@ -150,14 +150,14 @@ fn lightmaps_scale_linearly_with_power_from_a_microwatt_to_a_gigawatt() {
 fn tiny_maps_few_photons_and_no_lights_give_finite_maps() {
     // 1×1 maps.
     let out = bake(&mut cornell(1), &settings("production", &["photons=20000"]), &Progress::none()).unwrap();
-    assert!(all_finite(&out) && out.maps.iter().all(|m| m.lightmap.len() == 1));
-    assert!(out.maps.iter().any(|m| m.lightmap[0].max_element() > 0.0));
+    assert!(all_finite(&out) && out.images.iter().all(|m| m.lightmap.len() == 1));
+    assert!(out.images.iter().any(|m| m.lightmap[0].max_element() > 0.0));
     // One photon and no photons: direct light still exact, indirect from what there is.
     for (photons, preset) in [(1, "draft"), (0, "draft"), (1, "production"), (0, "production")] {
         let s = settings(preset, &[&format!("photons={photons}"), "caustic_photons=0"]);
         let out = bake(&mut cornell(8), &s, &Progress::none()).unwrap();
         assert!(all_finite(&out), "{photons} photon(s), {preset}");
-        assert!(out.maps.iter().any(|m| m.lightmap.iter().any(|v| v.max_element() > 0.0)), "{photons} photon(s): direct light is missing");
+        assert!(out.images.iter().any(|m| m.lightmap.iter().any(|v| v.max_element() > 0.0)), "{photons} photon(s): direct light is missing");
     }
     // No lights: black maps and a warning.
     let mut scene = cornell(8);
@@ -165,7 +165,7 @@ fn tiny_maps_few_photons_and_no_lights_give_finite_maps() {
     scene.world = None;
     scene.materials.iter_mut().for_each(|m| m.emission = Vec3::ZERO);
     let out = bake(&mut scene, &settings("draft", &[]), &Progress::none()).unwrap();
-    assert!(out.maps.iter().all(|m| m.lightmap.iter().all(|v| *v == Vec3::ZERO)));
+    assert!(out.images.iter().all(|m| m.lightmap.iter().all(|v| *v == Vec3::ZERO)));
     assert!(out.report.warnings.iter().any(|w| w.contains("no lights")), "{:?}", out.report.warnings);
 }
 

@@ -154,7 +154,7 @@ fn bake_small(scene: &mut photonbake::scene::Scene, what: &str) {
     let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| bake(scene, &settings, &Progress::none())));
     match r {
         Ok(Ok(out)) => {
-            for m in &out.maps {
+            for m in &out.images {
                 let finite = m.lightmap.iter().chain(m.caustics.iter().flatten()).all(|t| t.is_finite() && t.min_element() >= 0.0);
                 assert!(finite, "{what}: object '{}' has a texel that is not finite and non-negative", m.name);
             }

@@ -53,7 +53,7 @@ fn a_two_million_triangle_draft_bake_stays_within_its_memory_estimate() {
     let settings = BakeSettings::preset("draft").unwrap();
     let estimate = MemoryEstimate::of(&scene, &settings);
     let out = bake(&mut scene, &settings, &Progress::none()).unwrap();
-    assert!(out.maps[0].lightmap.iter().all(|v| v.is_finite()) && out.maps[0].lightmap.iter().any(|v| v.max_element() > 0.0));
+    assert!(out.images[0].lightmap.iter().all(|v| v.is_finite()) && out.images[0].lightmap.iter().any(|v| v.max_element() > 0.0));
     assert_eq!(out.report.memory.estimate_bytes, estimate.total);
     let Some(peak) = peak_rss_bytes() else {
         // Not Linux: nothing to measure against.

@@ -6,7 +6,7 @@
 mod emitters;
 pub mod report;
 
-pub use report::{indexmap_like, CacheReport, MemoryReport, ObjectReport, PhotonReport, Report};
+pub use report::{indexmap_like, AtlasReport, CacheReport, MemoryReport, ObjectReport, PageReport, PhotonReport, Report};
 
 use crate::error::Result;
 use crate::gather::cache::CacheParams;
@@ -15,6 +15,7 @@ use crate::gather::final_gather::{GatherContext, GatherParams};
 use crate::gather::irradiance_points::IrradianceMap;
 use crate::gather::photon_density::indirect_density;
 use crate::gather::schedule::{indirect_cached, indirect_every_texel};
+use crate::lightmap::maps::MapPlan;
 use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
 use crate::lights::LightSet;
 use crate::photon::estimate::{irradiance, Estimate, KindMask};
@@ -31,25 +32,54 @@ use rayon::prelude::*;
 use std::f32::consts::PI;
 use std::time::Instant;
 
-/// The baked maps of one object. Images are row-major, row 0 at the top, texel value E/π.
+/// One baked image: an object's lightmap, or an atlas page shared by several objects.
+/// Row-major, row 0 at the top, texel value E/π.
 #[derive(Clone, Debug)]
-pub struct ObjectMaps {
-    pub object: u32,
+pub struct LightmapImage {
+    /// The object's name, or `atlas_<k>` for a page.
     pub name: String,
     pub resolution: u32,
     pub lightmap: Vec<Vec3>,
-    /// Present when caustic paths reach this object.
+    /// Present when caustic paths reach this image.
     pub caustics: Option<Vec<Vec3>>,
     /// Texels with at least one sample point.
     pub texels: usize,
-    /// Lightmap UVs xatlas made for this object (it had none), per triangle corner, image
-    /// convention; the scene's mesh was re-indexed to match.
-    pub generated_uvs: Option<Vec<[glam::Vec2; 3]>>,
+    /// The page number, for an atlas page.
+    pub page: Option<u32>,
+}
+
+/// An object that got lightmap texels, and where they are.
+#[derive(Clone, Debug)]
+pub struct BakedObject {
+    /// Index into `Scene::meshes`.
+    pub object: u32,
+    pub name: String,
+    /// Index into [`BakeOutput::images`].
+    pub image: usize,
+    /// Texels with at least one sample point.
+    pub texels: usize,
+    /// Where its map went on its atlas page (page UV = own UV × scale + offset).
+    pub atlas: Option<crate::lightmap::layout::AtlasPlacement>,
+    /// Its lightmap UVs per triangle corner (image convention, in its image), when the bake
+    /// made or moved them: xatlas unwrapped it (the scene's mesh was re-indexed to match), or
+    /// the atlas placed it. `None`: the mesh's own UVs, unchanged.
+    pub written_uvs: Option<Vec<[glam::Vec2; 3]>>,
+    /// Whether its UVs were made by xatlas (and its vertices split).
+    pub unwrapped: bool,
 }
 
 pub struct BakeOutput {
-    pub maps: Vec<ObjectMaps>,
+    pub images: Vec<LightmapImage>,
+    /// In scene order.
+    pub objects: Vec<BakedObject>,
     pub report: Report,
+}
+
+impl BakeOutput {
+    /// The image of object `name`.
+    pub fn image_of(&self, name: &str) -> Option<&LightmapImage> {
+        self.objects.iter().find(|o| o.name == name).map(|o| &self.images[o.image])
+    }
 }
 
 struct Timer {
@@ -81,12 +111,12 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
     emitters.apply(scene);
     let mut out = result?;
     if norm != 1.0 {
-        for m in &mut out.maps {
+        for m in &mut out.images {
             m.lightmap.iter_mut().chain(m.caustics.iter_mut().flatten()).for_each(|v| *v *= norm);
         }
-        for (i, m) in out.maps.iter().enumerate() {
+        for (i, m) in out.images.iter().enumerate() {
             if m.lightmap.iter().chain(m.caustics.iter().flatten()).any(|v| !v.is_finite()) {
-                return Err(crate::Error::Scene(format!("object '{}': its lighting exceeds the range of 32-bit floats (object {i})", m.name)));
+                return Err(crate::Error::Scene(format!("lightmap '{}': its lighting exceeds the range of 32-bit floats (image {i})", m.name)));
             }
         }
     }
@@ -121,8 +151,8 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     let mut report = Report { settings: Some(settings.clone()), threads: rayon::current_num_threads(), warnings, ..Default::default() };
     report.memory = check_memory(scene, settings)?;
     progress.update("prepare", 0.0)?;
-    let generated = unwrap_stage(scene, &mut report)?;
-    if generated.iter().any(|g| *g) {
+    let plan = plan_stage(scene, settings, progress, &mut report)?;
+    if plan.objects.iter().any(|o| o.generated) {
         timer.lap(&mut report, "unwrap");
     }
     let (rs, lights) = kdtree_stage(scene, &mut report);
@@ -130,7 +160,7 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     let estimates = Estimates::new(settings, &rs);
     let maps = photon_stage(&rs, &lights, settings, &estimates, progress, &mut report)?;
     timer.lap(&mut report, "photons");
-    let layout = texel_stage(scene, &rs, settings, &mut report);
+    let layout = texel_stage(scene, &rs, &plan, settings, &mut report);
     timer.lap(&mut report, "texels");
     let direct = direct_stage(&rs, &lights, &layout, settings, progress)?;
     timer.lap(&mut report, "direct");
@@ -149,12 +179,13 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     timer.lap(&mut report, "indirect");
     let caustic = caustic_stage(&maps, &estimates, &layout, progress)?;
     timer.lap(&mut report, "caustics");
-    let out = image_stage(scene, &layout, &direct, &indirect, caustic.as_deref(), &generated, settings.dilation, &mut report)?;
+    let texel_values = TexelValues { direct: &direct, indirect: &indirect, caustic: caustic.as_deref() };
+    let (images, objects) = image_stage(scene, &plan, &layout, &texel_values, settings.dilation, &mut report)?;
     timer.lap(&mut report, "images");
     report.memory.peak_rss_bytes = crate::memory::peak_rss_bytes();
     report.seconds_total = timer.start.elapsed().as_secs_f64();
     progress.update("done", 1.0)?;
-    Ok(BakeOutput { maps: out, report })
+    Ok(BakeOutput { images, objects, report })
 }
 
 /// Refuses the bake before any work when its estimated peak exceeds `memory_limit`.
@@ -164,23 +195,15 @@ fn check_memory(scene: &Scene, settings: &BakeSettings) -> Result<MemoryReport> 
     Ok(MemoryReport { estimate_bytes: estimate.total, estimate, limit_bytes: settings.memory_limit, peak_rss_bytes: None })
 }
 
-/// Gives the objects to light that have no lightmap UVs some from xatlas. Returns, per mesh,
-/// whether it was unwrapped.
-fn unwrap_stage(scene: &mut Scene, report: &mut Report) -> Result<Vec<bool>> {
-    let diffuse: Vec<bool> = {
+/// Plans every lightmap image: which objects get texels, each map's size (texel density or
+/// forced), xatlas for meshes without lightmap UVs, and the atlas pages.
+fn plan_stage(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, report: &mut Report) -> Result<MapPlan> {
+    let lit: Vec<bool> = {
         let mut w = Vec::new();
         let models = crate::material::reduce_materials(scene, &mut w);
         scene.meshes.iter().map(|m| m.material_indices.iter().any(|&k| models[k as usize].is_diffuse())).collect()
     };
-    let mut generated = vec![false; scene.meshes.len()];
-    for (i, m) in scene.meshes.iter_mut().enumerate() {
-        if m.bake && diffuse[i] && m.lightmap_uvs.is_none() && !m.indices.is_empty() {
-            let charts = crate::lightmap::unwrap::unwrap_mesh(m)?;
-            report.warnings.push(format!("mesh '{}': no lightmap UVs; unwrapped with xatlas into {charts} chart(s)", m.name));
-            generated[i] = true;
-        }
-    }
-    Ok(generated)
+    crate::lightmap::maps::plan(scene, &lit, settings, progress, &mut report.warnings)
 }
 
 /// The render scene (per-triangle data and the kd-tree) and the emitters.
@@ -217,8 +240,8 @@ fn photon_stage(rs: &RenderScene, lights: &LightSet, settings: &BakeSettings, es
 
 /// The texels of every lightmap and their sample points, moved out of geometry they are
 /// buried in.
-fn texel_stage(scene: &Scene, rs: &RenderScene, settings: &BakeSettings, report: &mut Report) -> LightmapLayout {
-    let mut layout = raster::rasterize(scene, rs, settings.supersampling, &mut report.warnings);
+fn texel_stage(scene: &Scene, rs: &RenderScene, plan: &MapPlan, settings: &BakeSettings, report: &mut Report) -> LightmapLayout {
+    let mut layout = raster::rasterize(scene, rs, plan, settings.supersampling, &mut report.warnings);
     if settings.leak_guard {
         report.leak_guard_moved = leak::guard(rs, &mut layout);
     }
@@ -294,64 +317,94 @@ fn caustic_stage(maps: &PhotonMaps, estimates: &Estimates, layout: &LightmapLayo
     }
 }
 
-/// The images: each texel the mean of its sample points, E/π, then dilation into the gutter;
-/// the objects' entries of the report.
-#[allow(clippy::too_many_arguments)]
-fn image_stage(
-    scene: &Scene,
-    layout: &LightmapLayout,
-    direct: &[Vec3],
-    indirect: &[Vec3],
-    caustic: Option<&[Vec3]>,
-    generated: &[bool],
-    dilation: u32,
-    report: &mut Report,
-) -> Result<Vec<ObjectMaps>> {
-    let mut out = Vec::with_capacity(layout.objects.len());
+/// What every texel (direct light) and sample point (indirect, caustics) received.
+struct TexelValues<'a> {
+    direct: &'a [Vec3],
+    indirect: &'a [Vec3],
+    caustic: Option<&'a [Vec3]>,
+}
+
+/// The images: each texel the mean of its sample points, E/π, every object's texels written
+/// into its image (its own, or its atlas page), then dilation into the gutter; and the objects
+/// with where their texels went, with their entries of the report.
+fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &TexelValues, dilation: u32, report: &mut Report) -> Result<(Vec<LightmapImage>, Vec<BakedObject>)> {
+    let mut images: Vec<(LightmapImage, Vec<bool>, Option<Vec<Vec3>>)> = plan
+        .images
+        .iter()
+        .map(|spec| {
+            let n = spec.resolution as usize;
+            let image = LightmapImage { name: spec.name.clone(), resolution: spec.resolution, lightmap: vec![Vec3::ZERO; n * n], caustics: None, texels: 0, page: spec.page };
+            (image, vec![false; n * n], values.caustic.map(|_| vec![Vec3::ZERO; n * n]))
+        })
+        .collect();
+    let mut objects = Vec::with_capacity(layout.objects.len());
     let mut texel_index = 0usize;
-    for obj in &layout.objects {
+    for (obj, planned) in layout.objects.iter().zip(&plan.objects) {
+        let (image, filled, caus) = &mut images[obj.image as usize];
         let n = obj.resolution as usize;
-        let mut light = vec![Vec3::ZERO; n * n];
-        let mut filled = vec![false; n * n];
-        let mut caus = caustic.map(|_| vec![Vec3::ZERO; n * n]);
         for t in &obj.texels {
             let i = t.y as usize * n + t.x as usize;
             let range = t.first as usize..(t.first + t.count) as usize;
             let k = t.count.max(1) as f32;
-            let sum: Vec3 = range.clone().map(|j| indirect[j]).sum();
-            light[i] = (direct[texel_index] + sum / k) / PI;
+            let sum: Vec3 = range.clone().map(|j| values.indirect[j]).sum();
+            image.lightmap[i] = (values.direct[texel_index] + sum / k) / PI;
             texel_index += 1;
-            if let (Some(c), Some(cs)) = (caus.as_mut(), caustic) {
+            if let (Some(c), Some(cs)) = (caus.as_mut(), values.caustic) {
                 c[i] = range.map(|j| cs[j]).sum::<Vec3>() / (k * PI);
             }
             filled[i] = true;
         }
-        let mut cfilled = filled.clone();
-        dilate(&mut light, &mut filled, n, dilation);
-        if let Some(c) = caus.as_mut() {
-            dilate(c, &mut cfilled, n, dilation);
-        }
-        let caus = caus.filter(|c| c.iter().any(|v| v.max_element() > 0.0));
-        if light.iter().any(|v| !v.is_finite()) {
-            return Err(crate::Error::Scene(format!("object '{}': the bake produced non-finite texels (object {})", obj.name, out.len())));
-        }
-        report.objects.insert(obj.name.clone(), ObjectReport { texels: obj.texels.len(), resolution: obj.resolution, file: None, caustics_file: None });
-        let generated_uvs = generated[obj.object as usize].then(|| {
-            let m = &scene.meshes[obj.object as usize];
+        image.texels += obj.texels.len();
+        let m = &scene.meshes[obj.object as usize];
+        let moved = planned.generated || planned.atlas.is_some();
+        let written_uvs = moved.then(|| {
             let uv = m.lightmap_uvs.as_ref().unwrap();
             m.indices.iter().map(|t| t.map(|i| uv[i as usize])).collect()
         });
-        out.push(ObjectMaps {
-            object: obj.object,
-            name: obj.name.clone(),
-            resolution: obj.resolution,
-            lightmap: light,
-            caustics: caus,
-            texels: obj.texels.len(),
-            generated_uvs,
-        });
+        objects.push(BakedObject { object: obj.object, name: obj.name.clone(), image: obj.image as usize, texels: obj.texels.len(), atlas: planned.atlas, written_uvs, unwrapped: planned.generated });
+        report.objects.insert(
+            obj.name.clone(),
+            ObjectReport {
+                texels: obj.texels.len(),
+                resolution: planned.resolution,
+                texel_density: planned.texel_density,
+                page: planned.atlas.map(|a| a.page),
+                uv_scale: planned.atlas.map(|a| a.scale),
+                uv_offset: planned.atlas.map(|a| a.offset.to_array()),
+                file: None,
+                caustics_file: None,
+            },
+        );
     }
-    Ok(out)
+    let mut out = Vec::with_capacity(images.len());
+    for (mut image, mut filled, caus) in images {
+        let n = image.resolution as usize;
+        let mut cfilled = filled.clone();
+        dilate(&mut image.lightmap, &mut filled, n, dilation);
+        if let Some(mut c) = caus {
+            dilate(&mut c, &mut cfilled, n, dilation);
+            image.caustics = Some(c).filter(|c| c.iter().any(|v| v.max_element() > 0.0));
+        }
+        if image.lightmap.iter().any(|v| !v.is_finite()) {
+            return Err(crate::Error::Scene(format!("lightmap '{}': the bake produced non-finite texels (image {})", image.name, out.len())));
+        }
+        out.push(image);
+    }
+    if let Some(size) = out.iter().find(|i| i.page.is_some()).map(|i| i.resolution) {
+        let pages = out
+            .iter()
+            .enumerate()
+            .map(|(k, image)| PageReport {
+                name: image.name.clone(),
+                file: None,
+                caustics_file: None,
+                fill_rate: image.texels as f64 / (image.resolution as f64).powi(2),
+                objects: objects.iter().filter(|o| o.image == k).map(|o| o.name.clone()).collect(),
+            })
+            .collect();
+        report.atlas = Some(AtlasReport { size, pages });
+    }
+    Ok((out, objects))
 }
 
 /// Chunk of sample points between progress reports.

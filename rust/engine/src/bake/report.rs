@@ -25,7 +25,17 @@ pub struct CacheReport {
 #[derive(Clone, Debug, Serialize)]
 pub struct ObjectReport {
     pub texels: usize,
+    /// The side of the object's own map (before any atlas), texels.
     pub resolution: u32,
+    /// Texels per metre it got, in its image.
+    pub texel_density: f32,
+    /// With an atlas: its page, and page UV = own UV × `uv_scale` + `uv_offset`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub page: Option<u32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uv_scale: Option<f32>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub uv_offset: Option<[f32; 2]>,
     /// Output file name (set by the writer).
     pub file: Option<String>,
     pub caustics_file: Option<String>,
@@ -48,6 +58,29 @@ pub struct Report {
     pub sample_points: usize,
     pub leak_guard_moved: usize,
     pub memory: MemoryReport,
+    /// With `--atlas`: its pages.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub atlas: Option<AtlasReport>,
+}
+
+/// The atlas pages of a bake.
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct AtlasReport {
+    /// Texels per page side.
+    pub size: u32,
+    pub pages: Vec<PageReport>,
+}
+
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct PageReport {
+    pub name: String,
+    /// Output file names (set by the writer).
+    pub file: Option<String>,
+    pub caustics_file: Option<String>,
+    /// Texels with sample points over all texels of the page.
+    pub fill_rate: f64,
+    /// The objects on it.
+    pub objects: Vec<String>,
 }
 
 /// The memory estimate made before the bake, and what the process actually held.

@@ -1,8 +1,16 @@
-//! Lightmap texels to surface sample points ([`raster`]), the leak guard that moves sample
-//! points out of nearby geometry ([`leak`]), and dilation into the gutter ([`dilate`]).
+//! Lightmaps from planning to sample points: which image every object's texels go to and how
+//! big it is ([`maps`], with [`unwrap`] and [`charts`] for meshes without lightmap UVs,
+//! [`layout`] and [`pack`] for sizes and placement), texels to surface sample points
+//! ([`raster`]), the leak guard that moves sample points out of nearby geometry ([`leak`]), and
+//! dilation into the gutter ([`dilate`]).
 
+pub mod charts;
 pub mod dilate;
+pub mod drop;
+pub mod layout;
 pub mod leak;
+pub mod maps;
+pub mod pack;
 pub mod raster;
 pub mod unwrap;
 mod xatlas_ffi;

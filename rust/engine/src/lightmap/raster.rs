@@ -5,6 +5,7 @@
 //! grid that land on a triangle, so bilinear filtering at chart edges reads light, not black.
 
 use crate::render_scene::RenderScene;
+use super::maps::{MapPlan, PlannedObject};
 use crate::scene::Scene;
 use glam::{Vec2, Vec3};
 
@@ -41,7 +42,10 @@ pub struct Texel {
 pub struct ObjectLayout {
     /// Index into `Scene::meshes`.
     pub object: u32,
+    /// Index into the plan's images (the object's own map, or its atlas page).
+    pub image: u32,
     pub name: String,
+    /// The side of its image, texels.
     pub resolution: u32,
     /// In row-major order (by y, then x), each texel once.
     pub texels: Vec<Texel>,
@@ -165,22 +169,15 @@ fn overlaps_texel(a: Vec2, b: Vec2, c: Vec2, x: f32, y: f32) -> bool {
     true
 }
 
-/// Whether object `o` gets a lightmap: wanted, has lightmap UVs, and something diffuse.
-pub fn wants_lightmap(scene: &Scene, rs: &RenderScene, o: usize) -> bool {
-    let m = &scene.meshes[o];
-    m.bake && m.lightmap_uvs.is_some() && !m.indices.is_empty() && m.material_indices.iter().any(|&k| rs.materials[k as usize].is_diffuse())
-}
-
-/// Builds the texels and sample points of every object that gets a lightmap. `supersampling`
-/// is the side of the per-texel grid of sample points (1 = the centre only).
+/// Builds the texels and sample points of every object of `plan`. `supersampling` is the side
+/// of the per-texel grid of sample points (1 = the centre only).
 ///
-/// Objects are rasterised in parallel and concatenated in scene order: the layout does not
+/// Objects are rasterised in parallel and concatenated in plan order: the layout does not
 /// depend on the thread count.
-pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: &mut Vec<String>) -> LightmapLayout {
+pub fn rasterize(scene: &Scene, rs: &RenderScene, plan: &MapPlan, supersampling: u32, warnings: &mut Vec<String>) -> LightmapLayout {
     use rayon::prelude::*;
     let s = supersampling.max(1) as usize;
-    let objects: Vec<usize> = (0..scene.meshes.len()).filter(|&o| wants_lightmap(scene, rs, o)).collect();
-    let parts: Vec<(ObjectLayout, Vec<SamplePoint>, Vec<String>)> = objects.par_iter().map(|&o| rasterize_object(scene, rs, o, s)).collect();
+    let parts: Vec<(ObjectLayout, Vec<SamplePoint>, Vec<String>)> = plan.objects.par_iter().map(|o| rasterize_object(scene, rs, o, plan.images[o.image as usize].resolution, s)).collect();
     let mut layout = LightmapLayout::default();
     for (mut object, samples, object_warnings) in parts {
         let offset = layout.samples.len() as u32;
@@ -195,14 +192,16 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, supersampling: u32, warnings: 
     layout
 }
 
-/// One object's texels (their point ranges start at 0), its sample points and its warnings.
-fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (ObjectLayout, Vec<SamplePoint>, Vec<String>) {
-    let mesh = &scene.meshes[o];
-    let n = mesh.resolution as usize;
-    let first_prim = rs.mesh_offsets[o] as usize;
+/// One object's texels in its `n × n` image (their point ranges start at 0), its sample
+/// points and its warnings.
+fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, s: usize) -> (ObjectLayout, Vec<SamplePoint>, Vec<String>) {
+    let mesh = &scene.meshes[o.mesh as usize];
+    let first_prim = rs.mesh_offsets[o.mesh as usize] as usize;
+    let n = n as usize;
     // Texel-space UVs of each triangle.
     let uvs: Vec<[Vec2; 3]> = (0..mesh.indices.len()).map(|t| rs.tris[first_prim + t].lightmap_uv.map(|q| q * n as f32)).collect();
-    let (pairs, mut warnings) = texel_candidates(&uvs, n, &mesh.name);
+    let bounds = o.uv_bounds.map(|b| b * n as f32);
+    let (pairs, mut warnings) = texel_candidates(&uvs, n, bounds, &mesh.name);
     let object = ObjectTriangles { rs, first_prim, uvs: &uvs };
     let mut samples = Vec::new();
     let mut texels = Vec::new();
@@ -223,12 +222,13 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: usize, s: usize) -> (Obj
             100.0 * overlapping as f64 / texels.len().max(1) as f64
         ));
     }
-    (ObjectLayout { object: o as u32, name: mesh.name.clone(), resolution: mesh.resolution, texels }, samples, warnings)
+    (ObjectLayout { object: o.mesh, image: o.image, name: mesh.name.clone(), resolution: n as u32, texels }, samples, warnings)
 }
 
-/// Every (texel, triangle) pair whose triangle overlaps the texel, sorted by texel, and the
-/// warnings about UVs that get no texels (degenerate, or outside the map).
-fn texel_candidates(uvs: &[[Vec2; 3]], n: usize, name: &str) -> (Vec<(u32, u32)>, Vec<String>) {
+/// Every (texel, triangle) pair whose triangle overlaps the texel, sorted by texel, within the
+/// object's `bounds` (texels), and the warnings about UVs that get no texels (degenerate, or
+/// outside the map).
+fn texel_candidates(uvs: &[[Vec2; 3]], n: usize, bounds: [Vec2; 2], name: &str) -> (Vec<(u32, u32)>, Vec<String>) {
     let mut warnings = Vec::new();
     let mut pairs: Vec<(u32, u32)> = Vec::new();
     let mut degenerate = 0usize;
@@ -245,8 +245,8 @@ fn texel_candidates(uvs: &[[Vec2; 3]], n: usize, name: &str) -> (Vec<(u32, u32)>
         if uv_lo.min_element() < 0.0 || uv_hi.max_element() > n as f32 {
             uv_area_outside += (area - area_inside_square(*uv, n as f32)).max(0.0) as f64;
         }
-        let lo = uv_lo.floor().max(Vec2::ZERO);
-        let hi = uv_hi.ceil().min(Vec2::splat(n as f32));
+        let lo = uv_lo.floor().max(bounds[0].floor()).max(Vec2::ZERO);
+        let hi = uv_hi.ceil().min(bounds[1].ceil()).min(Vec2::splat(n as f32));
         for y in lo.y as usize..hi.y as usize {
             for x in lo.x as usize..hi.x as usize {
                 if overlaps_texel(a, b, c, x as f32, y as f32) {
@@ -450,7 +450,7 @@ mod tests {
             scene.lights.push(crate::scene::Light { name: "Sun".into(), kind: crate::scene::LightKind::Sun { direction: -Vec3::Y, angle: 0.0 }, color: Vec3::ONE, power: 1.0 });
             let rs = RenderScene::build(&scene, &Default::default(), &mut Vec::new());
             let mut w = Vec::new();
-            rasterize(&scene, &rs, 1, &mut w);
+            rasterize(&scene, &rs, &MapPlan::own_maps(&scene), 1, &mut w);
             w
         };
         assert!(run(0.5).is_empty(), "{:?}", run(0.5));

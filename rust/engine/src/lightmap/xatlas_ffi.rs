@@ -125,4 +125,14 @@ extern "C" {
     pub fn AddMesh(atlas: *mut Atlas, decl: *const MeshDecl) -> i32;
     #[link_name = "_ZN6xatlas8GenerateEPNS_5AtlasENS_12ChartOptionsEPFvPKfPfjPKjjbENS_11PackOptionsEPFvNS_16ProgressCategory4EnumEiPvESD_"]
     pub fn Generate(atlas: *mut Atlas, chart: ChartOptions, param: ParameterizeFunc, pack: PackOptions, progress: ProgressFunc, user: *mut c_void);
+    #[link_name = "_ZN6xatlas13ComputeChartsEPNS_5AtlasENS_12ChartOptionsEPFvNS_16ProgressCategory4EnumEiPvES5_"]
+    pub fn ComputeCharts(atlas: *mut Atlas, chart: ChartOptions, progress: ProgressFunc, user: *mut c_void);
+    #[link_name = "_ZN6xatlas18ParameterizeChartsEPNS_5AtlasEPFvPKfPfjPKjjbEPFvNS_16ProgressCategory4EnumEiPvESB_"]
+    pub fn ParameterizeCharts(atlas: *mut Atlas, param: ParameterizeFunc, progress: ProgressFunc, user: *mut c_void);
+    #[link_name = "_ZN6xatlas10PackChartsEPNS_5AtlasENS_11PackOptionsEPFvNS_16ProgressCategory4EnumEiPvES5_"]
+    pub fn PackCharts(atlas: *mut Atlas, pack: PackOptions, progress: ProgressFunc, user: *mut c_void);
+    /// `print` is C's variadic `int (*)(const char *, ...)`; null silences xatlas (its chatter
+    /// and its failed assertions, which it only prints).
+    #[link_name = "_ZN6xatlas8SetPrintEPFiPKczEb"]
+    pub fn SetPrint(print: *const c_void, verbose: bool);
 }

@@ -15,7 +15,7 @@
 //! `KHR_materials_unlit` with a base colour texture (on `TEXCOORD_1`) of albedo × lightmap, for
 //! engines that ignore `MOZ_lightmap` (values above 1 clip there: unlit colour is display colour).
 
-use crate::bake::ObjectMaps;
+use crate::bake::BakeOutput;
 use crate::error::{Error, Result};
 use crate::scene::gltf_file::{self, GltfFile};
 use crate::scene::{Mesh, MeshSource, Scene};
@@ -134,12 +134,43 @@ fn encode(values: &[Vec3], scale: f32) -> (Vec<u8>, f64) {
 }
 
 /// Writes the baked glTF for the scene imported from `input`.
-pub fn export_file(input: &Path, scene: &Scene, maps: &[ObjectMaps], out: &Path, mode: GltfMode) -> Result<ExportReport> {
+pub fn export_file(input: &Path, scene: &Scene, baked: &BakeOutput, out: &Path, mode: GltfMode) -> Result<ExportReport> {
     // (Written through a temporary file and a rename.)
     let bytes = std::fs::read(input).map_err(|e| Error::file(input, format!("cannot read: {e}")))?;
-    let (glb, report) = export_bytes(&bytes, input.parent(), &input.display().to_string(), scene, maps, mode)?;
+    let (glb, report) = export_bytes(&bytes, input.parent(), &input.display().to_string(), scene, baked, mode)?;
     super::write_atomic(out, |tmp| std::fs::write(tmp, &glb).map_err(|e| Error::io(tmp, e)))?;
     Ok(report)
+}
+
+/// One lightmap texture to write: an object's map or an atlas page.
+pub struct LightmapTexture {
+    /// The image's name: the texture is `<name>_lightmap`.
+    pub name: String,
+    pub resolution: u32,
+    /// Lightmap + caustic map, row-major, row 0 at the top (texel = E/π).
+    pub values: Vec<Vec3>,
+}
+
+/// Where a node's lightmap UVs come from.
+#[derive(Clone, Copy)]
+pub enum LightmapUvs<'a> {
+    /// The file's `TEXCOORD_n` holds them.
+    InFile(u32),
+    /// The bake unwrapped the mesh: new vertices (split along the seams) and `TEXCOORD_1`,
+    /// from the re-indexed engine mesh and its provenance.
+    Reindexed(&'a Mesh, &'a MeshSource),
+    /// The bake moved the mesh's own UVs (onto an atlas page): a new `TEXCOORD_1` for the same
+    /// vertices, from the engine mesh.
+    Moved(&'a Mesh, &'a MeshSource),
+}
+
+impl LightmapUvs<'_> {
+    fn texcoord(&self) -> u32 {
+        match self {
+            LightmapUvs::InFile(n) => *n,
+            _ => 1,
+        }
+    }
 }
 
 /// One baked object to attach to a glTF file.
@@ -147,101 +178,141 @@ pub struct NodeLightmap<'a> {
     /// Index of the glTF node carrying the mesh.
     pub node: usize,
     pub name: String,
-    pub resolution: u32,
-    /// Lightmap + caustic map, row-major, row 0 at the top (texel = E/π).
-    pub values: Vec<Vec3>,
-    /// Which TEXCOORD_n of the node's primitives holds the lightmap UVs.
-    pub texcoord: u32,
-    /// For meshes whose UVs the bake generated: the re-indexed engine mesh and its provenance,
-    /// to write new vertices and `TEXCOORD_1` (then `texcoord` must be 1).
-    pub reindex: Option<(&'a Mesh, &'a MeshSource)>,
+    /// Index into the textures given to [`attach`].
+    pub texture: usize,
+    pub uvs: LightmapUvs<'a>,
 }
 
 /// The baked glTF of a scene imported from these bytes, as GLB bytes; `base` resolves a
 /// `.gltf`'s external buffers and images.
-pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene, maps: &[ObjectMaps], mode: GltfMode) -> Result<(Vec<u8>, ExportReport)> {
-    let mut items = Vec::new();
-    let mut warnings = Vec::new();
-    for m in maps {
-        let mesh = &scene.meshes[m.object as usize];
-        let Some(source) = &mesh.source else {
-            warnings.push(format!("object '{}': not from this file; left out of the glTF", m.name));
-            continue;
-        };
-        let values = match &m.caustics {
-            Some(c) => m.lightmap.iter().zip(c).map(|(a, b)| *a + *b).collect(),
-            None => m.lightmap.clone(),
-        };
-        items.push(NodeLightmap {
-            node: source.node,
+pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene, baked: &BakeOutput, mode: GltfMode) -> Result<(Vec<u8>, ExportReport)> {
+    let textures: Vec<LightmapTexture> = baked
+        .images
+        .iter()
+        .map(|m| LightmapTexture {
             name: m.name.clone(),
             resolution: m.resolution,
-            values,
-            texcoord: 1,
-            reindex: m.generated_uvs.as_ref().map(|_| (mesh, source)),
-        });
+            values: match &m.caustics {
+                Some(c) => m.lightmap.iter().zip(c).map(|(a, b)| *a + *b).collect(),
+                None => m.lightmap.clone(),
+            },
+        })
+        .collect();
+    let mut items = Vec::new();
+    let mut warnings = Vec::new();
+    for o in &baked.objects {
+        let mesh = &scene.meshes[o.object as usize];
+        let Some(source) = &mesh.source else {
+            warnings.push(format!("object '{}': not from this file; left out of the glTF", o.name));
+            continue;
+        };
+        let uvs = match (o.unwrapped, o.written_uvs.is_some()) {
+            (true, _) => LightmapUvs::Reindexed(mesh, source),
+            (false, true) => LightmapUvs::Moved(mesh, source),
+            (false, false) => LightmapUvs::InFile(1),
+        };
+        items.push(NodeLightmap { node: source.node, name: o.name.clone(), texture: o.image, uvs });
     }
     let file = gltf_file::open(bytes, base, src)?;
-    let (glb, mut report) = attach(&file, &items, mode)?;
+    let (glb, mut report) = attach(&file, &textures, &items, mode)?;
     report.warnings.splice(0..0, warnings);
     Ok((glb, report))
 }
 
-/// Attaches lightmaps to the nodes of a glTF file (the input's content kept) and returns the
-/// result as GLB bytes. Shared by the CLI and, through the binding, Blender's export.
-pub fn attach(file: &GltfFile, items: &[NodeLightmap], mode: GltfMode) -> Result<(Vec<u8>, ExportReport)> {
+/// Attaches lightmap textures to the nodes of a glTF file (the input's content kept) and
+/// returns the result as GLB bytes. Shared by the CLI and, through the binding, Blender's
+/// export. Several nodes may share a texture (an atlas page).
+pub fn attach(file: &GltfFile, textures: &[LightmapTexture], items: &[NodeLightmap], mode: GltfMode) -> Result<(Vec<u8>, ExportReport)> {
     let src = file.source.as_str();
     let mut doc = file.json.clone();
     let mut report = ExportReport::default();
     let mut bin = merge_buffers(file, &mut doc)?;
     let (mut mesh_users, mut material_users) = users(&doc);
-    let sampler = push(&mut doc, "samplers", json!({ "magFilter": 9729, "minFilter": 9729, "wrapS": 33071, "wrapT": 33071 }));
-    add_extension_used(&mut doc, if mode == GltfMode::Lightmap { "MOZ_lightmap" } else { "KHR_materials_unlit" });
+    for t in textures {
+        if t.values.len() != (t.resolution * t.resolution) as usize {
+            return Err(err(src, format!("lightmap '{}': {} texels, expected {}²", t.name, t.values.len(), t.resolution)));
+        }
+    }
+    // Each node's mesh: re-indexed for generated UVs, with new UVs for moved ones.
+    let mut nodes = Vec::with_capacity(items.len());
     for item in items {
         let node = item.node;
         let Some(source_mesh) = doc.get("nodes").and_then(|n| n.get(node)).and_then(|n| n.get("mesh")).and_then(Value::as_u64).map(|m| m as usize) else {
             report.warnings.push(format!("object '{}': node {node} has no mesh; left out", item.name));
             continue;
         };
-        if item.values.len() != (item.resolution * item.resolution) as usize {
-            return Err(err(src, format!("object '{}': lightmap has {} texels, expected {}²", item.name, item.values.len(), item.resolution)));
+        if item.texture >= textures.len() {
+            return Err(err(src, format!("object '{}': lightmap texture {} of {}", item.name, item.texture, textures.len())));
         }
-        // The node's mesh: re-indexed for generated UVs, its own copy when others use it too.
         let mut mesh_json = doc["meshes"][source_mesh].clone();
-        if let Some((mesh, source)) = item.reindex {
-            mesh_json["primitives"] = Value::Array(reindexed_primitives(file, &mut doc, &mut bin, mesh, source)?);
+        match item.uvs {
+            LightmapUvs::Reindexed(mesh, source) => mesh_json["primitives"] = Value::Array(reindexed_primitives(file, &mut doc, &mut bin, mesh, source)?),
+            LightmapUvs::Moved(mesh, source) => mesh_json["primitives"] = Value::Array(moved_uv_primitives(&mut doc, &mut bin, &mesh_json, mesh, source)?),
+            LightmapUvs::InFile(_) => {}
         }
-        // The lightmap texture (caustics are already summed into `values`).
+        nodes.push((item, source_mesh, mesh_json));
+    }
+    // The textures (caustics are already summed into their values).
+    let sampler = push(&mut doc, "samplers", json!({ "magFilter": 9729, "minFilter": 9729, "wrapS": 33071, "wrapT": 33071 }));
+    add_extension_used(&mut doc, if mode == GltfMode::Lightmap { "MOZ_lightmap" } else { "KHR_materials_unlit" });
+    let mut written = Vec::with_capacity(textures.len());
+    for (k, t) in textures.iter().enumerate() {
         let (rgb, intensity, quant) = match mode {
             GltfMode::Lightmap => {
-                let peak = item.values.iter().map(|v| v.max_element()).fold(0.0f32, f32::max);
+                let peak = t.values.iter().map(|v| v.max_element()).fold(0.0f32, f32::max);
                 let scale = if peak > 0.0 && peak.is_finite() { peak } else { 1.0 };
-                let (rgb, rel) = encode(&item.values, scale);
+                let (rgb, rel) = encode(&t.values, scale);
                 (rgb, scale, rel)
             }
             GltfMode::Unlit => {
-                let albedo = albedo_in_lightmap_space(file, &albedo_triangles(file, source_mesh, item)?, item.resolution);
-                let shaded: Vec<Vec3> = item.values.iter().zip(&albedo).map(|(v, a)| *v * *a).collect();
+                let mut tris = Vec::new();
+                for (item, source_mesh, _) in nodes.iter().filter(|n| n.0.texture == k) {
+                    tris.extend(albedo_triangles(file, *source_mesh, item)?);
+                }
+                let albedo = albedo_in_lightmap_space(file, &tris, t.resolution);
+                let shaded: Vec<Vec3> = t.values.iter().zip(&albedo).map(|(v, a)| *v * *a).collect();
                 let (rgb, rel) = encode(&shaded, 1.0);
                 (rgb, 1.0, rel)
             }
         };
-        let png = png_bytes(item.resolution, item.resolution, &rgb, src)?;
+        let png = png_bytes(t.resolution, t.resolution, &rgb, src)?;
         let view = bin.view(&mut doc, &png, None, None);
-        let image = push(&mut doc, "images", json!({ "name": format!("{}_lightmap", item.name), "bufferView": view, "mimeType": "image/png" }));
-        let texture = push(&mut doc, "textures", json!({ "name": format!("{}_lightmap", item.name), "sampler": sampler, "source": image }));
-        report.textures.push(ExportedTexture { object: item.name.clone(), intensity, quantization_rel_rmse: quant });
+        let image = push(&mut doc, "images", json!({ "name": format!("{}_lightmap", t.name), "bufferView": view, "mimeType": "image/png" }));
+        let texture = push(&mut doc, "textures", json!({ "name": format!("{}_lightmap", t.name), "sampler": sampler, "source": image }));
+        report.textures.push(ExportedTexture { object: t.name.clone(), intensity, quantization_rel_rmse: quant });
+        written.push((texture, intensity));
+    }
+    // Materials of their own, carrying their texture; meshes of their own where shared.
+    for (item, source_mesh, mesh_json) in nodes {
         let mut mesh_index = source_mesh;
         if mesh_users[source_mesh] > 1 {
             mesh_index = push(&mut doc, "meshes", mesh_json.clone());
             mesh_users[source_mesh] -= 1;
-            doc["nodes"][node]["mesh"] = json!(mesh_index);
+            doc["nodes"][item.node]["mesh"] = json!(mesh_index);
         }
-        let lightmap = Lightmapped { mode, texture, texcoord: item.texcoord, intensity };
+        let (texture, intensity) = written[item.texture];
+        let lightmap = Lightmapped { mode, texture, texcoord: item.uvs.texcoord(), intensity };
         let prims = own_materials(&mut doc, &mut material_users, &mesh_json, &lightmap, &item.name);
         doc["meshes"][mesh_index]["primitives"] = Value::Array(prims);
     }
     Ok((glb_container(&mut doc, bin, src)?, report))
+}
+
+/// The primitives of `mesh_json` with a new `TEXCOORD_1` each: the engine mesh's (moved)
+/// lightmap UVs of the primitive's own vertices.
+fn moved_uv_primitives(doc: &mut Value, bin: &mut Bin, mesh_json: &Value, mesh: &Mesh, source: &MeshSource) -> Result<Vec<Value>> {
+    let lm = mesh.lightmap_uvs.as_ref().ok_or_else(|| Error::Scene(format!("mesh '{}': no lightmap UVs to write", mesh.name)))?;
+    let mut prims = mesh_json["primitives"].as_array().cloned().unwrap_or_default();
+    for range in &source.primitives {
+        let Some(prim) = prims.get_mut(range.primitive) else { continue };
+        let first = range.first_vertex as usize;
+        let Some(uvs) = lm.get(first..first + range.vertex_count as usize) else { continue };
+        let bytes: Vec<u8> = uvs.iter().flat_map(|u| [u.x, u.y]).flat_map(f32::to_le_bytes).collect();
+        let view = bin.view(doc, &bytes, Some(34962), None);
+        let a = push(doc, "accessors", json!({ "bufferView": view, "componentType": 5126, "count": uvs.len(), "type": "VEC2" }));
+        prim["attributes"]["TEXCOORD_1"] = json!(a);
+    }
+    Ok(prims)
 }
 
 /// Every input buffer appended into one, and every image with a URI moved into a buffer view
@@ -398,12 +469,12 @@ struct AlbedoTriangle {
     material: Option<usize>,
 }
 
-/// The triangles of the item's mesh: from the engine's re-indexed mesh when the bake made its
+/// The triangles of the item's mesh: from the engine's mesh when the bake made or moved its
 /// UVs, else from the file's primitives (`TEXCOORD_<texcoord>`).
 fn albedo_triangles(file: &GltfFile, source_mesh: usize, item: &NodeLightmap) -> Result<Vec<AlbedoTriangle>> {
     let gmesh = file.document.meshes().nth(source_mesh).ok_or_else(|| err(&file.source, format!("mesh {source_mesh} missing")))?;
     let material_of = |prim: usize| gmesh.primitives().nth(prim).and_then(|p| p.material().index());
-    if let Some((mesh, source)) = item.reindex {
+    if let LightmapUvs::Reindexed(mesh, source) | LightmapUvs::Moved(mesh, source) = item.uvs {
         let lm = mesh.lightmap_uvs.as_ref().ok_or_else(|| err(&file.source, format!("mesh '{}': no lightmap UVs", mesh.name)))?;
         return Ok(mesh
             .indices
@@ -423,7 +494,7 @@ fn albedo_triangles(file: &GltfFile, source_mesh: usize, item: &NodeLightmap) ->
     let mut out = Vec::new();
     for prim in gmesh.primitives() {
         let reader = prim.reader(|b| file.buffer(b.index()));
-        let Some(lm) = reader.read_tex_coords(item.texcoord).map(|t| t.into_f32().map(Vec2::from).collect::<Vec<_>>()) else { continue };
+        let Some(lm) = reader.read_tex_coords(item.uvs.texcoord()).map(|t| t.into_f32().map(Vec2::from).collect::<Vec<_>>()) else { continue };
         let uv_set = prim.material().pbr_metallic_roughness().base_color_texture().map_or(0, |t| t.tex_coord());
         let uv: Option<Vec<Vec2>> = reader.read_tex_coords(uv_set).map(|t| t.into_f32().map(Vec2::from).collect());
         let idx: Vec<u32> = reader.read_indices().map(|i| i.into_u32().collect()).unwrap_or_else(|| (0..lm.len() as u32).collect());

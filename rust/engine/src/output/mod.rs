@@ -32,41 +32,51 @@ pub fn write_atomic(path: &Path, write: impl FnOnce(&Path) -> Result<()>) -> Res
 pub fn write_outputs(dir: &Path, result: &mut BakeOutput, exr_float: bool) -> Result<Vec<PathBuf>> {
     std::fs::create_dir_all(dir).map_err(|e| Error::io(dir, e))?;
     let mut written = Vec::new();
-    let names = names::safe_names(result.maps.iter().map(|m| m.name.as_str()));
-    for (m, safe) in result.maps.iter().zip(&names) {
+    let names = names::safe_names(result.images.iter().map(|m| m.name.as_str()));
+    let mut files: Vec<(Option<String>, Option<String>)> = Vec::with_capacity(names.len());
+    for (m, safe) in result.images.iter().zip(&names) {
         let n = m.resolution as usize;
         let path = dir.join(format!("{safe}.lightmap.exr"));
         if let Some(w) = exr_file::write_rgb(&path, n, n, &m.lightmap, exr_float)? {
-            result.report.warnings.push(format!("object '{}': {w}", m.name));
+            result.report.warnings.push(format!("lightmap '{}': {w}", m.name));
         }
         written.push(path.clone());
         let mut caustics_file = None;
-        if let Some(c) = &m.caustics {
-            let cpath = dir.join(format!("{safe}.caustics.exr"));
-            if let Some(w) = exr_file::write_rgb(&cpath, n, n, c, exr_float)? {
-                result.report.warnings.push(format!("object '{}' caustics: {w}", m.name));
+        let cpath = dir.join(format!("{safe}.caustics.exr"));
+        match &m.caustics {
+            Some(c) => {
+                if let Some(w) = exr_file::write_rgb(&cpath, n, n, c, exr_float)? {
+                    result.report.warnings.push(format!("lightmap '{}' caustics: {w}", m.name));
+                }
+                caustics_file = Some(file_name(&cpath));
+                written.push(cpath);
             }
-            caustics_file = Some(cpath.file_name().unwrap().to_string_lossy().to_string());
-            written.push(cpath);
+            // A caustic map left by an earlier bake of this image would no longer match.
+            None if cpath.exists() => std::fs::remove_file(&cpath).map_err(|e| Error::io(&cpath, e))?,
+            None => {}
         }
-        if m.caustics.is_none() {
-            // A caustic map left by an earlier bake of this object would no longer match.
-            let stale = dir.join(format!("{safe}.caustics.exr"));
-            if stale.exists() {
-                std::fs::remove_file(&stale).map_err(|e| Error::io(&stale, e))?;
-            }
+        files.push((Some(file_name(&path)), caustics_file));
+    }
+    for o in &result.objects {
+        if let Some(r) = result.report.objects.get_mut(&o.name) {
+            (r.file, r.caustics_file) = files[o.image].clone();
         }
-        if let Some(o) = result.report.objects.get_mut(&m.name) {
-            o.file = Some(path.file_name().unwrap().to_string_lossy().to_string());
-            o.caustics_file = caustics_file;
+    }
+    if let Some(atlas) = &mut result.report.atlas {
+        for (page, f) in atlas.pages.iter_mut().zip(&files) {
+            (page.file, page.caustics_file) = f.clone();
         }
     }
     let preview = dir.join("preview.png");
-    preview::write_contact_sheet(&preview, &result.maps, &names)?;
+    preview::write_contact_sheet(&preview, &result.images, &names)?;
     written.push(preview);
     let report = dir.join("report.json");
     let json = serde_json::to_string_pretty(&result.report).map_err(|e| Error::Scene(format!("report: {e}")))?;
     write_atomic(&report, |tmp| std::fs::write(tmp, json.as_bytes()).map_err(|e| Error::io(tmp, e)))?;
     written.push(report);
     Ok(written)
+}
+
+fn file_name(path: &Path) -> String {
+    path.file_name().map(|n| n.to_string_lossy().to_string()).unwrap_or_default()
 }

@@ -2,7 +2,7 @@
 //! one exposure for the whole sheet, each tile labelled with its file name.
 
 use super::write_atomic;
-use crate::bake::ObjectMaps;
+use crate::bake::LightmapImage;
 use crate::error::{Error, Result};
 use font8x8::UnicodeFonts;
 use glam::Vec3;
@@ -34,7 +34,7 @@ fn draw_text(img: &mut image::RgbImage, x0: usize, y0: usize, text: &str, max_w:
 }
 
 /// Writes the sheet: tiles of 256 px, as square a grid as the object count allows.
-pub fn write_contact_sheet(path: &Path, maps: &[ObjectMaps], names: &[String]) -> Result<()> {
+pub fn write_contact_sheet(path: &Path, maps: &[LightmapImage], names: &[String]) -> Result<()> {
     let n = maps.len().max(1);
     let cols = (n as f32).sqrt().ceil() as usize;
     let rows = n.div_ceil(cols);

@@ -6,7 +6,7 @@
 
 use super::{gltf_accessor, gltf_file};
 use super::units::{punctual_watts, spot_from_cones, sun_irradiance};
-use super::{Light, LightKind, Material, Mesh, MeshSource, PrimitiveRange, Scene, Texture, DEFAULT_RESOLUTION};
+use super::{Light, LightKind, Material, Mesh, MeshSource, PrimitiveRange, Scene, Texture};
 use crate::error::{Error, Result};
 use glam::{DMat3, DMat4, DVec3, Vec2, Vec3};
 use std::path::Path;
@@ -224,7 +224,8 @@ fn import_mesh(
     let name = node.name().or_else(|| gmesh.name()).map(str::to_string).unwrap_or_else(|| format!("node_{}", node.index()));
     let normal_matrix = DMat3::from_mat4(world).inverse().transpose();
     let mirrored = DMat3::from_mat4(world).determinant() < 0.0;
-    let mut p = Pending { mesh: Mesh { name: name.clone(), resolution: DEFAULT_RESOLUTION, bake: true, ..Default::default() }, world: Vec::new() };
+    let (resolution, lightmap_scale) = lightmap_extras(node, &name, report);
+    let mut p = Pending { mesh: Mesh { name: name.clone(), resolution, lightmap_scale, bake: true, ..Default::default() }, world: Vec::new() };
     let mut ranges: Vec<PrimitiveRange> = Vec::new();
     let (mut normals, mut uvs, mut lm) = (Gathered::new(), Gathered::new(), Gathered::new());
     for prim in gmesh.primitives() {
@@ -300,6 +301,33 @@ fn import_mesh(
     p.mesh.uvs = uvs.complete();
     p.mesh.lightmap_uvs = lm.complete();
     Ok(Some(p))
+}
+
+/// The node extras key of an object's own lightmap resolution (texels per side).
+pub const EXTRAS_RESOLUTION: &str = "photonbake_resolution";
+/// The node extras key of an object's texel-density factor.
+pub const EXTRAS_LIGHTMAP_SCALE: &str = "photonbake_lightmap_scale";
+
+/// `(resolution, lightmap_scale)` from the node's `extras` (0 and 1 when absent); a value of
+/// the wrong kind is a warning and left out.
+fn lightmap_extras(node: &gltf::Node, name: &str, report: &mut ImportReport) -> (u32, f32) {
+    let Some(raw) = node.extras() else { return (0, 1.0) };
+    let Ok(extras) = serde_json::from_str::<serde_json::Value>(raw.get()) else { return (0, 1.0) };
+    let mut resolution = 0;
+    let mut scale = 1.0;
+    if let Some(v) = extras.get(EXTRAS_RESOLUTION) {
+        match v.as_u64().filter(|r| (1..=super::MAX_RESOLUTION as u64).contains(r)) {
+            Some(r) => resolution = r as u32,
+            None => report.warnings.push(format!("node '{name}': extras.{EXTRAS_RESOLUTION} must be an integer in 1..={}, got {v}; the texel density is used", super::MAX_RESOLUTION)),
+        }
+    }
+    if let Some(v) = extras.get(EXTRAS_LIGHTMAP_SCALE) {
+        match v.as_f64().filter(|s| s.is_finite() && *s > 0.0) {
+            Some(s) => scale = s as f32,
+            None => report.warnings.push(format!("node '{name}': extras.{EXTRAS_LIGHTMAP_SCALE} must be a number > 0, got {v}; 1 is used")),
+        }
+    }
+    (resolution, scale)
 }
 
 /// Re-centres the scene on its geometry's bounds in double precision, then rounds the

@@ -8,12 +8,12 @@ pub mod gltf_import;
 pub mod units;
 mod validate;
 
-pub use validate::{ValidationReport, DEFAULT_RESOLUTION, MAX_RESOLUTION};
+pub use validate::{ValidationReport, MAX_RESOLUTION};
 
 use glam::{DVec3, Vec2, Vec3};
 
-/// A mesh object: one lightmap per object.
-#[derive(Clone, Debug, Default)]
+/// A mesh object: one lightmap per object (or its share of an atlas page).
+#[derive(Clone, Debug)]
 pub struct Mesh {
     /// Object name (glTF node name, or mesh name when the node has none). Unique names are not
     /// required; output files are named safely from them.
@@ -29,12 +29,37 @@ pub struct Mesh {
     pub indices: Vec<[u32; 3]>,
     /// Per triangle, an index into [`Scene::materials`].
     pub material_indices: Vec<u32>,
-    /// Lightmap width and height in texels.
+    /// Per triangle, the polygon (face) it was cut from, when the source had polygons: an
+    /// unwrap keeps every polygon in one chart.
+    pub polygons: Option<Vec<u32>>,
+    /// Lightmap width and height in texels; 0: from the bake's texel density and the mesh's
+    /// area.
     pub resolution: u32,
+    /// Multiplies the bake's texel density for this object (Unity's "Scale in Lightmap").
+    pub lightmap_scale: f32,
     /// Whether this object gets a lightmap at all (it lights others either way).
     pub bake: bool,
     /// Where the mesh came from in a glTF file, for writing the baked file back.
     pub source: Option<MeshSource>,
+}
+
+impl Default for Mesh {
+    fn default() -> Self {
+        Mesh {
+            name: String::new(),
+            positions: Vec::new(),
+            normals: None,
+            uvs: None,
+            lightmap_uvs: None,
+            indices: Vec::new(),
+            material_indices: Vec::new(),
+            polygons: None,
+            resolution: 0,
+            lightmap_scale: 1.0,
+            bake: true,
+            source: None,
+        }
+    }
 }
 
 /// A glTF primitive's share of a merged [`Mesh`].

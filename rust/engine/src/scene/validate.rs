@@ -5,8 +5,6 @@ use super::{Light, LightKind, Material, Mesh, Scene};
 use crate::error::{Error, Result};
 use glam::Vec3;
 
-/// Lightmap resolution when nothing else is said.
-pub const DEFAULT_RESOLUTION: u32 = 128;
 /// Largest lightmap side accepted (texels).
 pub const MAX_RESOLUTION: u32 = 16384;
 
@@ -130,11 +128,19 @@ fn check_mesh(m: &Mesh, materials: usize) -> Result<()> {
             materials
         )));
     }
-    if m.resolution == 0 || m.resolution > MAX_RESOLUTION {
+    if m.resolution > MAX_RESOLUTION {
         return Err(Error::Scene(format!(
-            "mesh '{name}': lightmap resolution {} is outside 1..={MAX_RESOLUTION}",
+            "mesh '{name}': lightmap resolution {} is outside 0..={MAX_RESOLUTION} (0: from the texel density)",
             m.resolution
         )));
+    }
+    if !(m.lightmap_scale.is_finite() && m.lightmap_scale > 0.0) {
+        return Err(Error::Scene(format!("mesh '{name}': lightmap scale must be a number > 0, got {}", m.lightmap_scale)));
+    }
+    if let Some(p) = &m.polygons {
+        if p.len() != m.indices.len() {
+            return Err(Error::Scene(format!("mesh '{name}': {} polygon indices for {} triangles", p.len(), m.indices.len())));
+        }
     }
     Ok(())
 }
@@ -158,6 +164,10 @@ fn drop_degenerate(m: &mut Mesh, report: &mut ValidationReport) {
     m.indices.retain(|_| *k.next().unwrap());
     let mut k = keep.iter();
     m.material_indices.retain(|_| *k.next().unwrap());
+    if let Some(p) = &mut m.polygons {
+        let mut k = keep.iter();
+        p.retain(|_| *k.next().unwrap());
+    }
     if let Some(src) = &mut m.source {
         if src.triangle_origin.len() == keep.len() {
             let mut k = keep.iter();
@@ -263,8 +273,11 @@ mod tests {
         assert!(e.contains("Floor") && e.contains("triangle 1") && e.contains("4 vertices"), "{e}");
 
         let mut s = quad();
-        s.meshes[0].resolution = 0;
-        assert!(s.validate().unwrap_err().to_string().contains("resolution 0"));
+        s.meshes[0].resolution = MAX_RESOLUTION + 1;
+        assert!(s.validate().unwrap_err().to_string().contains("resolution 16385"));
+        let mut s = quad();
+        s.meshes[0].lightmap_scale = 0.0;
+        assert!(s.validate().unwrap_err().to_string().contains("lightmap scale"));
 
         let mut s = quad();
         s.lights[0].power = -1.0;

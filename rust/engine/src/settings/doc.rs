@@ -74,7 +74,7 @@ pub fn json_table() -> serde_json::Value {
                 "soft_max": p.meta.soft_max,
                 "label": p.meta.label,
                 "group": p.meta.group.label(),
-                "machine": p.meta.group == super::schema::Group::Machine,
+                "same_in_every_preset": p.meta.group.same_in_every_preset(),
                 "unit": p.meta.unit,
                 "doc": p.summary(),
                 "choices": choices,

@@ -48,6 +48,9 @@ impl Field for IndirectMethod {
     }
 }
 
+/// The smallest atlas page (texels per side).
+pub const MIN_ATLAS: u32 = 64;
+
 /// Names of the presets, fastest first (the columns of the table below).
 pub const PRESETS: [&str; 4] = ["draft", "preview", "production", "ultra"];
 
@@ -106,6 +109,14 @@ fn cached_gather(s: &BakeSettings) -> bool {
 }
 
 parameters! {
+    /// Lightmap texels per metre of surface: each object's map is sized from its world-space
+    /// area (times its own lightmap scale), between 16 and 4096 texels per side; an object
+    /// with a resolution of its own, or `--resolution`, keeps that.
+    texel_density: f32 = [20.0, 20.0, 20.0, 20.0],
+        Meta::new(Kind::Number { min: 0.0, max: 10_000.0, min_open: true }, "Texel Density", Group::Lightmaps).unit("texels/m").soft_max(100.0);
+    /// Pack every object's map into pages of this many texels per side (0: a map per object).
+    atlas: u32 = [0, 0, 0, 0],
+        Meta::new(Kind::Count { min: 0, max: 16_384 }, "Atlas Page Size", Group::Lightmaps).unit("texels").soft_max(8192.0);
     /// Photons stored in the global map.
     photons: usize = [200_000, 4_000_000, 2_000_000, 2_000_000],
         Meta::new(Kind::Count { min: 0, max: MAX_COUNT }, "Photons", Group::Photons).soft_max(5e7);
@@ -264,6 +275,9 @@ impl BakeSettings {
                 return Err(Error::Settings(format!("{}: out of range (valid: {}), got {v}", p.key, p.meta.kind.describe())));
             }
         }
+        if self.atlas != 0 && self.atlas < MIN_ATLAS {
+            return Err(Error::Settings(format!("atlas: out of range (valid: 0 for none, or {MIN_ATLAS}..=16384 texels), got {}", self.atlas)));
+        }
         if self.max_gather_rays < self.gather_rays {
             return Err(Error::Settings(format!(
                 "max_gather_rays: out of range (valid: integer >= gather_rays = {}), got {}",
@@ -335,8 +349,8 @@ mod tests {
             assert_eq!(serde_json::to_value(s.get(k).unwrap()).unwrap(), json[*k], "{k}");
             assert!(!parameter(k).unwrap().summary().is_empty(), "{k} has no doc");
         }
-        // Machine parameters are the same in every preset.
-        for p in PARAMETERS.iter().filter(|p| p.meta.group == Group::Machine) {
+        // Scene and machine parameters are the same in every preset.
+        for p in PARAMETERS.iter().filter(|p| p.meta.group.same_in_every_preset()) {
             let v: Vec<Value> = PRESETS.iter().map(|n| BakeSettings::preset(n).unwrap().get(p.key).unwrap()).collect();
             assert!(v.windows(2).all(|w| w[0] == w[1]), "{}", p.key);
         }

@@ -150,6 +150,9 @@ pub const MAX_COUNT: u64 = (1 << 31) - 1;
 /// Where a parameter sits in a UI, and whether it is about the result or the machine.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize)]
 pub enum Group {
+    /// The maps' sizes and packing: a property of the scene, the same in every preset (a
+    /// preset change leaves it alone).
+    Lightmaps,
     Photons,
     Caustics,
     Indirect,
@@ -163,8 +166,15 @@ pub enum Group {
 }
 
 impl Group {
+    /// Whether the group's parameters are the scene's or the machine's rather than the
+    /// quality's: every preset has the same value and a preset change leaves them alone.
+    pub fn same_in_every_preset(&self) -> bool {
+        matches!(self, Group::Lightmaps | Group::Machine)
+    }
+
     pub fn label(&self) -> &'static str {
         match self {
+            Group::Lightmaps => "Lightmaps",
             Group::Photons => "Photons",
             Group::Caustics => "Caustics",
             Group::Indirect => "Indirect",
