@@ -18,38 +18,44 @@ from . import convert, naming
 
 @dataclass
 class Output:
-    """The files of one baked object."""
+    """The files of one baked object (its own, or its atlas page's)."""
     name: str          # engine name (the object's full name)
     object_name: str   # the object to apply to
-    stem: str          # file name stem (the CLI's safe name)
+    stem: str          # file name stem (the CLI's safe name of its image)
     lightmap: str      # absolute path
     caustics: Optional[str]
+    #: The image's name: the object's own, or its atlas page's (`atlas_<k>`).
+    image: str = ""
 
 
 def write_outputs(result, extraction, out_dir: str, float32: bool) -> tuple:
     """Writes `<stem>.lightmap.exr` (and `<stem>.caustics.exr` where caustics exist) for every
-    object the bake produced, each atomically; a stale caustic map of an object that has none
-    now is removed. Returns `(outputs, warnings)`. No bpy is used."""
+    image the bake produced (a map per object, or atlas pages), each atomically; a stale
+    caustic map of an image that has none now is removed. Returns `(outputs, warnings)`, an
+    output per baked object. No bpy is used."""
     os.makedirs(out_dir, exist_ok=True)
-    baked = [m for m in extraction.meshes if m.name in result.lightmaps and m.object_name is not None]
-    stems = naming.file_stems([m.name for m in baked])
-    outputs, warnings = [], []
-    for m in baked:
-        stem = stems[m.name]
+    image_of = dict(result.image_of)
+    baked = [m for m in extraction.meshes if m.name in image_of and m.object_name is not None]
+    images = list(dict.fromkeys(image_of[m.name] for m in baked))
+    stems = naming.file_stems(images)
+    files, warnings = {}, []
+    for image in images:
+        stem = stems[image]
         lm = os.path.join(out_dir, naming.file_name(stem, naming.LIGHTMAP))
-        w = photonbake.write_exr(lm, result.lightmaps[m.name], float32)
+        w = photonbake.write_exr(lm, result.lightmaps[image], float32)
         if w:
             warnings.append(w)
         cpath = os.path.join(out_dir, naming.file_name(stem, naming.CAUSTICS))
-        if m.name in result.caustic_maps:
-            w = photonbake.write_exr(cpath, result.caustic_maps[m.name], float32)
+        if image in result.caustic_maps:
+            w = photonbake.write_exr(cpath, result.caustic_maps[image], float32)
             if w:
                 warnings.append(w)
         else:
             if os.path.exists(cpath):
                 os.remove(cpath)
             cpath = None
-        outputs.append(Output(m.name, m.object_name, stem, lm, cpath))
+        files[image] = (stem, lm, cpath)
+    outputs = [Output(m.name, m.object_name, *files[image_of[m.name]], image=image_of[m.name]) for m in baked]
     return outputs, warnings
 
 
@@ -96,6 +102,28 @@ def _remove_if_unused(img):
         bpy.data.images.remove(img)
 
 
+def _move_uvs(rec, uvs, warnings, moved_meshes) -> bool:
+    """Writes an object's UVs as the atlas moved them (M, 3, 2) into its existing layer
+    `rec.uv_layer`. A mesh that another object of this bake already moved keeps the first
+    object's: one layer cannot hold two places on the page."""
+    obj = bpy.data.objects.get(rec.object_name)
+    me = obj.data if obj is not None and obj.type == "MESH" else None
+    layer = me.uv_layers.get(rec.uv_layer) if me is not None else None
+    if layer is None or len(me.loops) != rec.corner_count:
+        warnings.append(f"object '{rec.name}': its mesh or its UV layer '{rec.uv_layer}' changed during the bake; "
+                        "its atlas UVs were not written, so its lightmap does not line up")
+        return False
+    if me.as_pointer() in moved_meshes:
+        warnings.append(f"object '{rec.name}': it shares mesh '{me.name}' with '{moved_meshes[me.as_pointer()]}', whose "
+                        f"atlas place its layer '{rec.uv_layer}' now holds; make the mesh single-user for an atlas")
+        return False
+    corner, _ = convert.corner_uvs(rec.tri_corners, uvs, rec.corner_count)
+    layer.uv.foreach_set("vector", corner.reshape(-1))
+    me.update()
+    moved_meshes[me.as_pointer()] = rec.name
+    return True
+
+
 def _write_uvs(rec, uvs, warnings) -> bool:
     """Writes an unwrap (M, 3, 2) as the UV layer `rec.uv_layer` of the object's mesh."""
     obj = bpy.data.objects.get(rec.object_name)
@@ -135,19 +163,33 @@ def apply_results(scene, extraction, result, outputs: List[Output], pack: bool, 
     warnings it adds."""
     added = []
     limit = naming.id_name_limit(bpy.app.version)
+    moved = {}
     for rec in extraction.meshes:
-        if rec.unwrap and rec.name in result.lightmap_uvs:
+        if rec.name not in result.lightmap_uvs:
+            continue
+        if rec.unwrap:
             _write_uvs(rec, result.lightmap_uvs[rec.name], added)
+        elif rec.tri_corners is not None:
+            _move_uvs(rec, result.lightmap_uvs[rec.name], added, moved)
+    # An atlas page is one image, shared by its objects.
+    loaded = {}
+
+    def image(out, kind, path):
+        key = (out.image, kind)
+        if key not in loaded:
+            owner = out.image if out.image != out.name else bpy.data.objects[out.object_name].name
+            loaded[key] = _image(naming.image_name(owner, kind, limit), path, kind, pack)
+        return loaded[key]
+
     for out in outputs:
         obj = bpy.data.objects.get(out.object_name)
         if obj is None:
             added.append(f"object '{out.object_name}' was removed during the bake; its lightmap is only on disk")
             continue
         settings = obj.photonbake
-        settings.lightmap = _image(naming.image_name(obj.name, naming.LIGHTMAP, limit), out.lightmap, naming.LIGHTMAP, pack)
+        settings.lightmap = image(out, naming.LIGHTMAP, out.lightmap)
         if out.caustics is not None:
-            settings.caustic_map = _image(naming.image_name(obj.name, naming.CAUSTICS, limit), out.caustics,
-                                          naming.CAUSTICS, pack)
+            settings.caustic_map = image(out, naming.CAUSTICS, out.caustics)
         elif settings.caustic_map is not None:
             stale = settings.caustic_map
             settings.caustic_map = None

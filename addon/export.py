@@ -33,7 +33,7 @@ import photonbake
 from bpy.props import EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
-from . import extract, preview
+from . import naming, extract, preview
 
 #: Options of Blender's exporter (io_scene_gltf2 5.0 names). All UV layers (export_texcoords),
 #: the modifiers applied (the bake saw the evaluated meshes too), the current frame (the frame
@@ -119,6 +119,15 @@ def lighting(obj) -> np.ndarray:
                              f"its lightmap {values.shape[1]}×{values.shape[0]}")
         values = values + caustics
     return values
+
+
+def image_key(obj) -> str:
+    """The name an object's lightmap goes by in the export: its lightmap image's without the
+    `_lightmap` suffix (the object's name, or its atlas page's, whose objects share it and its
+    caustic map)."""
+    name = obj.photonbake.lightmap.name
+    suffix = "_" + naming.LIGHTMAP
+    return name[:-len(suffix)] if name.endswith(suffix) else name
 
 
 def lightmap_texcoord(obj, depsgraph) -> Optional[int]:
@@ -233,7 +242,9 @@ def export_gltf(context, filepath: str, mode: str = "LIGHTMAP") -> ExportInfo:
     warnings: List[str] = []
     depsgraph = context.evaluated_depsgraph_get()
     texcoords: Dict[str, int] = {}
-    lightmaps: Dict[str, np.ndarray] = {}
+    #: object name -> the name of its image (objects on one atlas page share it)
+    lightmaps: Dict[str, str] = {}
+    images: Dict[str, np.ndarray] = {}
     uv_layers: Dict[str, str] = {}
     for obj in objects:
         n = lightmap_texcoord(obj, depsgraph)
@@ -241,13 +252,15 @@ def export_gltf(context, filepath: str, mode: str = "LIGHTMAP") -> ExportInfo:
             warnings.append(f"object '{obj.name}': no UV layer '{obj.photonbake.uv_layer}' (renamed or removed since "
                             "the bake?); exported without its lightmap")
             continue
-        try:
-            values = lighting(obj)
-        except (ValueError, OSError, RuntimeError) as e:
-            warnings.append(f"object '{obj.name}': {e}; exported without its lightmap")
-            continue
+        image = image_key(obj)
+        if image not in images:
+            try:
+                images[image] = lighting(obj)
+            except (ValueError, OSError, RuntimeError) as e:
+                warnings.append(f"object '{obj.name}': {e}; exported without its lightmap")
+                continue
         texcoords[obj.name] = n
-        lightmaps[obj.name] = values
+        lightmaps[obj.name] = image
         uv_layers[obj.name] = obj.photonbake.uv_layer
     if not lightmaps:
         raise ValueError("nothing to export: no baked object has a usable lightmap (" + "; ".join(warnings) + ")")
@@ -288,7 +301,9 @@ def export_gltf(context, filepath: str, mode: str = "LIGHTMAP") -> ExportInfo:
             raise ValueError("nothing to export: no baked object could be matched to Blender's export"
                              + (" (" + "; ".join(warnings) + ")" if warnings else ""))
         try:
-            report = photonbake.gltf_add_lightmaps(plain, filepath, lightmaps, mode=MODES[key], texcoords=texcoords)
+            used = {k: v for k, v in images.items() if k in lightmaps.values()}
+            report = photonbake.gltf_add_lightmaps(plain, filepath, lightmaps, mode=MODES[key], texcoords=texcoords,
+                                                   images=used)
         except OSError as e:
             raise OSError(f"cannot write '{filepath}': {e}") from e
     finally:

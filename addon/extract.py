@@ -43,6 +43,10 @@ class MeshRecord:
     resolution: int
     bake: bool
     uv_layer: str
+    #: Multiplies the scene's texel density (when `resolution` is 0).
+    lightmap_scale: float = 1.0
+    #: The polygon of every triangle, (M,): an unwrap keeps each polygon in one chart.
+    polygons: Optional[np.ndarray] = None
     #: The engine unwraps this mesh; apply writes the result back as `uv_layer`.
     unwrap: bool = False
     #: Face corner (loop) of every triangle corner, (M, 3), in the order given to the engine.
@@ -53,7 +57,8 @@ class MeshRecord:
     def arguments(self) -> dict:
         return dict(name=self.name, positions=self.positions, indices=self.indices, normals=self.normals,
                     uv=self.uv, lightmap_uv=self.lightmap_uv, material_indices=self.material_indices,
-                    resolution=self.resolution, bake=self.bake)
+                    resolution=self.resolution or None, bake=self.bake, lightmap_scale=self.lightmap_scale,
+                    polygons=self.polygons)
 
 
 @dataclass
@@ -243,6 +248,7 @@ def _add_geometry(c: _Context, me, name, original, matrix_world, slots, blocker)
         return
     tri = _foreach(me.loop_triangles, "loops", np.int32, 3)
     tri_mat = _foreach(me.loop_triangles, "material_index", np.int32, 1)
+    tri_poly = _foreach(me.loop_triangles, "polygon_index", np.int32, 1)
     corner_vertex = _foreach(me.loops, "vertex_index", np.int32, 1)
     co = _foreach(me.vertices, "co", np.float32, 3)
     mw = convert.matrix(matrix_world)
@@ -319,8 +325,10 @@ def _add_geometry(c: _Context, me, name, original, matrix_world, slots, blocker)
         resolution=int(c.resolution or settings.resolution),
         bake=bake,
         uv_layer=uv_layer,
+        lightmap_scale=float(settings.lightmap_scale),
+        polygons=tri_poly.astype(np.uint32) if unwrap else None,
         unwrap=unwrap,
-        tri_corners=tri.astype(np.int64) if unwrap else None,
+        tri_corners=tri.astype(np.int64) if bake else None,
         corner_count=len(me.loops),
         mesh_name=original.data.name if original.type == "MESH" else "",
     )

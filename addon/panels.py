@@ -91,6 +91,9 @@ class PHOTONBAKE_PT_object(bpy.types.Panel):
         col = layout.column()
         col.active = s.enabled
         col.prop(s, "resolution")
+        row = col.row()
+        row.active = s.resolution == 0
+        row.prop(s, "lightmap_scale")
         if obj.type == "MESH":
             col.prop_search(s, "uv_layer", obj.data, "uv_layers", icon="GROUP_UVS")
             if obj.data.uv_layers.get(s.uv_layer) is None:

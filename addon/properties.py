@@ -103,8 +103,10 @@ class PHOTONBAKE_PG_preview_slot(bpy.types.PropertyGroup):
 class PHOTONBAKE_PG_object(bpy.types.PropertyGroup):
     enabled: BoolProperty(name="Bake Lightmap", description="Give this object a lightmap (off: it still blocks "
                           "and bounces light)", default=True)
-    resolution: IntProperty(name="Resolution", description="Lightmap width and height in texels",
-                            default=128, min=1, max=16384, soft_min=8, soft_max=4096)
+    resolution: IntProperty(name="Resolution", description="Lightmap width and height in texels (0: from the scene's "
+                            "texel density and the object's area)", default=0, min=0, max=16384, soft_max=4096)
+    lightmap_scale: FloatProperty(name="Lightmap Scale", description="Multiplies the scene's texel density for this "
+                                  "object (used when Resolution is 0)", default=1.0, min=0.001, soft_min=0.1, soft_max=10.0)
     uv_layer: StringProperty(name="UV Layer", description="UV layer of the lightmap; when the mesh has none of "
                              "this name, the bake unwraps it and adds the layer", default=naming.DEFAULT_UV_LAYER)
     lightmap: PointerProperty(name="Lightmap", description="The baked lightmap (E/π, linear)", type=bpy.types.Image)

@@ -18,7 +18,8 @@ TARGETS = [
 
 @pytest.mark.parametrize("scene,preset,limit", TARGETS)
 def test_agreement_with_cycles(cli, compare, tmp_path, scene, preset, limit):
-    out = bake_cli(cli, REFERENCE / scene / f"{scene}.glb", tmp_path / "out", preset)
+    # The references are 128×128 per object.
+    out = bake_cli(cli, REFERENCE / scene / f"{scene}.glb", tmp_path / "out", preset, "--resolution", "128")
     rel, bias, missing, net, noise = compare.compare("exr", str(out), str(REFERENCE / scene / "cycles"), quiet=True)
     report = json.loads((out / "report.json").read_text())
     print(f"{scene} {preset}: net {net:.4f} rel_rmse {rel:.4f} bias {bias:+.4f} in {report['seconds_total']:.2f} s")
@@ -27,7 +28,7 @@ def test_agreement_with_cycles(cli, compare, tmp_path, scene, preset, limit):
 
 
 def test_production_cache_records_are_at_most_a_tenth_of_the_texels(cli, tmp_path):
-    out = bake_cli(cli, REFERENCE / "cornell_mesh" / "cornell_mesh.glb", tmp_path / "out", "production")
+    out = bake_cli(cli, REFERENCE / "cornell_mesh" / "cornell_mesh.glb", tmp_path / "out", "production", "--resolution", "128")
     report = json.loads((out / "report.json").read_text())
     records, texels = report["irradiance_cache"]["records"], report["texels"]
     print(f"records {records} of {texels} texels ({records / texels:.3f})")

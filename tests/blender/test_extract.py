@@ -261,7 +261,8 @@ def test_resolution_override_and_per_object_resolution(mod):
     a = h.plane("A")
     a.photonbake.resolution = 64
     h.plane("B", z=1)
-    assert {m.name: m.resolution for m in _extract(mod).meshes} == {"A": 64, "B": 128}
+    # 0: from the scene's texel density (and the object's lightmap scale).
+    assert {m.name: m.resolution for m in _extract(mod).meshes} == {"A": 64, "B": 0}
     assert {m.name: m.resolution for m in _extract(mod, resolution=32).meshes} == {"A": 32, "B": 32}
 
 

@@ -50,7 +50,7 @@ def test_render_panel_shows_parameters_only_for_custom(mod):
     assert panel.bl_context == "render"
     s = bpy.context.scene.photonbake
     layout = _draw(panel, bpy.context)
-    assert layout.props() == ["preset", "memory_limit", "show_baked"]
+    assert layout.props() == ["preset", "texel_density", "atlas", "memory_limit", "show_baked"]
     assert ("operator", ("photonbake.bake_lightmaps",), {"icon": "RENDER_STILL"}) in layout.log
     s.preset = "CUSTOM"
     layout = _draw(panel, bpy.context)
@@ -107,7 +107,7 @@ def test_object_panel(mod):
     with bpy.context.temp_override(object=ob):
         assert panel.poll(bpy.context)
         layout = _draw(panel, bpy.context)
-    assert layout.props() == ["resolution", "lightmap", "caustic_map"]
+    assert layout.props() == ["resolution", "lightmap_scale", "lightmap", "caustic_map"]
     assert [e[1][1] for e in layout.log if e[0] == "prop_search"] == ["uv_layer"]
     assert any("the bake unwraps the mesh" in t for t in layout.texts())
     lamp = h.light("POINT", "L")
@@ -118,7 +118,8 @@ def test_object_panel(mod):
 def test_object_properties_defaults(mod):
     ob = h.plane("P")
     s = ob.photonbake
-    assert (s.enabled, s.resolution, s.uv_layer, s.lightmap, s.caustic_map) == (True, 128, "Lightmap", None, None)
+    assert (s.enabled, s.resolution, s.lightmap_scale, s.uv_layer, s.lightmap, s.caustic_map) == \
+        (True, 0, 1.0, "Lightmap", None, None)
     rna = s.bl_rna.properties["resolution"]
-    assert (rna.hard_min, rna.hard_max) == (1, 16384)
+    assert (rna.hard_min, rna.hard_max) == (0, 16384)
     assert s.bl_rna.properties["lightmap"].fixed_type.identifier == "Image"

@@ -42,8 +42,9 @@ def test_cornell_production_through_the_operator_matches_cycles(reference, tmp_p
     bpy.ops.wm.open_mainfile(filepath=str(blend))
     scene = bpy.context.scene
     assert scene.photonbake.preset == "PRODUCTION"
+    # The references are 128×128 per object (the default would size them by texel density).
     for name in ("Room", "ShortBox", "TallBox"):
-        assert bpy.data.objects[name].photonbake.resolution == 128
+        bpy.data.objects[name].photonbake.resolution = 128
     t = time.perf_counter()
     result = bpy.ops.photonbake.bake_lightmaps()
     seconds = time.perf_counter() - t

@@ -51,16 +51,27 @@ def test_missing_layer_is_unwrapped_and_written_back_without_overlaps(mod):
     assert not any("face corner" in w for w in info.warnings), info.warnings
 
 
-def test_polygons_the_unwrap_cuts_are_reported(mod):
-    """xatlas charts triangles: it may cut a non-planar quad along its diagonal, which a
-    face-corner UV layer cannot hold. The layer is still written (first triangle wins) and the
-    warning says how many corners and what to do."""
+def test_an_unwrapped_quad_mesh_keeps_every_polygon_whole(mod):
+    """A subdivided Suzanne of quads loses its layer: the engine is told each triangle's polygon
+    and keeps every polygon in one chart, so the face-corner layer written back holds exactly
+    what was baked: no texel centre inside two faces (before, with triangles alone, 18.6 % of
+    the covered texel centres were)."""
     h.small_scene()
     monkey = _monkey(triangulate=False)
+    bm = bmesh.new()
+    bm.from_mesh(monkey.data)
+    bmesh.ops.subdivide_edges(bm, edges=bm.edges[:], cuts=1, use_grid_fill=True)
+    bm.to_mesh(monkey.data)
+    bm.free()
+    quads = sum(len(p.vertices) == 4 for p in monkey.data.polygons)
+    assert quads > 0.9 * len(monkey.data.polygons)
     info = h.fast_bake(mod.operators, resolution=RES)
     assert monkey.data.uv_layers.get("Lightmap") is not None
-    cut = [w for w in info.warnings if w.startswith("object 'Suzanne': the unwrap cut")]
-    assert len(cut) == 1 and "triangulate the mesh" in cut[0], info.warnings
+    assert not any("face corner" in w or "stay cut" in w for w in info.warnings), info.warnings
+    tris = h.uv_triangles(monkey, "Lightmap")
+    twice = h.texels_covered_twice(tris, RES)
+    print(f"Suzanne: {len(monkey.data.polygons)} polygons ({quads} quads), {twice} texel centres in two faces at {RES}²")
+    assert twice == 0
 
 
 def test_written_layer_is_the_one_the_engine_baked_with(mod):

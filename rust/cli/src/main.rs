@@ -213,6 +213,10 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         None => gltf_import::load(scene_path)?,
     };
     if let Some(r) = args.resolution {
+        if !(1..=photonbake::scene::MAX_RESOLUTION).contains(&r) {
+            let name = scene.meshes.first().map_or("", |m| m.name.as_str());
+            return Err(Error::file(scene_path, format!("mesh '{name}': --resolution {r}: lightmap resolution {r} is outside 1..={}", photonbake::scene::MAX_RESOLUTION)));
+        }
         for m in &mut scene.meshes {
             m.resolution = r;
         }

@@ -90,7 +90,7 @@ impl Scene {
     /// Adds a mesh object. `positions` (N, 3), `indices` (M, 3), `normals` (N, 3), `uv` and
     /// `lightmap_uv` (N, 2), `material_indices` (M,). Without `lightmap_uv` the mesh is
     /// unwrapped with xatlas at bake time.
-    #[pyo3(signature = (name, positions, indices, normals=None, uv=None, lightmap_uv=None, material_indices=None, resolution=128, bake=true))]
+    #[pyo3(signature = (name, positions, indices, normals=None, uv=None, lightmap_uv=None, material_indices=None, resolution=None, bake=true, lightmap_scale=1.0, polygons=None))]
     #[allow(clippy::too_many_arguments)]
     fn add_mesh(
         &mut self,
@@ -101,15 +101,24 @@ impl Scene {
         uv: Option<&Bound<'_, PyAny>>,
         lightmap_uv: Option<&Bound<'_, PyAny>>,
         material_indices: Option<&Bound<'_, PyAny>>,
-        resolution: i64,
+        resolution: Option<i64>,
         bake: bool,
+        lightmap_scale: f64,
+        polygons: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let owner = format!("mesh '{name}'");
         if self.names.contains(&name) {
             return Err(PyValueError::new_err(format!("{owner}: a mesh of this name was already added")));
         }
-        if !(1..=photonbake::scene::MAX_RESOLUTION as i64).contains(&resolution) {
-            return Err(PyValueError::new_err(format!("{owner}: resolution {resolution} is outside 1..={}", photonbake::scene::MAX_RESOLUTION)));
+        // None: from the texel density (the engine's 0).
+        if resolution.is_some_and(|r| !(1..=photonbake::scene::MAX_RESOLUTION as i64).contains(&r)) {
+            let resolution = resolution.unwrap();
+            return Err(PyValueError::new_err(format!("{owner}: resolution {resolution} is outside 1..={} (None: from the texel density)", photonbake::scene::MAX_RESOLUTION)));
+        }
+        let resolution = resolution.unwrap_or(0);
+        let lightmap_scale = finite(&owner, "lightmap_scale", lightmap_scale)?;
+        if !(lightmap_scale > 0.0) {
+            return Err(PyValueError::new_err(format!("{owner}: lightmap_scale must be > 0, got {lightmap_scale}")));
         }
         let positions = vec3s(&owner, "positions", positions)?;
         let idx = index_rows(&owner, "indices", indices, 3)?;
@@ -149,8 +158,31 @@ impl Scene {
         if let Some(i) = materials.iter().position(|&m| m as usize >= self.inner.materials.len()) {
             return Err(PyValueError::new_err(format!("{owner}: material_indices entry {i} is {} but {} material(s) exist", materials[i], self.inner.materials.len())));
         }
+        let polygons = match opt(polygons) {
+            Some(p) => {
+                let v = index_rows(&owner, "polygons", p, 1)?;
+                if v.len() != tri.len() {
+                    return Err(PyValueError::new_err(format!("{owner}: polygons has {} entries for {} triangles", v.len(), tri.len())));
+                }
+                Some(v)
+            }
+            None => None,
+        };
         self.names.insert(name.clone());
-        self.inner.meshes.push(Mesh { name, positions, normals, uvs: uv, lightmap_uvs: lightmap_uv, indices: tri, material_indices: materials, resolution: resolution as u32, bake, source: None });
+        self.inner.meshes.push(Mesh {
+            name,
+            positions,
+            normals,
+            uvs: uv,
+            lightmap_uvs: lightmap_uv,
+            indices: tri,
+            material_indices: materials,
+            polygons,
+            resolution: resolution as u32,
+            lightmap_scale,
+            bake,
+            source: None,
+        });
         Ok(())
     }
 
@@ -255,9 +287,13 @@ struct BakeResult {
     lightmaps: Py<PyDict>,
     #[pyo3(get)]
     caustic_maps: Py<PyDict>,
-    /// `(M, 3, 2)` float32 per triangle corner, Blender convention, for objects xatlas unwrapped.
+    /// `(M, 3, 2)` float32 per triangle corner, Blender convention, for objects whose lightmap
+    /// UVs the bake made (xatlas) or moved (onto an atlas page).
     #[pyo3(get)]
     lightmap_uvs: Py<PyDict>,
+    /// Object name → the name of its image in `lightmaps` (itself, or its atlas page).
+    #[pyo3(get)]
+    image_of: Py<PyDict>,
     #[pyo3(get)]
     report: Py<PyDict>,
 }
@@ -323,19 +359,23 @@ fn bake(py: Python<'_>, scene: &Scene, preset: &str, progress: Option<Py<PyAny>>
     let lightmaps = PyDict::new(py);
     let caustic_maps = PyDict::new(py);
     let lightmap_uvs = PyDict::new(py);
-    for m in &result.maps {
+    let image_of = PyDict::new(py);
+    for m in &result.images {
         lightmaps.set_item(&m.name, image(py, &m.lightmap, m.resolution)?)?;
         if let Some(c) = &m.caustics {
             caustic_maps.set_item(&m.name, image(py, c, m.resolution)?)?;
         }
-        if let Some(uv) = &m.generated_uvs {
+    }
+    for o in &result.objects {
+        image_of.set_item(&o.name, &result.images[o.image].name)?;
+        if let Some(uv) = &o.written_uvs {
             let flat: Vec<f32> = uv.iter().flat_map(|t| t.iter().flat_map(|p| [p.x, 1.0 - p.y])).collect();
-            lightmap_uvs.set_item(&m.name, PyArray::from_vec(py, flat).reshape([uv.len(), 3, 2])?)?;
+            lightmap_uvs.set_item(&o.name, PyArray::from_vec(py, flat).reshape([uv.len(), 3, 2])?)?;
         }
     }
     let json = serde_json::to_string(&result.report).map_err(internal)?;
     let report = py.import("json")?.call_method1("loads", (json,))?.cast_into::<PyDict>().map_err(|_| internal("report is not a dict"))?;
-    Ok(BakeResult { lightmaps: lightmaps.unbind(), caustic_maps: caustic_maps.unbind(), lightmap_uvs: lightmap_uvs.unbind(), report: report.unbind() })
+    Ok(BakeResult { lightmaps: lightmaps.unbind(), caustic_maps: caustic_maps.unbind(), lightmap_uvs: lightmap_uvs.unbind(), image_of: image_of.unbind(), report: report.unbind() })
 }
 
 /// Writes an `(H, W, 3)` float image as an EXR (channels R, G, B, row 0 at the top), half
@@ -366,11 +406,13 @@ fn read_exr<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'p
 /// `--gltf` does: per node named in `lightmaps` (`name → (H, W, 3)` lightmap + caustics, row 0
 /// at the top), a texture through `MOZ_lightmap` (mode "lightmap") or an unlit base colour of
 /// albedo × lightmap (mode "unlit"), materials and meshes duplicated where shared. `texcoords`
-/// gives, per node, which TEXCOORD_n holds its lightmap UVs (default 1). Writes `output` as
-/// .glb (through a temporary file) and returns the report (per texture: intensity and the
-/// 8-bit quantisation error).
+/// gives, per node, which TEXCOORD_n holds its lightmap UVs (default 1). With `images`
+/// (`name → (N, N, 3)`, e.g. atlas pages), a node's entry in `lightmaps` may instead name one
+/// of them: nodes naming the same image share its texture. Writes `output` as .glb (through a
+/// temporary file) and returns the report (per texture: intensity and the 8-bit quantisation
+/// error).
 #[pyfunction]
-#[pyo3(signature = (input, output, lightmaps, mode="lightmap", texcoords=None))]
+#[pyo3(signature = (input, output, lightmaps, mode="lightmap", texcoords=None, images=None))]
 fn gltf_add_lightmaps(
     py: Python<'_>,
     input: std::path::PathBuf,
@@ -378,12 +420,30 @@ fn gltf_add_lightmaps(
     lightmaps: &Bound<'_, PyDict>,
     mode: &str,
     texcoords: Option<&Bound<'_, PyDict>>,
+    images: Option<&Bound<'_, PyDict>>,
 ) -> PyResult<Py<PyAny>> {
-    use photonbake::output::gltf_export::{attach, GltfMode, NodeLightmap};
+    use photonbake::output::gltf_export::{attach, GltfMode, LightmapTexture, LightmapUvs, NodeLightmap};
     let mode = GltfMode::parse(mode).ok_or_else(|| PyValueError::new_err(format!("mode must be 'lightmap' or 'unlit', got '{mode}'")))?;
     let bytes = std::fs::read(&input).map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("{}: {e}", input.display())))?;
     let src = input.display().to_string();
     let file = py.detach(|| photonbake::scene::gltf_file::open(&bytes, input.parent(), &src)).map_err(to_py)?;
+    let texture = |owner: &str, name: &str, v: &Bound<'_, PyAny>| -> PyResult<LightmapTexture> {
+        let shape: Vec<usize> = v.getattr("shape").and_then(|s| s.extract()).map_err(|_| PyValueError::new_err(format!("{owner}: must be an (N, N, 3) array")))?;
+        if shape.len() != 3 || shape[2] != 3 || shape[0] != shape[1] || shape[0] == 0 {
+            return Err(PyValueError::new_err(format!("{owner}: must have shape (N, N, 3), got {shape:?}")));
+        }
+        let flat = v.call_method1("reshape", ((shape[0] * shape[1], 3),))?;
+        let px = float_rows(owner, "lightmap", &flat, 3)?;
+        Ok(LightmapTexture { name: name.to_string(), resolution: shape[0] as u32, values: px.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect() })
+    };
+    // Shared images (atlas pages), by name; nodes name theirs.
+    let mut textures = Vec::new();
+    let mut by_name = std::collections::HashMap::new();
+    for (k, v) in images.into_iter().flat_map(|d| d.iter()) {
+        let name: String = k.extract()?;
+        by_name.insert(name.clone(), textures.len());
+        textures.push(texture(&format!("image '{name}'"), &name, &v)?);
+    }
     let mut items = Vec::new();
     for (k, v) in lightmaps.iter() {
         let name: String = k.extract()?;
@@ -392,26 +452,20 @@ fn gltf_add_lightmaps(
         let Some(node) = node else {
             return Err(PyValueError::new_err(format!("{}: no node named '{name}' with a mesh", input.display())));
         };
-        let shape: Vec<usize> = v.getattr("shape").and_then(|s| s.extract()).map_err(|_| PyValueError::new_err(format!("{owner}: must be an (N, N, 3) array")))?;
-        if shape.len() != 3 || shape[2] != 3 || shape[0] != shape[1] || shape[0] == 0 {
-            return Err(PyValueError::new_err(format!("{owner}: must have shape (N, N, 3), got {shape:?}")));
-        }
-        let flat = v.call_method1("reshape", ((shape[0] * shape[1], 3),))?;
-        let px = float_rows(&owner, "lightmap", &flat, 3)?;
+        let index = match v.extract::<String>() {
+            Ok(image) => *by_name.get(&image).ok_or_else(|| PyValueError::new_err(format!("{owner}: no image '{image}' in images")))?,
+            Err(_) => {
+                textures.push(texture(&owner, &name, &v)?);
+                textures.len() - 1
+            }
+        };
         let texcoord = match texcoords.and_then(|t| t.get_item(&name).ok().flatten()) {
             Some(t) => t.extract::<u32>()?,
             None => 1,
         };
-        items.push(NodeLightmap {
-            node,
-            name,
-            resolution: shape[0] as u32,
-            values: px.chunks_exact(3).map(|c| Vec3::new(c[0], c[1], c[2])).collect(),
-            texcoord,
-            reindex: None,
-        });
+        items.push(NodeLightmap { node, name, texture: index, uvs: LightmapUvs::InFile(texcoord) });
     }
-    let (glb, report) = py.detach(|| attach(&file, &items, mode)).map_err(to_py)?;
+    let (glb, report) = py.detach(|| attach(&file, &textures, &items, mode)).map_err(to_py)?;
     photonbake::output::write_atomic(&output, |tmp| std::fs::write(tmp, &glb).map_err(|e| photonbake::Error::io(tmp, e))).map_err(to_py)?;
     let json = serde_json::to_string(&report).map_err(internal)?;
     Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())

@@ -22,8 +22,10 @@ pub struct Charts {
     pub chart: Vec<u32>,
     pub count: u32,
     /// Polygons whose triangles stay in different charts: none could be moved without
-    /// overlapping its new chart.
+    /// overlapping (not even into a chart of their own).
     pub cut_polygons: usize,
+    /// Texels per metre of the UVs.
+    pub density: f32,
 }
 
 struct AtlasHandle(*mut ffi::Atlas);
@@ -131,6 +133,7 @@ pub fn compute(name: &str, positions: &[Vec3], indices: &[[u32; 3]], texels_per_
             chart,
             count,
             cut_polygons: 0,
+            density: texels_per_metre,
         };
         charts.rectify(positions, texels_per_metre);
         Ok(charts)
@@ -271,13 +274,7 @@ impl Charts {
                 neighbours.sort_unstable();
                 neighbours.dedup();
                 for n in neighbours {
-                    let target = self.chart_of(n);
-                    if let Some(moves) = self.unfold_into(positions, &[n, t], target, &members[target as usize]) {
-                        for (m, corners) in moves {
-                            members[self.chart_of(m) as usize].retain(|&x| x != m);
-                            self.indices[m] = corners;
-                            members[target as usize].push(m);
-                        }
+                    if self.move_into(positions, &[n, t], self.chart_of(n), &mut members) {
                         return false;
                     }
                 }
@@ -347,7 +344,7 @@ impl Charts {
 
     /// Moves a polygon's triangles into one chart (trying its charts by area held); false when
     /// no chart takes them without overlap.
-    fn gather_polygon(&mut self, positions: &[Vec3], tris: &[usize], members: &mut [Vec<usize>]) -> bool {
+    fn gather_polygon(&mut self, positions: &[Vec3], tris: &[usize], members: &mut Vec<Vec<usize>>) -> bool {
         let area = |t: usize| {
             let [a, b, c] = self.indices[t].map(|v| positions[self.xref[v as usize] as usize]);
             (b - a).cross(c - a).length()
@@ -362,17 +359,29 @@ impl Charts {
         }
         held.sort_by(|a, b| b.1.total_cmp(&a.1).then(a.0.cmp(&b.0)));
         for (target, _) in held {
-            if let Some(moves) = self.unfold_into(positions, tris, target, &members[target as usize]) {
-                for (t, corners) in moves {
-                    let old = self.chart_of(t);
-                    members[old as usize].retain(|&m| m != t);
-                    self.indices[t] = corners;
-                    members[target as usize].push(t);
-                }
+            if self.move_into(positions, tris, target, members) {
                 return true;
             }
         }
-        false
+        // No chart takes it: the polygon becomes a chart of its own, unfolded from its first
+        // triangle laid flat.
+        let first = tris[0];
+        members[self.chart_of(first) as usize].retain(|&m| m != first);
+        self.lay_flat(positions, first, self.density);
+        members.push(vec![first]);
+        self.move_into(positions, tris, self.count - 1, members)
+    }
+
+    /// Unfolds `tris` into chart `target` and records the moves; false when they do not fit.
+    fn move_into(&mut self, positions: &[Vec3], tris: &[usize], target: u32, members: &mut [Vec<usize>]) -> bool {
+        let Some(moves) = self.unfold_into(positions, tris, target, &members[target as usize]) else { return false };
+        for (t, corners) in moves {
+            let old = self.chart_of(t);
+            members[old as usize].retain(|&m| m != t);
+            self.indices[t] = corners;
+            members[target as usize].push(t);
+        }
+        true
     }
 
     /// New corners for the polygon's triangles outside `target`, unfolded from those inside it

@@ -1,5 +1,5 @@
 """Type stubs of the photonbake binding."""
-from typing import Any, Callable, Optional, Sequence
+from typing import Union, Any, Callable, Optional, Sequence
 
 import numpy as np
 import numpy.typing as npt
@@ -42,11 +42,16 @@ class Scene:
         uv: Optional[ArrayLike] = None,
         lightmap_uv: Optional[ArrayLike] = None,
         material_indices: Optional[ArrayLike] = None,
-        resolution: int = 128,
+        resolution: Optional[int] = None,
         bake: bool = True,
+        lightmap_scale: float = 1.0,
+        polygons: Optional[ArrayLike] = None,
     ) -> None:
         """positions (N, 3) float, indices (M, 3) int, normals (N, 3), uv and lightmap_uv
-        (N, 2), material_indices (M,). Without lightmap_uv the mesh is unwrapped by xatlas."""
+        (N, 2), material_indices (M,). Without lightmap_uv the mesh is unwrapped by xatlas;
+        polygons (M,) names each triangle's polygon, which the unwrap keeps in one chart.
+        resolution: its map's side in texels (None: from the bake's texel_density × lightmap_scale
+        and the mesh's area)."""
     def add_point_light(self, position: Vec3, power: float, color: Vec3 = (1.0, 1.0, 1.0), radius: float = 0.0, name: Optional[str] = None) -> None:
         """power in W (radiant intensity power/4π); radius > 0: soft shadows."""
     def add_spot_light(self, position: Vec3, direction: Vec3, power: float, spot_size: float, spot_blend: float = 0.15, color: Vec3 = (1.0, 1.0, 1.0), radius: float = 0.0, name: Optional[str] = None) -> None:
@@ -61,11 +66,15 @@ class Scene:
 
 class BakeResult:
     lightmaps: dict[str, npt.NDArray[np.float32]]
-    """Per object, (H, W, 3) float32, row 0 at the top, texel = E/π."""
+    """Per image (an object's own map, named after it, or an atlas page, atlas_<k>), (H, W, 3)
+    float32, row 0 at the top, texel = E/π."""
     caustic_maps: dict[str, npt.NDArray[np.float32]]
-    """Per object that caustics reach, like lightmaps; lightmap + caustic map = the whole."""
+    """Per image that caustics reach, like lightmaps; lightmap + caustic map = the whole."""
     lightmap_uvs: dict[str, npt.NDArray[np.float32]]
-    """(M, 3, 2) per triangle corner, Blender convention, for objects xatlas unwrapped."""
+    """(M, 3, 2) per triangle corner, Blender convention, for objects whose lightmap UVs the
+    bake made (xatlas) or moved (onto an atlas page)."""
+    image_of: dict[str, str]
+    """Object name → its image's name in lightmaps (itself, or its atlas page)."""
     report: dict[str, Any]
     """The report.json content."""
 
@@ -98,9 +107,11 @@ def read_exr(path: str) -> npt.NDArray[np.float32]:
     """Reads an RGB(A) EXR as (H, W, 3) float32, row 0 at the top."""
 def safe_names(names: Sequence[str]) -> list[str]:
     """File-safe, unique forms of object names (the names the CLI's output files use)."""
-def gltf_add_lightmaps(input: str, output: str, lightmaps: dict[str, npt.NDArray[np.float32]], mode: str = "lightmap", texcoords: Optional[dict[str, int]] = None) -> dict[str, Any]:
+def gltf_add_lightmaps(input: str, output: str, lightmaps: dict[str, Union[npt.NDArray[np.float32], str]], mode: str = "lightmap", texcoords: Optional[dict[str, int]] = None, images: Optional[dict[str, npt.NDArray[np.float32]]] = None) -> dict[str, Any]:
     """Adds lightmaps to a glTF (e.g. Blender's own export) as the CLI's --gltf does: per node
     named in `lightmaps` ((N, N, 3) lightmap + caustics, row 0 at the top) a MOZ_lightmap texture
     (mode "lightmap") or an unlit base colour of albedo × lightmap (mode "unlit"); `texcoords`
-    gives per node the TEXCOORD_n of its lightmap UVs (default 1). Writes `output` (.glb) and
-    returns the report: per texture its intensity and 8-bit quantisation error."""
+    gives per node the TEXCOORD_n of its lightmap UVs (default 1). With `images` (e.g. atlas
+    pages), a node's entry may name one of them instead: nodes naming one image share its
+    texture. Writes `output` (.glb) and returns the report: per texture its intensity and 8-bit
+    quantisation error."""
