@@ -30,7 +30,7 @@ from typing import Dict, List, Optional
 import bpy
 import numpy as np
 import photonbake
-from bpy.props import EnumProperty, StringProperty
+from bpy.props import BoolProperty, EnumProperty, StringProperty
 from bpy_extras.io_utils import ExportHelper
 
 from . import naming, extract, preview
@@ -216,11 +216,12 @@ def run_blender_exporter(filepath: str):
         raise RuntimeError(f"Blender's glTF exporter did not finish ({', '.join(sorted(result))})")
 
 
-def export_gltf(context, filepath: str, mode: str = "LIGHTMAP") -> ExportInfo:
+def export_gltf(context, filepath: str, mode: str = "LIGHTMAP", keep_lights: bool = False) -> ExportInfo:
     """Exports the scene of `context` as a baked .glb at `filepath` and returns an `ExportInfo`.
 
     `mode`: LIGHTMAP (MOZ_lightmap on the original materials) or UNLIT (KHR_materials_unlit,
-    albedo × lighting). Raises `ValueError` when nothing is baked or the input is unusable,
+    albedo × lighting). The scene's point, spot and sun lights are left out (their light is in
+    the lightmaps) unless `keep_lights`. Raises `ValueError` when nothing is baked or the input is unusable,
     `RuntimeError` when Blender's exporter fails and `OSError` when the file cannot be written;
     then `filepath` is unchanged. The .blend is never changed.
     """
@@ -303,7 +304,7 @@ def export_gltf(context, filepath: str, mode: str = "LIGHTMAP") -> ExportInfo:
         try:
             used = {k: v for k, v in images.items() if k in lightmaps.values()}
             report = photonbake.gltf_add_lightmaps(plain, filepath, lightmaps, mode=MODES[key], texcoords=texcoords,
-                                                   images=used)
+                                                   images=used, keep_lights=keep_lights)
         except OSError as e:
             raise OSError(f"cannot write '{filepath}': {e}") from e
     finally:
@@ -337,6 +338,9 @@ class PHOTONBAKE_OT_export_gltf(bpy.types.Operator, ExportHelper):
     filter_glob: StringProperty(default="*.glb", options={"HIDDEN"})
     mode: EnumProperty(name="Mode", description="How the lightmaps are stored", items=MODE_ITEMS,
                        default="LIGHTMAP")
+    keep_lights: BoolProperty(name="Keep Lights", description="Keep the point, spot and sun lights in the file "
+                              "(for dynamic objects); their light is already in the lightmaps, so an engine that "
+                              "imports them lights the baked surfaces twice", default=False)
 
     @classmethod
     def poll(cls, context):
@@ -348,7 +352,7 @@ class PHOTONBAKE_OT_export_gltf(bpy.types.Operator, ExportHelper):
             self.report({"ERROR"}, "no file path given")
             return {"CANCELLED"}
         try:
-            info = export_gltf(context, self.filepath, self.mode)
+            info = export_gltf(context, self.filepath, self.mode, self.keep_lights)
         except (ValueError, OSError, RuntimeError) as e:
             self.report({"ERROR"}, f"Baked glTF export failed: {e}")
             return {"CANCELLED"}

@@ -7,6 +7,7 @@
 //   linear=1                  canvas shows linear values: LinearSRGBColorSpace output,
 //                             no tone mapping, pixel ratio 1, no MSAA (used by tests)
 //   shading=lambert|standard  material used for lightmapped surfaces (see moz_lightmap.js)
+//   materials=1               list every MOZ_lightmap material in the overlay (default: a summary)
 //   camera=x,y,z&target=x,y,z initial camera (default: framed from +z; a closed room
 //                             seen from outside is entered through its front wall)
 //   fov=50                    vertical field of view in degrees (default 50; 70 when the
@@ -83,7 +84,7 @@ window.addEventListener( 'resize', () => {
 } );
 
 // ---------------------------------------------------------------- loading
-const info = { model: modelUrl, shading, tonemap: tonemapName, linear, lightmapped: 0, materials: 0, lightmaps: [] };
+const info = { model: modelUrl, shading, tonemap: tonemapName, linear, lightmapped: 0, materials: 0, lightmaps: [], lightsRemoved: 0 };
 
 function parseVec( name ) {
 
@@ -139,10 +140,15 @@ function setCamera( pos, target, up = [ 0, 1, 0 ] ) {
 
 function showHud() {
 
+	// One summary line; the per-material list only with ?materials=1 (a level has hundreds).
+	const textures = new Set( info.lightmaps.map( ( l ) => l.index ) );
+	const intensities = info.lightmaps.map( ( l ) => l.intensity );
+	const range = intensities.length ? ` intensity ${ Math.min( ...intensities ).toPrecision( 3 ) }–${ Math.max( ...intensities ).toPrecision( 3 ) }` : '';
 	const lines = [
 		`${ modelUrl }`,
-		`MOZ_lightmap: ${ info.lightmapped } of ${ info.materials } materials` + ( info.lightmapped ? ` (${ shading })` : '' ),
-		...info.lightmaps.map( ( l ) => `  ${ l.name ?? 'material ' + l.material }: texture ${ l.index }, TEXCOORD_${ l.texCoord }, intensity ${ l.intensity }` ),
+		`MOZ_lightmap: ${ info.lightmapped } of ${ info.materials } materials` + ( info.lightmapped ? ` (${ shading }), ${ textures.size } lightmap texture(s),${ range }` : '' ),
+		...( params.get( 'materials' ) === '1' ? info.lightmaps.map( ( l ) => `  ${ l.name ?? 'material ' + l.material }: texture ${ l.index }, TEXCOORD_${ l.texCoord }, intensity ${ l.intensity }` ) : [] ),
+		...( info.lightsRemoved ? [ `${ info.lightsRemoved } punctual light(s) in the file left out: the lightmaps carry their light` ] : [] ),
 		`output: ${ linear ? 'linear (test mode)' : 'sRGB' }, tone mapping ${ tonemapName }`,
 	];
 	hud.textContent = lines.join( '\n' );
@@ -162,12 +168,25 @@ const ready = loader.loadAsync( modelUrl ).then( ( gltf ) => {
 		if ( ref && ref.nodes !== undefined ) o.userData.gltfNode = gltf.parser.json.nodes[ ref.nodes ].name ?? `node_${ ref.nodes }`;
 
 	} );
-	scene.add( root );
-
 	const ml = gltf.userData[ MOZ_LIGHTMAP ];
 	info.materials = ml.total;
 	info.lightmapped = ml.count;
 	info.lightmaps = ml.materials;
+	// Baked light is in the lightmaps: a punctual light kept in the file (KHR_lights_punctual)
+	// would light the lightmapped materials a second time.
+	if ( ml.count > 0 ) {
+
+		const lights = [];
+		root.traverse( ( o ) => {
+
+			if ( o.isLight ) lights.push( o );
+
+		} );
+		lights.forEach( ( l ) => l.removeFromParent() );
+		info.lightsRemoved = lights.length;
+
+	}
+	scene.add( root );
 	showHud();
 	frame( root );
 	return info;

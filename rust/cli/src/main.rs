@@ -61,6 +61,10 @@ struct BakeArgs {
     /// What the exported materials carry: lightmap (MOZ_lightmap) or unlit (albedo × lightmap).
     #[arg(long, default_value = "lightmap", value_parser = ["lightmap", "unlit"])]
     gltf_mode: String,
+    /// Keep the file's punctual lights in the --gltf output (default: dropped, their light is in
+    /// the lightmaps; an engine importing them would count it twice).
+    #[arg(long)]
+    gltf_keep_lights: bool,
     /// Pick the cheapest settings the trade data says reach this relative error (e.g. 0.03);
     /// --set overrides still apply on top.
     #[arg(long, value_name = "E")]
@@ -236,8 +240,8 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
     result.report.warnings.splice(0..0, import.warnings.into_iter().chain(settings.unused(&overridden)));
     let mut written = photonbake::output::write_outputs(&args.out, &mut result, settings.exr_float)?;
     if let Some(out) = &args.gltf {
-        use photonbake::output::gltf_export::{export_bytes, export_file, GltfMode};
-        let mode = GltfMode::parse(&args.gltf_mode).unwrap_or(GltfMode::Lightmap);
+        use photonbake::output::gltf_export::{export_bytes, export_file, ExportOptions, GltfMode};
+        let mode = ExportOptions { mode: GltfMode::parse(&args.gltf_mode).unwrap_or(GltfMode::Lightmap), keep_lights: args.gltf_keep_lights };
         let exported = match scene_bytes {
             Some(b) => {
                 let (glb, report) = export_bytes(b, None, &scene_path.display().to_string(), &scene, &result, mode)?;
@@ -252,7 +256,7 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
             }
         }
         result.report.warnings.extend(exported.warnings.iter().cloned());
-        let gltf_report = serde_json::json!({ "file": out.display().to_string(), "mode": args.gltf_mode, "textures": exported.textures });
+        let gltf_report = serde_json::json!({ "file": out.display().to_string(), "mode": args.gltf_mode, "textures": exported.textures, "lights_dropped": exported.lights_dropped });
         // Rewrite report.json with the export's figures.
         let mut report_json = serde_json::to_value(&result.report).map_err(|e| Error::Scene(e.to_string()))?;
         report_json["gltf"] = gltf_report;
@@ -308,6 +312,7 @@ fn main() {
                 seed: None,
                 gltf: Some("out/scene.glb".into()),
                 gltf_mode: "lightmap".into(),
+                gltf_keep_lights: false,
                 target_error: None,
                 trade_data: None,
                 memory_limit: None,

@@ -408,11 +408,12 @@ fn read_exr<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'p
 /// albedo × lightmap (mode "unlit"), materials and meshes duplicated where shared. `texcoords`
 /// gives, per node, which TEXCOORD_n holds its lightmap UVs (default 1). With `images`
 /// (`name → (N, N, 3)`, e.g. atlas pages), a node's entry in `lightmaps` may instead name one
-/// of them: nodes naming the same image share its texture. Writes `output` as .glb (through a
+/// of them: nodes naming the same image share its texture. The file's punctual lights are
+/// dropped (their light is in the lightmaps) unless `keep_lights`. Writes `output` as .glb (through a
 /// temporary file) and returns the report (per texture: intensity and the 8-bit quantisation
 /// error).
 #[pyfunction]
-#[pyo3(signature = (input, output, lightmaps, mode="lightmap", texcoords=None, images=None))]
+#[pyo3(signature = (input, output, lightmaps, mode="lightmap", texcoords=None, images=None, keep_lights=false))]
 fn gltf_add_lightmaps(
     py: Python<'_>,
     input: std::path::PathBuf,
@@ -421,9 +422,11 @@ fn gltf_add_lightmaps(
     mode: &str,
     texcoords: Option<&Bound<'_, PyDict>>,
     images: Option<&Bound<'_, PyDict>>,
+    keep_lights: bool,
 ) -> PyResult<Py<PyAny>> {
-    use photonbake::output::gltf_export::{attach, GltfMode, LightmapTexture, LightmapUvs, NodeLightmap};
+    use photonbake::output::gltf_export::{attach, ExportOptions, GltfMode, LightmapTexture, LightmapUvs, NodeLightmap};
     let mode = GltfMode::parse(mode).ok_or_else(|| PyValueError::new_err(format!("mode must be 'lightmap' or 'unlit', got '{mode}'")))?;
+    let options = ExportOptions { mode, keep_lights };
     let bytes = std::fs::read(&input).map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("{}: {e}", input.display())))?;
     let src = input.display().to_string();
     let file = py.detach(|| photonbake::scene::gltf_file::open(&bytes, input.parent(), &src)).map_err(to_py)?;
@@ -465,7 +468,7 @@ fn gltf_add_lightmaps(
         };
         items.push(NodeLightmap { node, name, texture: index, uvs: LightmapUvs::InFile(texcoord) });
     }
-    let (glb, report) = py.detach(|| attach(&file, &textures, &items, mode)).map_err(to_py)?;
+    let (glb, report) = py.detach(|| attach(&file, &textures, &items, options)).map_err(to_py)?;
     photonbake::output::write_atomic(&output, |tmp| std::fs::write(tmp, &glb).map_err(|e| photonbake::Error::io(tmp, e))).map_err(to_py)?;
     let json = serde_json::to_string(&report).map_err(internal)?;
     Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())

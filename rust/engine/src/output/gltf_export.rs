@@ -55,7 +55,54 @@ pub struct ExportedTexture {
 #[derive(Clone, Debug, Default, serde::Serialize)]
 pub struct ExportReport {
     pub textures: Vec<ExportedTexture>,
+    /// `KHR_lights_punctual` lights left out (their light is in the lightmaps).
+    pub lights_dropped: usize,
     pub warnings: Vec<String>,
+}
+
+/// What the export writes besides the lightmaps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ExportOptions {
+    pub mode: GltfMode,
+    /// Keep the file's punctual lights (for dynamic objects an engine lights itself). Off by
+    /// default: an engine that imports them would light the lightmapped materials twice.
+    pub keep_lights: bool,
+}
+
+impl Default for ExportOptions {
+    fn default() -> Self {
+        ExportOptions { mode: GltfMode::Lightmap, keep_lights: false }
+    }
+}
+
+/// Removes every `KHR_lights_punctual` light (the root's list, the nodes' references, the
+/// extension's name); returns how many there were.
+fn drop_punctual_lights(doc: &mut Value) -> usize {
+    const EXT: &str = "KHR_lights_punctual";
+    let count = doc.pointer(&format!("/extensions/{EXT}/lights")).and_then(Value::as_array).map_or(0, Vec::len);
+    if let Some(ext) = doc.get_mut("extensions").and_then(Value::as_object_mut) {
+        ext.remove(EXT);
+        if ext.is_empty() {
+            doc.as_object_mut().unwrap().remove("extensions");
+        }
+    }
+    for node in doc.get_mut("nodes").and_then(Value::as_array_mut).into_iter().flatten() {
+        if let Some(ext) = node.get_mut("extensions").and_then(Value::as_object_mut) {
+            ext.remove(EXT);
+            if ext.is_empty() {
+                node.as_object_mut().unwrap().remove("extensions");
+            }
+        }
+    }
+    for key in ["extensionsUsed", "extensionsRequired"] {
+        if let Some(list) = doc.get_mut(key).and_then(Value::as_array_mut) {
+            list.retain(|v| v != EXT);
+            if list.is_empty() {
+                doc.as_object_mut().unwrap().remove(key);
+            }
+        }
+    }
+    count
 }
 
 fn err(src: &str, msg: impl std::fmt::Display) -> Error {
@@ -134,10 +181,10 @@ fn encode(values: &[Vec3], scale: f32) -> (Vec<u8>, f64) {
 }
 
 /// Writes the baked glTF for the scene imported from `input`.
-pub fn export_file(input: &Path, scene: &Scene, baked: &BakeOutput, out: &Path, mode: GltfMode) -> Result<ExportReport> {
+pub fn export_file(input: &Path, scene: &Scene, baked: &BakeOutput, out: &Path, options: ExportOptions) -> Result<ExportReport> {
     // (Written through a temporary file and a rename.)
     let bytes = std::fs::read(input).map_err(|e| Error::file(input, format!("cannot read: {e}")))?;
-    let (glb, report) = export_bytes(&bytes, input.parent(), &input.display().to_string(), scene, baked, mode)?;
+    let (glb, report) = export_bytes(&bytes, input.parent(), &input.display().to_string(), scene, baked, options)?;
     super::write_atomic(out, |tmp| std::fs::write(tmp, &glb).map_err(|e| Error::io(tmp, e)))?;
     Ok(report)
 }
@@ -185,7 +232,7 @@ pub struct NodeLightmap<'a> {
 
 /// The baked glTF of a scene imported from these bytes, as GLB bytes; `base` resolves a
 /// `.gltf`'s external buffers and images.
-pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene, baked: &BakeOutput, mode: GltfMode) -> Result<(Vec<u8>, ExportReport)> {
+pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene, baked: &BakeOutput, options: ExportOptions) -> Result<(Vec<u8>, ExportReport)> {
     let textures: Vec<LightmapTexture> = baked
         .images
         .iter()
@@ -214,7 +261,7 @@ pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene,
         items.push(NodeLightmap { node: source.node, name: o.name.clone(), texture: o.image, uvs });
     }
     let file = gltf_file::open(bytes, base, src)?;
-    let (glb, mut report) = attach(&file, &textures, &items, mode)?;
+    let (glb, mut report) = attach(&file, &textures, &items, options)?;
     report.warnings.splice(0..0, warnings);
     Ok((glb, report))
 }
@@ -222,10 +269,14 @@ pub fn export_bytes(bytes: &[u8], base: Option<&Path>, src: &str, scene: &Scene,
 /// Attaches lightmap textures to the nodes of a glTF file (the input's content kept) and
 /// returns the result as GLB bytes. Shared by the CLI and, through the binding, Blender's
 /// export. Several nodes may share a texture (an atlas page).
-pub fn attach(file: &GltfFile, textures: &[LightmapTexture], items: &[NodeLightmap], mode: GltfMode) -> Result<(Vec<u8>, ExportReport)> {
+pub fn attach(file: &GltfFile, textures: &[LightmapTexture], items: &[NodeLightmap], options: ExportOptions) -> Result<(Vec<u8>, ExportReport)> {
     let src = file.source.as_str();
+    let mode = options.mode;
     let mut doc = file.json.clone();
     let mut report = ExportReport::default();
+    if !options.keep_lights {
+        report.lights_dropped = drop_punctual_lights(&mut doc);
+    }
     let mut bin = merge_buffers(file, &mut doc)?;
     let (mut mesh_users, mut material_users) = users(&doc);
     for t in textures {

@@ -107,11 +107,12 @@ def read_exr(path: str) -> npt.NDArray[np.float32]:
     """Reads an RGB(A) EXR as (H, W, 3) float32, row 0 at the top."""
 def safe_names(names: Sequence[str]) -> list[str]:
     """File-safe, unique forms of object names (the names the CLI's output files use)."""
-def gltf_add_lightmaps(input: str, output: str, lightmaps: dict[str, Union[npt.NDArray[np.float32], str]], mode: str = "lightmap", texcoords: Optional[dict[str, int]] = None, images: Optional[dict[str, npt.NDArray[np.float32]]] = None) -> dict[str, Any]:
+def gltf_add_lightmaps(input: str, output: str, lightmaps: dict[str, Union[npt.NDArray[np.float32], str]], mode: str = "lightmap", texcoords: Optional[dict[str, int]] = None, images: Optional[dict[str, npt.NDArray[np.float32]]] = None, keep_lights: bool = False) -> dict[str, Any]:
     """Adds lightmaps to a glTF (e.g. Blender's own export) as the CLI's --gltf does: per node
     named in `lightmaps` ((N, N, 3) lightmap + caustics, row 0 at the top) a MOZ_lightmap texture
     (mode "lightmap") or an unlit base colour of albedo × lightmap (mode "unlit"); `texcoords`
     gives per node the TEXCOORD_n of its lightmap UVs (default 1). With `images` (e.g. atlas
     pages), a node's entry may name one of them instead: nodes naming one image share its
-    texture. Writes `output` (.glb) and returns the report: per texture its intensity and 8-bit
-    quantisation error."""
+    texture. The file's punctual lights are dropped (their light is in the lightmaps) unless
+    keep_lights. Writes `output` (.glb) and returns the report: per texture its intensity and
+    8-bit quantisation error, and lights_dropped."""
