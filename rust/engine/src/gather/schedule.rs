@@ -12,6 +12,7 @@ use crate::error::Result;
 use crate::lightmap::{LightmapLayout, SamplePoint};
 use crate::photon::NearestHeap;
 use crate::progress::Progress;
+use crate::render_scene::RenderScene;
 use crate::sampling::Rng;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -19,6 +20,11 @@ use rayon::prelude::*;
 /// Points checked, and gathered where needed, between insertions.
 const BATCH: usize = 1024;
 const DOMAIN_GATHER: u64 = 0x6A7E;
+/// Rounds of re-covering after the coarse-to-fine pass. Each round ends in a few (a handful of
+/// centres whose records clamping shrank); the bound is there so that no surface a record
+/// cannot serve turns one bake into an endless loop (a centre left over takes what the cache
+/// interpolates for it, or its texel's).
+const MAX_COVER_ROUNDS: usize = 16;
 
 #[derive(Clone, Debug, Default)]
 pub struct CacheStats {
@@ -54,12 +60,15 @@ fn record_from(s: &SamplePoint, g: &super::final_gather::Gather) -> Record {
 }
 
 /// The cache's irradiance at a sample point, records behind obstacles left out.
-fn lookup(ctx: &GatherContext, cache: &IrradianceCache, s: &SamplePoint) -> Option<Vec3> {
+fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<Vec3> {
     cache
         .interpolate(s.p, s.ns, |p, r| {
-            // A segment between the two points, both lifted off the surface by its offset.
+            // A segment between the two points, both lifted off the surface by its offset. A
+            // record made within that lift of the point is its own: the segment could only meet
+            // another layer of the surface (a floor laid twice), and a centre its own record
+            // did not serve would be gathered again in every round, forever.
             let lift = s.ng * (s.offset * 4.0);
-            !ctx.rs.occluded_segment(p + lift, s.ng, s.offset, r.p + lift, None)
+            r.p.distance_squared(p) <= lift.length_squared() || !rs.occluded_segment(p + lift, s.ng, s.offset, r.p + lift, None)
         })
         .map(|(e, _)| e)
 }
@@ -75,7 +84,7 @@ fn cover(
 ) {
     for chunk in points.chunks(BATCH) {
         let needed: Vec<&(u64, SamplePoint)> =
-            chunk.par_iter().filter(|(_, s)| !s.sealed && lookup(ctx, cache, s).is_none()).collect();
+            chunk.par_iter().filter(|(_, s)| !s.sealed && lookup(ctx.rs, cache, s).is_none()).collect();
         let made: Vec<(Record, u32, f32)> = needed
             .par_iter()
             .map_init(NearestHeap::new, |heap, (key, s)| {
@@ -140,7 +149,7 @@ pub fn indirect_cached(
     // own record, which serves it at any radius, so every round that gathers covers points for
     // good. (Four rounds left black holes where clamping kept uncovering texels.)
     let centres: Vec<(u64, SamplePoint)> = texel_points.iter().map(|(_, _, k, p)| (*k, *p)).collect();
-    loop {
+    for _ in 0..MAX_COVER_ROUNDS {
         let before = stats.gathers;
         cover(ctx, params, &mut cache, &centres, seed ^ 0x5EED_u64.wrapping_mul(stats.gathers as u64 + 1), &mut stats);
         if stats.gathers == before {
@@ -158,11 +167,11 @@ pub fn indirect_cached(
             .par_iter()
             .flat_map_iter(|t| {
                 let centre = &layout.samples[(t.first + t.count / 2) as usize];
-                let fallback = if centre.sealed { Vec3::ZERO } else { lookup(ctx, &cache, centre).unwrap_or(Vec3::ZERO) };
+                let fallback = if centre.sealed { Vec3::ZERO } else { lookup(ctx.rs, &cache, centre).unwrap_or(Vec3::ZERO) };
                 let cache = &cache;
                 layout.samples[t.first as usize..(t.first + t.count) as usize]
                     .iter()
-                    .map(move |s| if s.sealed { Vec3::ZERO } else { lookup(ctx, cache, s).unwrap_or(fallback) })
+                    .map(move |s| if s.sealed { Vec3::ZERO } else { lookup(ctx.rs, cache, s).unwrap_or(fallback) })
             })
             .collect();
         out.extend(part);
@@ -208,4 +217,34 @@ pub fn indirect_every_texel(
         progress.update("gather", ((ci + 1) * BATCH) as f32 / texels.len().max(1) as f32)?;
     }
     Ok((out, stats))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::geometry::Aabb;
+
+    /// A floor laid twice: a second layer of it a few offsets above the first (as Sponza's
+    /// floors are, 9 mm apart). A record made at a floor point serves that point, even though
+    /// the segment between the two lifted copies of the point meets the upper layer.
+    #[test]
+    fn a_record_serves_its_own_point_under_a_second_layer() {
+        let quad = |z: f32| [[Vec3::new(-1.0, -1.0, z), Vec3::new(1.0, -1.0, z), Vec3::new(1.0, 1.0, z)], [Vec3::new(-1.0, -1.0, z), Vec3::new(1.0, 1.0, z), Vec3::new(-1.0, 1.0, z)]];
+        let offset = 0.01;
+        // Layers between 3 and 5 offsets up, wherever the segment's lifted ends fall.
+        let tris: Vec<[Vec3; 3]> = [0.0, 0.035, 0.045].iter().flat_map(|&z| quad(z)).collect();
+        let scene = crate::testing::soup_scene("floors", &tris, Default::default(), 16);
+        let rs = RenderScene::build(&scene, &Default::default(), &mut Vec::new());
+        let s = SamplePoint { p: Vec3::new(0.1, 0.2, 0.0), ns: Vec3::Z, ng: Vec3::Z, offset, prim: 0, texel_world: 0.05, sealed: false };
+        let lift = s.ng * (offset * 4.0);
+        assert!(rs.occluded_segment(s.p + lift, s.ng, offset, s.p + lift, None), "the test's layers do not block the segment");
+        let params = CacheParams { a: 0.3, in_front_test: true, gradients: true };
+        let mut cache = IrradianceCache::new(&Aabb::new(Vec3::splat(-2.0), Vec3::splat(2.0)), params);
+        let rec = Record { p: s.p, n: s.ns, e: Vec3::ONE, r: 0.2, grad_t: [Vec3::ZERO; 3], grad_r: [Vec3::ZERO; 3], check_visibility: true };
+        cache.insert(rec);
+        assert_eq!(lookup(&rs, &cache, &s), Some(Vec3::ONE));
+        // A record farther than the lift is still tested, and the upper layer hides it.
+        let away = SamplePoint { p: s.p + Vec3::new(0.1, 0.0, 0.0), ..s };
+        assert_eq!(lookup(&rs, &cache, &away), None);
+    }
 }
