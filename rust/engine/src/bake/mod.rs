@@ -126,7 +126,7 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
 /// The density estimates of this bake, each built once from the settings and the scene's
 /// radii.
 struct Estimates {
-    /// The global map, every kind of photon (the final gather's precompute and fallback).
+    /// The global map, every kind of photon (the final gather's precomputed irradiance).
     global: Estimate,
     /// The global map without the photons of direct light, which is computed exactly (photon
     /// density at the texels).
@@ -171,7 +171,7 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
         IndirectMethod::FinalGather => {
             let irradiance = IrradianceMap::build(&maps.global, &maps.global_traced, &estimates.global, &SurfaceBoundary { rs: &rs, edges: false });
             timer.lap(&mut report, "precompute");
-            let (e, cache) = gather_stage(scene, &rs, &maps, &irradiance, &estimates, &layout, settings, progress)?;
+            let (e, cache) = gather_stage(scene, &rs, &maps, &irradiance, &layout, settings, progress)?;
             report.irradiance_cache = cache;
             e
         }
@@ -280,7 +280,6 @@ fn gather_stage(
     rs: &RenderScene,
     maps: &PhotonMaps,
     irradiance: &IrradianceMap,
-    estimates: &Estimates,
     layout: &LightmapLayout,
     settings: &BakeSettings,
     progress: &Progress,
@@ -288,8 +287,6 @@ fn gather_stage(
     let ctx = GatherContext {
         rs,
         irradiance,
-        global: &maps.global,
-        fallback: estimates.global,
         world: scene.world.map_or(Vec3::ZERO, |w| w.color),
         emission: !settings.sample_emitters,
         through_specular: maps.caustic.is_none(),

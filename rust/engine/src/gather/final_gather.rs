@@ -11,9 +11,8 @@ use super::irradiance_points::IrradianceMap;
 use crate::geometry::{Frame, Ray};
 use crate::lightmap::SamplePoint;
 use crate::material::{reflect, refract};
-use crate::photon::estimate::{irradiance_within, Estimate};
-use crate::photon::{NearestHeap, PhotonMap};
-use crate::render_scene::{RenderScene, SurfaceBoundary};
+use crate::photon::NearestHeap;
+use crate::render_scene::RenderScene;
 use crate::sampling::Rng;
 use glam::Vec3;
 use rayon::prelude::*;
@@ -23,9 +22,6 @@ use std::f32::consts::{PI, TAU};
 pub struct GatherContext<'a> {
     pub rs: &'a RenderScene,
     pub irradiance: &'a IrradianceMap,
-    /// Fallback where no precomputed point is near (a density estimate of all photons).
-    pub global: &'a PhotonMap,
-    pub fallback: Estimate,
     /// Uniform environment radiance seen by rays that escape.
     pub world: Vec3,
     /// Emission of surfaces hit first is counted (emissive meshes left to the gather).
@@ -97,10 +93,9 @@ fn incoming(ctx: &GatherContext, ray: &Ray, rng: &mut Rng, heap: &mut NearestHea
         let cos_i = wo.dot(hit.ns).max(1e-4);
         let lobes = mat.lobes(color, cos_i, !hit.backface);
         if lobes.diffuse.max_element() > 0.0 {
-            let e = ctx
-                .irradiance
-                .lookup(hit.p, hit.ns, heap)
-                .unwrap_or_else(|| irradiance_within(ctx.global, hit.p, hit.ns, &ctx.fallback, heap, &SurfaceBoundary { rs: ctx.rs, edges: false }).0);
+            // No precomputed point near: every photon has one within half of max_dist, so no
+            // photon reached this side of the surface.
+            let e = ctx.irradiance.lookup(hit.p, hit.ns, heap).unwrap_or(Vec3::ZERO);
             radiance += weight * lobes.diffuse * e / PI;
         }
         // Mirror and glass: follow one of them, picked by its share of the reflectance, and

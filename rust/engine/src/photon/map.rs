@@ -207,6 +207,47 @@ impl<P: TreePoint> PointTree<P> {
         }
     }
 
+    /// Whether some point within `radius` of `q` satisfies `accept`: a range search that stops
+    /// at the first one (near side first), cheaper than a nearest-neighbour query when any
+    /// will do.
+    pub fn any_within<F>(&self, q: Vec3, radius: f32, accept: F) -> bool
+    where
+        F: Fn(&P) -> bool,
+    {
+        let (qa, r2) = (q.to_array(), radius * radius);
+        let photons = &self.photons[..];
+        let hit = |p: &P| (Vec3::from_array(p.pos()) - q).length_squared() <= r2 && accept(p);
+        let mut stack: [(u32, u32); 64] = [(0, 0); 64];
+        let mut sp = usize::from(!photons.is_empty());
+        stack[0] = (0, photons.len() as u32);
+        while sp > 0 {
+            sp -= 1;
+            let (lo, hi) = (stack[sp].0 as usize, stack[sp].1 as usize);
+            if hi - lo <= LEAF_SIZE {
+                if photons[lo..hi].iter().any(hit) {
+                    return true;
+                }
+                continue;
+            }
+            let m = (lo + hi) / 2;
+            let p = &photons[m];
+            if hit(p) {
+                return true;
+            }
+            let delta = qa[p.axis()] - p.pos()[p.axis()];
+            let (near, far) = if delta < 0.0 { ((lo, m), (m + 1, hi)) } else { ((m + 1, hi), (lo, m)) };
+            if delta * delta <= r2 && far.1 > far.0 {
+                stack[sp] = (far.0 as u32, far.1 as u32);
+                sp += 1;
+            }
+            if near.1 > near.0 {
+                stack[sp] = (near.0 as u32, near.1 as u32);
+                sp += 1;
+            }
+        }
+        false
+    }
+
     /// Plain Euclidean k-nearest (the benchmark and the oracle tests).
     pub fn knn_euclidean(&self, q: Vec3, k: usize, max_dist: f32, heap: &mut NearestHeap) {
         self.knn(q, k, max_dist, heap, |_, _, d2| Some(d2))
@@ -293,6 +334,26 @@ mod tests {
                     assert_eq!(got, want, "n={n} q={q:?} k={k} r={max_dist}");
                     for &(d2, i) in heap.items() {
                         assert_eq!((all[i as usize] - q).length_squared(), d2);
+                    }
+                }
+            }
+        }
+    }
+
+    #[test]
+    fn any_within_matches_brute_force() {
+        for (n, seed) in [(0usize, 1u64), (5, 2), (13, 3), (1000, 4), (20_000, 5)] {
+            let (map, _) = random_map(n, seed);
+            let all: Vec<Vec3> = map.photons().iter().map(|p| p.position()).collect();
+            let mut r = Rng::new(seed, 11);
+            for qi in 0..300 {
+                let q = if qi % 3 == 0 && !all.is_empty() { all[qi % all.len()] } else { Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) };
+                for radius in [0.0f32, 0.003, 0.05, 0.3] {
+                    // Accept only points above a height, so the search must pass rejected ones.
+                    for floor in [-1.0f32, 0.2, 0.6] {
+                        let got = map.any_within(q, radius, |p| p.position().y > floor);
+                        let want = all.iter().any(|p| (*p - q).length_squared() <= radius * radius && p.y > floor);
+                        assert_eq!(got, want, "n={n} q={q:?} r={radius} y>{floor}");
                     }
                 }
             }

@@ -60,6 +60,10 @@ fn unpack_oct(o: [i16; 2]) -> Vec3 {
 }
 
 impl TracedPhoton {
+    /// A photon of `power` (W) at `pos` on a surface facing `normal` (unit), from light `light`.
+    pub fn new(pos: Vec3, power: Vec3, normal: Vec3, light: u16, kind: PathKind) -> Self {
+        TracedPhoton { pos, power, normal: pack_oct(normal), light, kind }
+    }
     pub fn normal(&self) -> Vec3 {
         unpack_oct(self.normal)
     }
