@@ -11,6 +11,7 @@ pub mod sampling;
 pub mod srgb;
 #[doc(hidden)]
 pub mod testing;
+pub mod warnings;
 pub mod error;
 pub mod scene;
 
