@@ -127,14 +127,50 @@ enum Command {
 /// The trade table of `cornell_mesh` measured for the README, used by --target-error.
 const BUILTIN_TRADE: &str = include_str!("trade_cornell_mesh.csv");
 
-/// One progress bar per phase, with an ETA.
+/// One progress bar per phase, with an ETA; where stderr is not a terminal (a log, a CI job),
+/// one line per phase and per tenth of it instead, which indicatif would not draw at all.
 struct Bars {
     multi: MultiProgress,
     current: Mutex<Option<(String, ProgressBar)>>,
+    /// Plain lines: the phase, the tenths printed so far, and when the phase began.
+    plain: Option<Mutex<Option<(String, u32, std::time::Instant)>>>,
+}
+
+impl Bars {
+    fn new() -> Bars {
+        use std::io::IsTerminal;
+        let plain = (!std::io::stderr().is_terminal()).then(|| Mutex::new(None));
+        Bars { multi: MultiProgress::new(), current: Mutex::new(None), plain }
+    }
+
+    fn report_plain(state: &Mutex<Option<(String, u32, std::time::Instant)>>, phase: &str, fraction: f32) {
+        let mut cur = state.lock().unwrap();
+        if cur.as_ref().is_none_or(|(p, _, _)| p != phase) {
+            if phase == "done" {
+                *cur = None;
+                return;
+            }
+            *cur = Some((phase.to_string(), 0, std::time::Instant::now()));
+            eprintln!("{phase:>16}   0%");
+        }
+        if let Some((_, tenths, start)) = cur.as_mut() {
+            let now = (fraction.clamp(0.0, 1.0) * 10.0) as u32;
+            if now > *tenths {
+                *tenths = now;
+                let t = start.elapsed().as_secs_f32();
+                let eta = if fraction > 0.0 && fraction < 1.0 { format!(", eta {:.0} s", t * (1.0 - fraction) / fraction) } else { String::new() };
+                eprintln!("{phase:>16} {:>3}%  {t:.1} s{eta}", now * 10);
+            }
+        }
+    }
 }
 
 impl ProgressSink for Bars {
     fn report(&self, phase: &str, fraction: f32) -> bool {
+        if let Some(state) = &self.plain {
+            Self::report_plain(state, phase, fraction);
+            return true;
+        }
         let mut cur = self.current.lock().unwrap();
         if cur.as_ref().is_none_or(|(p, _)| p != phase) {
             if let Some((_, bar)) = cur.take() {
@@ -229,7 +265,7 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         let e = photonbake::memory::MemoryEstimate::of(&scene, &settings);
         println!("estimated peak memory {}", photonbake::settings::bytes::format_bytes(e.total));
     }
-    let bars = Bars { multi: MultiProgress::new(), current: Mutex::new(None) };
+    let bars = Bars::new();
     let sink: Option<&dyn ProgressSink> = if quiet { None } else { Some(&bars) };
     let progress = Progress::new(sink);
     // Scene errors name the object; the file is named here.
