@@ -77,7 +77,8 @@ def wind(tri_corners: np.ndarray, flip: bool) -> np.ndarray:
 
 
 def corner_uvs(tri_corners: np.ndarray, tri_uvs: np.ndarray, corner_count: int) -> tuple:
-    """Per-triangle-corner UVs (M, 3, 2) as a per-corner UV layer (L, 2). Returns the layer and
+    """Per-triangle-corner UVs (M, 3, 2) as a per-corner UV layer (L, 2) (NaN rows: triangles
+    with no place, whose corners are left to the others). Returns the layer and
     the number of corners that two triangles gave different UVs (a face the unwrap cut through
     its inside, which a face-corner layer cannot hold; the first triangle's value is kept)."""
     t = np.asarray(tri_corners, dtype=np.int64).reshape(-1)
@@ -85,10 +86,12 @@ def corner_uvs(tri_corners: np.ndarray, tri_uvs: np.ndarray, corner_count: int) 
     if len(t) != len(uv):
         raise ValueError(f"{len(uv) // 3} triangles of UVs for {len(t) // 3} triangles")
     out = np.zeros((corner_count, 2), np.float32)
-    seen = np.zeros(corner_count, bool)
+    # Triangles the bake dropped (degenerate) have NaN UVs: their corners take what the other
+    # triangles there give them.
+    placed = np.repeat(np.all(np.isfinite(uv.reshape(-1, 6)), axis=1), 3)
+    t, uv = t[placed], uv[placed]
     # Reverse order so that the first triangle's write lands last and wins.
     out[t[::-1]] = uv[::-1]
-    seen[t] = True
     conflicts = np.any(np.abs(out[t] - uv) > 1e-6, axis=1)
     return out, int(len(np.unique(t[conflicts])))
 

@@ -90,6 +90,30 @@ def test_written_layer_is_the_one_the_engine_baked_with(mod):
     assert np.abs(px1 - px2)[covered1 & covered2].mean() < 1e-6 + 0.05 * px1[covered1].mean()
 
 
+@pytest.mark.parametrize("atlas", [0, 256])
+def test_a_mesh_with_a_degenerate_face_gets_its_layer(mod, atlas):
+    """Sponza's sponza_036 has one zero-area triangle, which the engine drops: the UVs it returns
+    still line up with the mesh's triangles (the dropped one has none), so the layer is written,
+    unwrapped or moved onto an atlas page."""
+    floor, cube, lamp = h.small_scene()
+    monkey = _monkey(triangulate=True)
+    me = monkey.data
+    # Collapse one face onto a line: its corners keep their vertices, its area is zero.
+    v = me.polygons[10].vertices
+    me.vertices[v[2]].co = (me.vertices[v[0]].co + me.vertices[v[1]].co) / 2
+    me.update()
+    assert me.polygons[10].area < 1e-9
+    if atlas:
+        bpy.context.scene.photonbake.atlas = atlas
+    info = h.fast_bake(mod.operators, resolution=None if atlas else RES)
+    assert any("Suzanne" in w and "degenerate" in w for w in info.warnings), info.warnings
+    layer = me.uv_layers.get("Lightmap")
+    assert layer is not None, info.warnings
+    tris = h.uv_triangles(monkey, "Lightmap")
+    assert np.isfinite(tris).all() and tris.min() >= 0.0 and tris.max() <= 1.0
+    assert monkey.photonbake.lightmap is not None
+
+
 def test_corner_uvs_keep_the_first_value_and_count_conflicts(mod):
     c = mod.convert
     tri = np.array([[0, 1, 2], [0, 2, 3]])
@@ -102,3 +126,7 @@ def test_corner_uvs_keep_the_first_value_and_count_conflicts(mod):
     assert conflicts == 1 and layer[2].tolist() == [1, 1]
     with pytest.raises(ValueError):
         c.corner_uvs(tri, uvs[:1], 4)
+    # A triangle with no place (NaN: the bake dropped it) leaves its corners to the others.
+    uvs[1] = np.nan
+    layer, conflicts = c.corner_uvs(tri, uvs, 4)
+    assert conflicts == 0 and layer.tolist() == [[0, 0], [1, 0], [1, 1], [0, 0]]

@@ -182,6 +182,7 @@ impl Scene {
             lightmap_scale,
             bake,
             source: None,
+            dropped_triangles: Vec::new(),
         });
         Ok(())
     }
@@ -369,8 +370,18 @@ fn bake(py: Python<'_>, scene: &Scene, preset: &str, progress: Option<Py<PyAny>>
     for o in &result.objects {
         image_of.set_item(&o.name, &result.images[o.image].name)?;
         if let Some(uv) = &o.written_uvs {
-            let flat: Vec<f32> = uv.iter().flat_map(|t| t.iter().flat_map(|p| [p.x, 1.0 - p.y])).collect();
-            lightmap_uvs.set_item(&o.name, PyArray::from_vec(py, flat).reshape([uv.len(), 3, 2])?)?;
+            // One row per triangle as given; those validation dropped get NaN (no place).
+            let dropped = &engine_scene.meshes[o.object as usize].dropped_triangles;
+            let rows = uv.len() + dropped.len();
+            let mut kept = uv.iter();
+            let mut flat: Vec<f32> = Vec::with_capacity(rows * 6);
+            for t in 0..rows as u32 {
+                match dropped.binary_search(&t) {
+                    Ok(_) => flat.extend([f32::NAN; 6]),
+                    Err(_) => flat.extend(kept.next().into_iter().flat_map(|t| t.iter().flat_map(|p| [p.x, 1.0 - p.y]))),
+                }
+            }
+            lightmap_uvs.set_item(&o.name, PyArray::from_vec(py, flat).reshape([rows, 3, 2])?)?;
         }
     }
     let json = serde_json::to_string(&result.report).map_err(internal)?;

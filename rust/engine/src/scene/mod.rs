@@ -41,6 +41,9 @@ pub struct Mesh {
     pub bake: bool,
     /// Where the mesh came from in a glTF file, for writing the baked file back.
     pub source: Option<MeshSource>,
+    /// Triangles validation dropped (degenerate), as indices into the triangles the mesh was
+    /// given, ascending: a caller that hands triangles in (Blender) maps results back with it.
+    pub dropped_triangles: Vec<u32>,
 }
 
 impl Default for Mesh {
@@ -58,6 +61,7 @@ impl Default for Mesh {
             lightmap_scale: 1.0,
             bake: true,
             source: None,
+            dropped_triangles: Vec::new(),
         }
     }
 }

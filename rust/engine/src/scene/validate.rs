@@ -160,6 +160,23 @@ fn drop_degenerate(m: &mut Mesh, report: &mut ValidationReport) {
             area2.is_finite() && area2 > 0.0
         })
         .collect();
+    // Indices into the triangles as given, whatever an earlier validation dropped already.
+    let given: Vec<u32> = {
+        let mut dropped = m.dropped_triangles.iter().peekable();
+        let mut out = Vec::with_capacity(before);
+        let mut t = 0u32;
+        while out.len() < before {
+            if dropped.peek() == Some(&&t) {
+                dropped.next();
+            } else {
+                out.push(t);
+            }
+            t += 1;
+        }
+        out
+    };
+    m.dropped_triangles.extend(given.iter().zip(&keep).filter(|(_, k)| !**k).map(|(t, _)| *t));
+    m.dropped_triangles.sort_unstable();
     let mut k = keep.iter();
     m.indices.retain(|_| *k.next().unwrap());
     let mut k = keep.iter();
@@ -305,6 +322,14 @@ mod tests {
         assert_eq!(r.dropped_triangles, 2);
         assert_eq!(s.meshes[0].indices.len(), 2);
         assert!(r.warnings[0].contains("Floor") && r.warnings[0].contains("dropped 2"));
+        // Which ones, as indices into the triangles given (Blender maps its results back with
+        // them), also after a second validation drops one more.
+        assert_eq!(s.meshes[0].dropped_triangles, [2, 3]);
+        s.meshes[0].indices.insert(0, [3, 3, 0]);
+        s.meshes[0].material_indices.push(0);
+        s.meshes[0].dropped_triangles = vec![3, 4];
+        s.validate().unwrap();
+        assert_eq!(s.meshes[0].dropped_triangles, [0, 3, 4]);
     }
 
     #[test]

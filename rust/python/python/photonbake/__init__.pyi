@@ -95,6 +95,9 @@ def bake(
     ValueError naming the object."""
 
 def presets() -> list[str]: ...
+def fold_warnings(warnings: list[str]) -> list[str]:
+    """The warnings with every group of more than three alike ones (same subject, same message
+    but for its figures) folded into one line that quotes the first and names the others."""
 def preset_settings(preset: str = "production") -> dict[str, Any]: ...
 def parameters() -> list[dict[str, Any]]:
     """Every bake parameter: key, kind (count, number, metres_or_auto, bool, choice, bytes), valid
