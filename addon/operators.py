@@ -110,6 +110,8 @@ class BakeJob:
         self.outputs, w = apply.write_outputs(self.result, self.extraction, self.out_dir, float32)
         self.warnings.extend(self.result.report.get("warnings", []))
         self.warnings.extend(w)
+        # The material conversion's warnings are per material: a level's hundred become lines.
+        self.warnings = photonbake.fold_warnings(self.warnings)
         self.seconds = time.perf_counter() - t0
 
     def finish(self, context) -> BakeInfo:

@@ -141,3 +141,11 @@ def test_exr_round_trip_and_safe_names(tmp_path):
     back = photonbake.read_exr(str(p))
     assert back.shape == img.shape and np.abs(back - img).max() < 1e-3
     assert photonbake.safe_names(["a b", "a_b", "../up"]) == ["a_b", "a_b-2", ".._up"]
+
+
+def test_fold_warnings_makes_one_line_of_many_alike():
+    import photonbake
+    many = [f"material 'm{i}': Base Color comes from a Mix node ('Mix'), which is not understood" for i in range(5)]
+    folded = photonbake.fold_warnings(many + ["the scene has no lights"])
+    assert folded == [many[0] + " (and 4 more materials alike: m1, m2, m3, m4)", "the scene has no lights"]
+    assert photonbake.fold_warnings(many[:3]) == many[:3]

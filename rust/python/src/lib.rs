@@ -537,6 +537,14 @@ fn preset_settings(py: Python<'_>, preset: &str) -> PyResult<Py<PyAny>> {
     Ok(py.import("json")?.call_method1("loads", (json,))?.unbind())
 }
 
+/// The warnings with every group of more than three alike ones (same subject, same message but
+/// for its figures) folded into one line, as the engine folds its own: for a caller that adds
+/// warnings of its own (Blender's material conversion).
+#[pyfunction]
+fn fold_warnings(warnings: Vec<String>) -> Vec<String> {
+    photonbake::warnings::fold(warnings)
+}
+
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Scene>()?;
@@ -548,6 +556,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(write_exr, m)?)?;
     m.add_function(wrap_pyfunction!(read_exr, m)?)?;
     m.add_function(wrap_pyfunction!(safe_names, m)?)?;
+    m.add_function(wrap_pyfunction!(fold_warnings, m)?)?;
     m.add_function(wrap_pyfunction!(gltf_add_lightmaps, m)?)?;
     m.add("Cancelled", m.py().get_type::<Cancelled>())?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;

@@ -12,8 +12,8 @@ Positions are world space in metres; UVs (uv, lightmap_uv and the generated ligh
 Blender's convention (v = 0 at the bottom); images have row 0 at the top. Invalid input raises
 ValueError naming the object; a progress callback returning False raises Cancelled.
 """
-from ._native import (BakeResult, Cancelled, Scene, __version__, bake, gltf_add_lightmaps, parameters, preset_settings,
-                      presets, read_exr, safe_names, write_exr)
+from ._native import (BakeResult, Cancelled, Scene, __version__, bake, fold_warnings, gltf_add_lightmaps, parameters,
+                      preset_settings, presets, read_exr, safe_names, write_exr)
 
-__all__ = ["BakeResult", "Cancelled", "Scene", "bake", "gltf_add_lightmaps", "parameters", "preset_settings", "presets",
+__all__ = ["BakeResult", "Cancelled", "Scene", "bake", "fold_warnings", "gltf_add_lightmaps", "parameters", "preset_settings", "presets",
            "read_exr", "safe_names", "write_exr", "__version__"]

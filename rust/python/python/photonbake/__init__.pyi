@@ -72,7 +72,8 @@ class BakeResult:
     """Per image that caustics reach, like lightmaps; lightmap + caustic map = the whole."""
     lightmap_uvs: dict[str, npt.NDArray[np.float32]]
     """(M, 3, 2) per triangle corner, Blender convention, for objects whose lightmap UVs the
-    bake made (xatlas) or moved (onto an atlas page)."""
+    bake made (xatlas) or moved (onto an atlas page); one row per triangle given to add_mesh,
+    NaN for the degenerate ones the bake dropped."""
     image_of: dict[str, str]
     """Object name → its image's name in lightmaps (itself, or its atlas page)."""
     report: dict[str, Any]
