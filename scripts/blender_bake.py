@@ -39,6 +39,8 @@ def parse(argv, blend_required: bool):
     ap.add_argument("--resolution", type=int, help="lightmap resolution of every object (default: each object's)")
     ap.add_argument("--set", action="append", default=[], metavar="KEY=VALUE", help="override an engine parameter")
     ap.add_argument("--threads", type=int, help="worker threads (default: all cores)")
+    ap.add_argument("--gltf", metavar="OUT.glb", help="also export the baked scene as a .glb with MOZ_lightmap "
+                    "(the add-on's Export Baked glTF; the .blend on disk is still not changed)")
     return ap.parse_args(argv)
 
 
@@ -85,7 +87,8 @@ def run(args) -> int:
     try:
         info = operators.bake_scene(bpy.context, progress=operators.console_progress(),
                                     preset=args.preset.upper() if args.preset else None, overrides=overrides,
-                                    resolution=args.resolution, out_dir=out, apply=False, threads=args.threads)
+                                    resolution=args.resolution, out_dir=out, apply=bool(args.gltf),
+                                    threads=args.threads)
     except photonbake.Cancelled:
         print("blender_bake: cancelled", file=sys.stderr)
         return 1
@@ -107,6 +110,16 @@ def run(args) -> int:
     for w in info.warnings:
         print(f"blender_bake: warning: {w}", file=sys.stderr)
     print(f"blender_bake: {operators.summary(info)} -> {out}")
+    if args.gltf:
+        export = importlib.import_module(addon.__name__ + ".export")
+        try:
+            exported = export.export_gltf(bpy.context, os.path.abspath(args.gltf))
+        except (ValueError, OSError, RuntimeError) as e:
+            print(f"blender_bake: --gltf: {e}", file=sys.stderr)
+            return 1
+        for w in exported.warnings:
+            print(f"blender_bake: warning: {w}", file=sys.stderr)
+        print(f"blender_bake: exported {len(exported.objects)} object(s) in {exported.seconds:.1f} s -> {exported.filepath}")
     return 0
 
 

@@ -67,6 +67,21 @@ def test_bpy_module_invocation_from_a_checkout_without_the_extension(small_blend
     assert sorted(os.listdir(out)) == ["Cube.lightmap.exr", "Floor.lightmap.exr", "report.json"]
 
 
+def test_gltf_export_from_the_command_line_leaves_the_blend_alone(small_blend, tmp_path):
+    out, glb = tmp_path / "out", tmp_path / "baked.glb"
+    mtime = os.path.getmtime(small_blend)
+    assert _script().main([small_blend, "--preset", "draft", "--out", str(out), "--resolution", "16", "--gltf", str(glb),
+                           *FAST_SET]) == 0
+    data = glb.read_bytes()
+    assert data[:4] == b"glTF"
+    length = int.from_bytes(data[12:16], "little")
+    doc = json.loads(data[20:20 + length])
+    assert "MOZ_lightmap" in doc.get("extensionsUsed", [])
+    lit = [m["name"] for m in doc["materials"] if "MOZ_lightmap" in m.get("extensions", {})]
+    assert len(lit) >= 2, doc["materials"]
+    assert os.path.getmtime(small_blend) == mtime
+
+
 def test_bad_arguments_and_bad_settings(small_blend, tmp_path):
     script = _script()
     assert script.main([small_blend, "--out", str(tmp_path / "o"), "--set", "nonsense"]) == 2
