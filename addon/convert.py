@@ -140,22 +140,28 @@ def area_light_area(m: np.ndarray, shape: str, size: float, size_y: float) -> fl
     return sx * sy * (math.pi / 4.0 if shape in ("DISK", "ELLIPSE") else 1.0)
 
 
-#: Where each engine phase sits in the whole bake, for one monotonic progress bar.
+#: Where each engine phase sits in the whole bake, for one monotonic progress bar (in the
+#: engine's order; the unwrap only runs for meshes without lightmap UVs, and on a level it is a
+#: large share of a draft bake).
 PHASE_SPANS = {
     "prepare": (0.0, 0.02),
-    "photons": (0.02, 0.15),
-    "caustic photons": (0.15, 0.25),
-    "direct": (0.25, 0.40),
-    "indirect": (0.40, 0.95),
-    "gather": (0.40, 0.95),
+    "unwrap": (0.02, 0.20),
+    "photons": (0.20, 0.28),
+    "caustic photons": (0.28, 0.33),
+    "texels": (0.33, 0.40),
+    "direct": (0.40, 0.50),
+    "indirect": (0.50, 0.95),
+    "gather": (0.50, 0.95),
     "caustics": (0.95, 0.99),
     "done": (1.0, 1.0),
 }
 
 PHASE_LABELS = {
     "prepare": "Preparing",
+    "unwrap": "Unwrapping",
     "photons": "Tracing photons",
     "caustic photons": "Tracing caustic photons",
+    "texels": "Lightmap texels",
     "direct": "Direct light",
     "indirect": "Indirect light",
     "gather": "Final gather",

@@ -48,6 +48,10 @@ def test_progress_reports_phases_and_can_cancel():
     photonbake.bake(plane_scene(), preset="draft", progress=lambda phase, f: seen.append((phase, f)))
     phases = [p for p, _ in seen]
     assert "photons" in phases and "direct" in phases and phases[-1] == "done"
+    # Every phase a bake spends time in reports, in the engine's order, each ending at 1.
+    order = list(dict.fromkeys(phases))
+    assert order == ["prepare", "photons", "texels", "direct", "indirect", "done"], order
+    assert [f for p, f in seen if p == "texels"][-1] == 1.0
     assert all(0.0 <= f <= 1.0 for _, f in seen)
     calls = []
 

@@ -160,7 +160,7 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     let estimates = Estimates::new(settings, &rs);
     let maps = photon_stage(&rs, &lights, settings, &estimates, progress, &mut report)?;
     timer.lap(&mut report, "photons");
-    let layout = texel_stage(scene, &rs, &plan, settings, &mut report);
+    let layout = texel_stage(scene, &rs, &plan, settings, progress, &mut report)?;
     timer.lap(&mut report, "texels");
     let direct = direct_stage(&rs, &lights, &layout, settings, progress)?;
     timer.lap(&mut report, "direct");
@@ -241,14 +241,14 @@ fn photon_stage(rs: &RenderScene, lights: &LightSet, settings: &BakeSettings, es
 
 /// The texels of every lightmap and their sample points, moved out of geometry they are
 /// buried in.
-fn texel_stage(scene: &Scene, rs: &RenderScene, plan: &MapPlan, settings: &BakeSettings, report: &mut Report) -> LightmapLayout {
-    let mut layout = raster::rasterize(scene, rs, plan, settings.supersampling, &mut report.warnings);
+fn texel_stage(scene: &Scene, rs: &RenderScene, plan: &MapPlan, settings: &BakeSettings, progress: &Progress, report: &mut Report) -> Result<LightmapLayout> {
+    let mut layout = raster::rasterize(scene, rs, plan, settings.supersampling, progress, &mut report.warnings)?;
     if settings.leak_guard {
         report.leak_guard_moved = leak::guard(rs, &mut layout);
     }
     report.sample_points = layout.samples.len();
     report.texels = layout.objects.iter().map(|o| o.texels.len()).sum();
-    layout
+    Ok(layout)
 }
 
 /// Direct irradiance per texel (its sample points share the strata).

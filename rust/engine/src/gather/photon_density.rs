@@ -188,7 +188,7 @@ mod tests {
         scene.meshes[0].lightmap_uvs = Some(scene.meshes[0].positions.iter().map(|p| uv(*p)).collect());
         scene.validate().unwrap();
         let rs = RenderScene::build(&scene, &Default::default(), &mut vec![]);
-        let layout = crate::lightmap::raster::rasterize(&scene, &rs, &crate::lightmap::maps::MapPlan::own_maps(&scene), 1, &mut vec![]);
+        let layout = crate::lightmap::raster::rasterize(&scene, &rs, &crate::lightmap::maps::MapPlan::own_maps(&scene), 1, &Progress::none(), &mut vec![]).unwrap();
         // A jittered 40 × 40 grid of photons on each face.
         let mut rng = Rng::new(11, 11);
         let mut photons = Vec::new();

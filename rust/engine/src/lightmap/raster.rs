@@ -6,6 +6,8 @@
 
 use crate::render_scene::RenderScene;
 use super::maps::{MapPlan, PlannedObject};
+use crate::error::Result;
+use crate::progress::Progress;
 use crate::scene::Scene;
 use glam::{Vec2, Vec3};
 
@@ -174,10 +176,21 @@ fn overlaps_texel(a: Vec2, b: Vec2, c: Vec2, x: f32, y: f32) -> bool {
 ///
 /// Objects are rasterised in parallel and concatenated in plan order: the layout does not
 /// depend on the thread count.
-pub fn rasterize(scene: &Scene, rs: &RenderScene, plan: &MapPlan, supersampling: u32, warnings: &mut Vec<String>) -> LightmapLayout {
+pub fn rasterize(scene: &Scene, rs: &RenderScene, plan: &MapPlan, supersampling: u32, progress: &Progress, warnings: &mut Vec<String>) -> Result<LightmapLayout> {
     use rayon::prelude::*;
+    use std::sync::atomic::{AtomicUsize, Ordering};
     let s = supersampling.max(1) as usize;
-    let parts: Vec<(ObjectLayout, Vec<SamplePoint>, Vec<String>)> = plan.objects.par_iter().map(|o| rasterize_object(scene, rs, o, plan.images[o.image as usize].resolution, s)).collect();
+    let (done, total) = (AtomicUsize::new(0), plan.objects.len().max(1));
+    let parts: Vec<(ObjectLayout, Vec<SamplePoint>, Vec<String>)> = plan
+        .objects
+        .par_iter()
+        .map(|o| {
+            let part = rasterize_object(scene, rs, o, plan.images[o.image as usize].resolution, s);
+            // A cancel is seen by the stage's last report, below.
+            let _ = progress.update("texels", (done.fetch_add(1, Ordering::Relaxed) + 1) as f32 / total as f32 * 0.9);
+            part
+        })
+        .collect();
     let mut layout = LightmapLayout::default();
     for (mut object, samples, object_warnings) in parts {
         let offset = layout.samples.len() as u32;
@@ -189,7 +202,8 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, plan: &MapPlan, supersampling:
         warnings.extend(object_warnings);
     }
     mark_sealed(rs, &mut layout.samples);
-    layout
+    progress.update("texels", 1.0)?;
+    Ok(layout)
 }
 
 /// One object's texels in its `n × n` image (their point ranges start at 0), its sample
@@ -450,7 +464,7 @@ mod tests {
             scene.lights.push(crate::scene::Light { name: "Sun".into(), kind: crate::scene::LightKind::Sun { direction: -Vec3::Y, angle: 0.0 }, color: Vec3::ONE, power: 1.0 });
             let rs = RenderScene::build(&scene, &Default::default(), &mut Vec::new());
             let mut w = Vec::new();
-            rasterize(&scene, &rs, &MapPlan::own_maps(&scene), 1, &mut w);
+            rasterize(&scene, &rs, &MapPlan::own_maps(&scene), 1, &Progress::none(), &mut w).unwrap();
             w
         };
         assert!(run(0.5).is_empty(), "{:?}", run(0.5));
