@@ -161,20 +161,7 @@ fn drop_degenerate(m: &mut Mesh, report: &mut ValidationReport) {
         })
         .collect();
     // Indices into the triangles as given, whatever an earlier validation dropped already.
-    let given: Vec<u32> = {
-        let mut dropped = m.dropped_triangles.iter().peekable();
-        let mut out = Vec::with_capacity(before);
-        let mut t = 0u32;
-        while out.len() < before {
-            if dropped.peek() == Some(&&t) {
-                dropped.next();
-            } else {
-                out.push(t);
-            }
-            t += 1;
-        }
-        out
-    };
+    let given: Vec<u32> = (0u32..).filter(|t| m.dropped_triangles.binary_search(t).is_err()).take(before).collect();
     m.dropped_triangles.extend(given.iter().zip(&keep).filter(|(_, k)| !**k).map(|(t, _)| *t));
     m.dropped_triangles.sort_unstable();
     let mut k = keep.iter();
