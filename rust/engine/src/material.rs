@@ -4,11 +4,15 @@
 //! material is split into these by its weights: metal `m`, glass `(1−m)·t`, dielectric base
 //! `(1−m)·(1−t)`.
 
-use crate::scene::{Material, Scene};
+use crate::scene::{AlphaMode, Material, Scene, Texture};
 use glam::{Vec2, Vec3};
 
 /// Roughness up to which a specular lobe is treated as a perfect mirror.
 pub const SMOOTH_ROUGHNESS: f32 = 0.1;
+
+/// A spread of a metallic texture's values below which its mean stands for it (8-bit codes and
+/// JPEG noise span a few hundredths on a texture meant to be uniform).
+const METALLIC_SPREAD: f32 = 0.1;
 
 /// A material reduced to the lobes photonbake models.
 #[derive(Clone, Debug)]
@@ -30,6 +34,47 @@ pub struct MaterialModel {
     pub smooth_metal: bool,
     /// Emitted radiance, W/(m²·sr), both faces.
     pub emission: Vec3,
+    /// Where light passes through the surface.
+    pub coverage: Coverage,
+}
+
+/// A surface's coverage (alpha): where light passes as if the surface were not there.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum Coverage {
+    Solid,
+    /// A cut-out: the surface is absent where `factor × alpha(texture) < cutoff`.
+    Mask { factor: f32, texture: Option<usize>, cutoff: f32 },
+    /// Partial coverage `factor × alpha(texture)`: light passes with probability 1 − coverage.
+    Blend { factor: f32, texture: Option<usize> },
+}
+
+impl Coverage {
+    fn of(m: &Material) -> Coverage {
+        let texture = m.alpha_texture;
+        match m.alpha_mode {
+            AlphaMode::Opaque => Coverage::Solid,
+            // A constant alpha at or above the cut-off keeps all of the surface.
+            AlphaMode::Mask { cutoff } if texture.is_none() && m.alpha >= cutoff => Coverage::Solid,
+            AlphaMode::Mask { cutoff } => Coverage::Mask { factor: m.alpha, texture, cutoff },
+            AlphaMode::Blend if texture.is_none() && m.alpha >= 1.0 => Coverage::Solid,
+            AlphaMode::Blend => Coverage::Blend { factor: m.alpha, texture },
+        }
+    }
+
+    /// Whether light passes the surface at texture coordinates `uv`; `u` in [0, 1) decides a
+    /// partial coverage (the same `u` gives the same answer).
+    #[inline]
+    pub fn passes(&self, textures: &[Texture], uv: Vec2, u: f32) -> bool {
+        let alpha = |factor: f32, texture: Option<usize>| match texture {
+            Some(t) => factor * textures[t].sample_alpha(uv),
+            None => factor,
+        };
+        match *self {
+            Coverage::Solid => false,
+            Coverage::Mask { factor, texture, cutoff } => alpha(factor, texture) < cutoff,
+            Coverage::Blend { factor, texture } => u >= alpha(factor, texture),
+        }
+    }
 }
 
 /// Reflectance split of a surface point for one incident direction.
@@ -101,6 +146,25 @@ impl MaterialModel {
                 m.name, m.roughness
             ));
         }
+        if let Some(r) = &m.roughness_texture {
+            if r.min <= SMOOTH_ROUGHNESS && r.max > SMOOTH_ROUGHNESS {
+                warnings.push(format!(
+                    "material '{}': roughness varies over texture '{}' ({:.2}–{:.2}) across the mirror threshold {SMOOTH_ROUGHNESS}; the material is baked with its mean {:.2}",
+                    m.name, r.texture, r.min, r.max, m.roughness
+                ));
+            }
+        }
+        if let Some(t) = &m.metallic_texture {
+            // Rough metal and a rough base are both diffuse here: the metallic mix matters only
+            // to a mirror or to glass.
+            let matters = smooth || transmission > 0.0;
+            if matters && t.max - t.min > METALLIC_SPREAD {
+                warnings.push(format!(
+                    "material '{}': metallic varies over texture '{}' ({:.2}–{:.2}); the material is baked with its mean {:.2}",
+                    m.name, t.texture, t.min, t.max, metallic
+                ));
+            }
+        }
         let coat = if smooth && base > 0.0 { m.specular.clamp(0.0, 1.0) } else { 0.0 };
         if base.max(0.0) > 0.0 && m.specular > 0.0 && !smooth && m.roughness < 0.9 {
             warnings.push(format!(
@@ -119,10 +183,11 @@ impl MaterialModel {
             coat,
             smooth_metal: smooth,
             emission: m.emission,
+            coverage: Coverage::of(m),
         }
     }
 
-    pub fn color(&self, scene_textures: &[crate::scene::Texture], uv: Vec2) -> Vec3 {
+    pub fn color(&self, scene_textures: &[Texture], uv: Vec2) -> Vec3 {
         match self.texture {
             Some(t) => self.base_color * scene_textures[t].sample(uv),
             None => self.base_color,

@@ -63,7 +63,7 @@ impl MemoryEstimate {
         let verts: usize = scene.meshes.iter().map(|m| m.positions.len()).sum();
         // Positions, normals, UVs and lightmap UVs (xatlas may add them), indices, materials.
         let vertex_bytes = size_of::<Vec3>() * 2 + 8 * 2;
-        let texture_bytes: usize = scene.textures.iter().map(|t| t.texels.len() * size_of::<Vec3>()).sum();
+        let texture_bytes: usize = scene.textures.iter().map(|t| t.texels.len() * size_of::<Vec3>() + t.alpha.as_ref().map_or(0, |a| a.len() * size_of::<f32>())).sum();
         e.scene = (verts * vertex_bytes + tris * (12 + 4) + texture_bytes) as u64;
         e.kdtree = (tris * (size_of::<TriangleAttributes>() + KD_BUILD_BYTES_PER_TRIANGLE)) as u64;
 

@@ -4,7 +4,7 @@
 
 use crate::accel::{KdTree, KdTreeParams, RayHit};
 use crate::geometry::{offset_ray_origin, offset_scale, Aabb, Ray};
-use crate::material::{reduce_materials, MaterialModel};
+use crate::material::{reduce_materials, Coverage, MaterialModel};
 use crate::scene::{Scene, Texture};
 use glam::{Vec2, Vec3};
 
@@ -63,6 +63,9 @@ pub struct RenderScene {
     pub surface_area: f64,
     /// Whether any material has a mirror or glass lobe (then caustics are traced).
     pub has_specular: bool,
+    /// Whether any triangle's material has cut-outs or partial coverage: rays then test the
+    /// coverage at every hit.
+    pub has_coverage: bool,
 }
 
 /// The centre of the scene's bounds, rounded to a power-of-two grid at least the scene's
@@ -139,6 +142,7 @@ impl RenderScene {
         let sphere_center = bounds.center();
         let sphere_radius = (bounds.diagonal() * 0.5).max(1e-6);
         let has_specular = tris.iter().any(|t| materials[t.material as usize].is_specular());
+        let has_coverage = tris.iter().any(|t| materials[t.material as usize].coverage != Coverage::Solid);
         RenderScene {
             origin,
             tree,
@@ -151,7 +155,21 @@ impl RenderScene {
             sphere_radius,
             surface_area,
             has_specular,
+            has_coverage,
         }
+    }
+
+    /// Whether a ray hitting triangle `prim` at barycentrics `(u, v)` stops there: false where
+    /// the material's coverage lets light through.
+    #[inline]
+    pub fn blocks(&self, prim: u32, u: f32, v: f32) -> bool {
+        let a = &self.tris[prim as usize];
+        let coverage = &self.materials[a.material as usize].coverage;
+        if *coverage == Coverage::Solid {
+            return true;
+        }
+        let uv = a.uv[0] * (1.0 - u - v) + a.uv[1] * u + a.uv[2] * v;
+        !coverage.passes(&self.textures, uv, coverage_hash(prim, u, v))
     }
 
     pub fn material(&self, hit: &SurfaceHit) -> &MaterialModel {
@@ -181,7 +199,25 @@ impl RenderScene {
 
     /// Closest hit along `ray` with its surface data.
     pub fn trace(&self, ray: &Ray) -> Option<SurfaceHit> {
-        self.tree.intersect(ray).map(|h| self.surface(ray, &h))
+        self.intersect(ray).map(|h| self.surface(ray, &h))
+    }
+
+    /// Closest hit along `ray` on a surface that blocks light there (cut-outs are passed).
+    pub fn intersect(&self, ray: &Ray) -> Option<RayHit> {
+        if self.has_coverage {
+            self.tree.intersect_filtered(ray, |p, u, v| self.blocks(p, u, v))
+        } else {
+            self.tree.intersect(ray)
+        }
+    }
+
+    /// Whether anything that blocks light lies on `ray`.
+    pub fn occluded(&self, ray: &Ray) -> bool {
+        if self.has_coverage {
+            self.tree.occluded_filtered(ray, |p, u, v| self.blocks(p, u, v))
+        } else {
+            self.tree.occluded(ray)
+        }
     }
 
     /// A ray leaving the surface at `p` (geometric normal `ng`, offset `offset`) along `dir`.
@@ -205,13 +241,25 @@ impl RenderScene {
         if !(dist > 0.0) {
             return false;
         }
-        self.tree.occluded(&Ray::segment(o, d / dist, dist))
+        self.occluded(&Ray::segment(o, d / dist, dist))
     }
 
     /// Whether a ray from a surface point towards infinity along `dir` is blocked.
     pub fn occluded_direction(&self, p: Vec3, ng: Vec3, offset: f32, dir: Vec3) -> bool {
-        self.tree.occluded(&Self::spawn(p, ng, offset, dir))
+        self.occluded(&Self::spawn(p, ng, offset, dir))
     }
+}
+
+/// A number in [0, 1) that decides partial coverage at one hit: a hash of the triangle and the
+/// hit's barycentrics, so that the same ray decides the same way on any thread.
+#[inline]
+fn coverage_hash(prim: u32, u: f32, v: f32) -> f32 {
+    let mut h = (prim as u64) ^ ((u.to_bits() as u64) << 32) ^ ((v.to_bits() as u64).rotate_left(17));
+    // SplitMix64's finaliser.
+    h = (h ^ (h >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    h = (h ^ (h >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    h ^= h >> 31;
+    (h >> 40) as f32 / (1u64 << 24) as f32
 }
 
 /// A surface's boundary for density estimates, found by rays: a triangle that a tangent probe
@@ -235,7 +283,7 @@ impl crate::photon::estimate::Boundary for SurfaceBoundary<'_> {
         // is passed.
         let lift = reach * 0.01;
         let origin = p + n * lift;
-        let wall = self.rs.tree.intersect_filtered(&Ray::segment(origin, dir, reach), |prim| tris[prim as usize].ng.dot(n).abs() < agreement).map_or(reach, |h| h.t);
+        let wall = self.rs.tree.intersect_filtered(&Ray::segment(origin, dir, reach), |prim, _, _| tris[prim as usize].ng.dot(n).abs() < agreement).map_or(reach, |h| h.t);
         if !self.edges {
             return wall;
         }

@@ -101,3 +101,26 @@ pub fn floats_or<const N: usize>(owner: &str, what: &str, obj: Option<&Bound<'_,
         _ => Ok(default),
     }
 }
+
+/// An image array of shape (H, W, C) with C one of `channels`: `(width, height, C, pixels)`,
+/// rows top to bottom, values finite.
+pub fn image_rows(owner: &str, what: &str, obj: &Bound<'_, PyAny>, channels: &[usize]) -> PyResult<(u32, u32, usize, Vec<f32>)> {
+    let shape: Vec<usize> = obj.getattr("shape").and_then(|s| s.extract()).map_err(|_| PyValueError::new_err(format!("{owner}: {what} must be an (H, W, C) array")))?;
+    if shape.len() != 3 || !channels.contains(&shape[2]) || shape[0] == 0 || shape[1] == 0 {
+        return Err(PyValueError::new_err(format!("{owner}: {what} must have shape (H, W, {}), got {shape:?}", channels.iter().map(|c| c.to_string()).collect::<Vec<_>>().join("|"))));
+    }
+    let flat = obj.call_method1("reshape", ((shape[0] * shape[1], shape[2]),))?;
+    let px = float_rows(owner, what, &flat, shape[2])?;
+    Ok((shape[1] as u32, shape[0] as u32, shape[2], px))
+}
+
+/// A single-channel image of shape (H, W): `(width, height, values)`.
+pub fn scalar_image(owner: &str, what: &str, obj: &Bound<'_, PyAny>) -> PyResult<(u32, u32, Vec<f32>)> {
+    let shape: Vec<usize> = obj.getattr("shape").and_then(|s| s.extract()).map_err(|_| PyValueError::new_err(format!("{owner}: {what} must be an (H, W) array")))?;
+    if shape.len() != 2 || shape[0] == 0 || shape[1] == 0 {
+        return Err(PyValueError::new_err(format!("{owner}: {what} must have shape (H, W), got {shape:?}")));
+    }
+    let flat = obj.call_method1("reshape", ((shape[0] * shape[1], 1),))?;
+    let px = float_rows(owner, what, &flat, 1)?;
+    Ok((shape[1] as u32, shape[0] as u32, px))
+}

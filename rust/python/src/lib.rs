@@ -6,13 +6,13 @@
 mod convert;
 mod errors;
 
-use convert::{finite, float_rows, floats, floats_or, index_rows, uvs, vec3s};
+use convert::{finite, float_rows, floats, floats_or, image_rows, index_rows, scalar_image, uvs, vec3s};
 use errors::{internal, to_py, Cancelled};
 use glam::{Mat4, Vec3, Vec4};
 use numpy::{PyArray, PyArrayMethods};
 use photonbake::pool::run_in_pool;
 use photonbake::progress::{Progress, ProgressSink};
-use photonbake::scene::{AreaShape, Light, LightKind, Material, Mesh, Scene as EngineScene, Texture, World};
+use photonbake::scene::{AlphaMode, AreaShape, Light, LightKind, Material, Mesh, Scene as EngineScene, Texture, TexturedScalar, World};
 use photonbake::BakeSettings;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -36,7 +36,15 @@ impl Scene {
     }
 
     /// Adds a material (Principled BSDF inputs) and returns its index.
-    #[pyo3(signature = (base_color=None, base_color_texture=None, metallic=0.0, roughness=1.0, transmission=0.0, ior=1.45, emission=None, emission_strength=0.0, name=None, specular=None))]
+    ///
+    /// `base_color_texture` is (H, W, 3|4) linear RGB(A), row 0 at the top. Coverage: with
+    /// `alpha_mode` "MASK" the surface is cut away where `alpha` × the alpha channel is below
+    /// `alpha_cutoff`; with "BLEND" light passes with probability 1 − that alpha. The alpha
+    /// channel is `alpha_texture` ((H, W), 0–1) when given, else the base colour texture's fourth
+    /// channel. `metallic_texture` and `roughness_texture` ((H, W), 0–1) multiply `metallic` and
+    /// `roughness`; the engine bakes one value per material, their mean (and warns where the
+    /// texture's variation would change the model).
+    #[pyo3(signature = (base_color=None, base_color_texture=None, metallic=0.0, roughness=1.0, transmission=0.0, ior=1.45, emission=None, emission_strength=0.0, name=None, specular=None, alpha=1.0, alpha_mode="OPAQUE", alpha_cutoff=0.5, alpha_texture=None, metallic_texture=None, roughness_texture=None))]
     #[allow(clippy::too_many_arguments)]
     fn add_material(
         &mut self,
@@ -50,39 +58,74 @@ impl Scene {
         emission_strength: f64,
         name: Option<String>,
         specular: Option<f64>,
+        alpha: f64,
+        alpha_mode: &str,
+        alpha_cutoff: f64,
+        alpha_texture: Option<&Bound<'_, PyAny>>,
+        metallic_texture: Option<&Bound<'_, PyAny>>,
+        roughness_texture: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<usize> {
         let index = self.inner.materials.len();
         let name = name.unwrap_or_else(|| format!("material_{index}"));
         let owner = format!("material '{name}'");
         let bc = floats_or::<3>(&owner, "base_color", base_color, [0.8; 3])?;
         let em = floats_or::<3>(&owner, "emission", emission, [0.0; 3])?;
-        let texture = match base_color_texture {
-            None => None,
-            Some(t) if t.is_none() => None,
-            Some(t) => {
-                // (H, W, 3 or 4) linear RGB(A), row 0 at the top.
-                let shape: Vec<usize> = t.getattr("shape").and_then(|s| s.extract()).map_err(|_| PyValueError::new_err(format!("{owner}: base_color_texture must be a (H, W, 3|4) array")))?;
-                if shape.len() != 3 || !(shape[2] == 3 || shape[2] == 4) || shape[0] == 0 || shape[1] == 0 {
-                    return Err(PyValueError::new_err(format!("{owner}: base_color_texture must have shape (H, W, 3|4), got {shape:?}")));
-                }
-                let flat = t.call_method1("reshape", ((shape[0] * shape[1], shape[2]),))?;
-                let px = float_rows(&owner, "base_color_texture", &flat, shape[2])?;
-                let texels = px.chunks_exact(shape[2]).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
-                self.inner.textures.push(Texture { name: name.clone(), width: shape[1] as u32, height: shape[0] as u32, texels });
-                Some(self.inner.textures.len() - 1)
-            }
+        let alpha_mode = AlphaMode::parse(alpha_mode, finite(&owner, "alpha_cutoff", alpha_cutoff)?)
+            .ok_or_else(|| PyValueError::new_err(format!("{owner}: alpha_mode must be OPAQUE, MASK or BLEND, got {alpha_mode:?}")))?;
+        let reads_alpha = alpha_mode != AlphaMode::Opaque;
+        let mut texture = match base_color_texture {
+            Some(t) if !t.is_none() => Some(image_rows(&owner, "base_color_texture", t, &[3, 4])?),
+            _ => None,
         };
+        let own_alpha = match alpha_texture {
+            Some(t) if !t.is_none() && reads_alpha => Some(scalar_image(&owner, "alpha_texture", t)?),
+            _ => None,
+        };
+        let mut alpha_texture = None;
+        let base_color_texture = texture.take().map(|(w, h, channels, px)| {
+            let texels = px.chunks_exact(channels).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
+            let alpha = (reads_alpha && own_alpha.is_none() && channels == 4).then(|| px.chunks_exact(4).map(|c| c[3].clamp(0.0, 1.0)).collect::<Vec<f32>>());
+            let has_alpha = alpha.is_some();
+            self.inner.textures.push(Texture { name: name.clone(), width: w, height: h, texels, alpha });
+            if has_alpha {
+                alpha_texture = Some(self.inner.textures.len() - 1);
+            }
+            self.inner.textures.len() - 1
+        });
+        if let Some((w, h, values)) = own_alpha {
+            // A coverage-only texture: no colour texels (only its alpha is ever sampled).
+            let alpha = values.into_iter().map(|a| a.clamp(0.0, 1.0)).collect();
+            self.inner.textures.push(Texture { name: format!("{name} (alpha)"), width: w, height: h, texels: Vec::new(), alpha: Some(alpha) });
+            alpha_texture = Some(self.inner.textures.len() - 1);
+        }
+        let mut metallic = finite(&owner, "metallic", metallic)?;
+        let mut roughness = finite(&owner, "roughness", roughness)?;
+        let mut summarise = |what: &str, t: Option<&Bound<'_, PyAny>>, value: &mut f32| -> PyResult<Option<TexturedScalar>> {
+            let Some(t) = t.filter(|t| !t.is_none()) else { return Ok(None) };
+            let (_, _, values) = scalar_image(&owner, what, t)?;
+            Ok(TexturedScalar::summarise(&format!("its {}", what.replace('_', " ")), *value, &values).map(|(mean, range)| {
+                *value = mean;
+                range
+            }))
+        };
+        let metallic_texture = summarise("metallic_texture", metallic_texture, &mut metallic)?;
+        let roughness_texture = summarise("roughness_texture", roughness_texture, &mut roughness)?;
         let strength = finite(&owner, "emission_strength", emission_strength)?;
         self.inner.materials.push(Material {
             name,
             base_color: Vec3::from_array(bc),
-            base_color_texture: texture,
-            metallic: finite(&owner, "metallic", metallic)?,
-            roughness: finite(&owner, "roughness", roughness)?,
+            base_color_texture,
+            metallic,
+            roughness,
             transmission: finite(&owner, "transmission", transmission)?,
             ior: finite(&owner, "ior", ior)?,
             specular: finite(&owner, "specular", specular.unwrap_or(0.0))?,
             emission: Vec3::from_array(em) * strength,
+            alpha: finite(&owner, "alpha", alpha)?,
+            alpha_texture,
+            alpha_mode,
+            metallic_texture,
+            roughness_texture,
         });
         Ok(index)
     }

@@ -51,7 +51,7 @@ fn buried_exit(rs: &RenderScene, s: &SamplePoint) -> Option<glam::Vec3> {
                 let a = k as f32 / PROBES as f32 * std::f32::consts::TAU;
                 let dir = f.t * a.cos() + f.b * a.sin();
                 let ray = Ray::segment(origin, dir, reach);
-                if let Some(hit) = rs.tree.intersect(&ray) {
+                if let Some(hit) = rs.intersect(&ray) {
                     let ng = rs.tris[hit.prim as usize].ng;
                     // A back face: the probe started behind that surface.
                     if ng.dot(dir) > 0.0 && nearest.is_none_or(|(t, _)| hit.t < t) {

@@ -398,7 +398,7 @@ fn is_sealed(rs: &RenderScene, s: &SamplePoint) -> bool {
     // the one neighbour a point on an edge finds.
     let mut skip = s.prim;
     for _ in 0..2 {
-        let Some(h) = rs.tree.intersect_filtered(&ray, |p| p != s.prim && p != skip) else { return false };
+        let Some(h) = rs.tree.intersect_filtered(&ray, |p, _, _| p != s.prim && p != skip) else { return false };
         let other = &rs.tris[h.prim as usize];
         let facing = other.ng.dot(s.ng);
         if other.mesh != mesh && facing < -0.99 {

@@ -573,7 +573,7 @@ fn albedo_in_lightmap_space(file: &GltfFile, tris: &[AlbedoTriangle], res: u32) 
         let f = pbr.as_ref().map_or(Vec3::ONE, |p| Vec3::from_slice(&p.base_color_factor()[..3]));
         let image = pbr.as_ref().and_then(|p| p.base_color_texture()).map(|t| t.texture().source().index());
         let texture = image.and_then(|i| {
-            textures.entry(i).or_insert_with(|| file.decoded_image(i).and_then(|d| crate::scene::gltf_import::decode_texture("", &d))).as_ref()
+            textures.entry(i).or_insert_with(|| file.decoded_image(i).and_then(|d| crate::scene::gltf_import::decode_texture("", &d, false))).as_ref()
         });
         let p = tri.lightmap.map(|q| q * res as f32);
         let lo = p[0].min(p[1]).min(p[2]).floor().max(Vec2::ZERO);

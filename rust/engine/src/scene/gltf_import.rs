@@ -6,7 +6,7 @@
 
 use super::{gltf_accessor, gltf_file};
 use super::units::{punctual_watts, spot_from_cones, sun_irradiance};
-use super::{Light, LightKind, Material, Mesh, MeshSource, PrimitiveRange, Scene, Texture};
+use super::{AlphaMode, Light, LightKind, Material, Mesh, MeshSource, PrimitiveRange, Scene, Texture, TexturedScalar};
 use crate::error::{Error, Result};
 use glam::{DMat3, DMat4, DVec3, Vec2, Vec3};
 use std::path::Path;
@@ -43,21 +43,47 @@ struct Pending {
     world: Vec<DVec3>,
 }
 
-/// A decoded glTF image as a linear-RGB texture (8-bit sRGB codes; `None` for other formats).
-pub(crate) fn decode_texture(name: &str, img: &gltf::image::Data) -> Option<Texture> {
+/// A decoded glTF colour image as a linear-RGB texture (8-bit sRGB codes; `None` for other
+/// formats), with its alpha channel when `keep_alpha` and the image has one that is not all 1.
+pub(crate) fn decode_texture(name: &str, img: &gltf::image::Data, keep_alpha: bool) -> Option<Texture> {
     use gltf::image::Format;
     let (w, h) = (img.width, img.height);
     let n = (w as usize) * (h as usize);
     let px = &img.pixels;
     let lut = crate::srgb::decode_table();
-    let texels: Vec<Vec3> = match img.format {
-        Format::R8G8B8 if px.len() >= 3 * n => px.chunks_exact(3).take(n).map(|c| Vec3::new(lut[c[0] as usize], lut[c[1] as usize], lut[c[2] as usize])).collect(),
-        Format::R8G8B8A8 if px.len() >= 4 * n => px.chunks_exact(4).take(n).map(|c| Vec3::new(lut[c[0] as usize], lut[c[1] as usize], lut[c[2] as usize])).collect(),
-        Format::R8 if px.len() >= n => px.iter().take(n).map(|&c| Vec3::splat(lut[c as usize])).collect(),
-        Format::R8G8 if px.len() >= 2 * n => px.chunks_exact(2).take(n).map(|c| Vec3::splat(lut[c[0] as usize])).collect(),
+    let (texels, alpha): (Vec<Vec3>, Option<Vec<f32>>) = match img.format {
+        Format::R8G8B8 if px.len() >= 3 * n => (px.chunks_exact(3).take(n).map(|c| Vec3::new(lut[c[0] as usize], lut[c[1] as usize], lut[c[2] as usize])).collect(), None),
+        Format::R8G8B8A8 if px.len() >= 4 * n => (
+            px.chunks_exact(4).take(n).map(|c| Vec3::new(lut[c[0] as usize], lut[c[1] as usize], lut[c[2] as usize])).collect(),
+            keep_alpha.then(|| px.chunks_exact(4).take(n).map(|c| c[3] as f32 / 255.0).collect()),
+        ),
+        Format::R8 if px.len() >= n => (px.iter().take(n).map(|&c| Vec3::splat(lut[c as usize])).collect(), None),
+        Format::R8G8 if px.len() >= 2 * n => (
+            px.chunks_exact(2).take(n).map(|c| Vec3::splat(lut[c[0] as usize])).collect(),
+            keep_alpha.then(|| px.chunks_exact(2).take(n).map(|c| c[1] as f32 / 255.0).collect()),
+        ),
         _ => return None,
     };
-    Some(Texture { name: name.to_string(), width: w, height: h, texels })
+    let alpha = alpha.filter(|a: &Vec<f32>| a.iter().any(|&x| x < 1.0));
+    Some(Texture { name: name.to_string(), width: w, height: h, texels, alpha })
+}
+
+/// One linear channel (0 = R … 3 = A) of an 8-bit glTF image, or `None` for other formats or a
+/// channel it lacks.
+fn image_channel(img: &gltf::image::Data, channel: usize) -> Option<Vec<f32>> {
+    use gltf::image::Format;
+    let stride = match img.format {
+        Format::R8 => 1,
+        Format::R8G8 => 2,
+        Format::R8G8B8 => 3,
+        Format::R8G8B8A8 => 4,
+        _ => return None,
+    };
+    let n = (img.width as usize) * (img.height as usize);
+    if channel >= stride || img.pixels.len() < stride * n {
+        return None;
+    }
+    Some(img.pixels.chunks_exact(stride).take(n).map(|c| c[channel] as f32 / 255.0).collect())
 }
 
 fn convert(
@@ -109,7 +135,9 @@ fn convert(
 }
 
 /// Materials (PBR metallic-roughness with the transmission, IOR, specular and emissive-strength
-/// extensions), with the base colour textures they use decoded to linear RGB once per image.
+/// extensions, and `alphaMode`), with the base colour textures they use decoded to linear RGB
+/// once per image (with the alpha channel where a material's alpha mode reads it), and the
+/// metallic-roughness textures reduced to their channels' means.
 fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::image::Data>, gltf::Error>, scene: &mut Scene, report: &mut ImportReport, source: &str) {
     let images = match images {
         Ok(i) => i,
@@ -118,6 +146,13 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
             Vec::new()
         }
     };
+    // Images whose alpha some material's coverage reads: decoded with it, whichever material
+    // meets the image first.
+    let alpha_images: std::collections::HashSet<usize> = doc
+        .materials()
+        .filter(|m| m.alpha_mode() != gltf::material::AlphaMode::Opaque)
+        .filter_map(|m| m.pbr_metallic_roughness().base_color_texture().map(|i| i.texture().source().index()))
+        .collect();
     let mut texture_of_image: Vec<Option<usize>> = vec![None; images.len()];
     for m in doc.materials() {
         let name = m.name().map(str::to_string).unwrap_or_else(|| format!("material_{}", m.index().unwrap_or(0)));
@@ -131,7 +166,7 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
             let img = info.texture().source().index();
             match (texture_of_image.get(img).copied().flatten(), images.get(img)) {
                 (Some(t), _) => base_color_texture = Some(t),
-                (None, Some(data)) => match decode_texture(&name, data) {
+                (None, Some(data)) => match decode_texture(&name, data, alpha_images.contains(&img)) {
                     Some(t) => {
                         scene.textures.push(t);
                         texture_of_image[img] = Some(scene.textures.len() - 1);
@@ -145,19 +180,59 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
         if m.emissive_texture().is_some() {
             report.warnings.push(format!("material '{name}': emissive textures are not supported; using the emissive factor"));
         }
+        let (alpha_mode, alpha_texture) = match m.alpha_mode() {
+            gltf::material::AlphaMode::Opaque => (AlphaMode::Opaque, None),
+            gltf::material::AlphaMode::Mask => (AlphaMode::Mask { cutoff: m.alpha_cutoff().unwrap_or(0.5).clamp(0.0, 1.0) }, base_color_texture),
+            gltf::material::AlphaMode::Blend => (AlphaMode::Blend, base_color_texture),
+        };
+        let (mut metallic, mut roughness) = (pbr.metallic_factor(), pbr.roughness_factor());
+        let (mut metallic_texture, mut roughness_texture) = (None, None);
+        if let Some(info) = pbr.metallic_roughness_texture() {
+            let img = info.texture().source().index();
+            let label = images_name(doc, img);
+            // glTF: roughness in G, metallic in B, linear.
+            match images.get(img).and_then(|d| Some((image_channel(d, 1)?, image_channel(d, 2)?))) {
+                Some((g, b)) => {
+                    if let Some((mean, range)) = TexturedScalar::summarise(&label, roughness, &g) {
+                        (roughness, roughness_texture) = (mean, Some(range));
+                    }
+                    if let Some((mean, range)) = TexturedScalar::summarise(&label, metallic, &b) {
+                        (metallic, metallic_texture) = (mean, Some(range));
+                    }
+                }
+                None => report.warnings.push(format!("material '{name}': metallic-roughness image {label} could not be read; using the factors only")),
+            }
+        }
         let strength = m.emissive_strength().unwrap_or(1.0);
         let e = m.emissive_factor();
         scene.materials.push(Material {
             name,
             base_color: Vec3::new(bc[0], bc[1], bc[2]),
             base_color_texture,
-            metallic: pbr.metallic_factor(),
-            roughness: pbr.roughness_factor(),
+            metallic,
+            roughness,
             transmission: m.transmission().map(|t| t.transmission_factor()).unwrap_or(0.0),
             ior: m.ior().unwrap_or(1.5),
             specular: m.specular().map(|s| s.specular_factor()).unwrap_or(1.0),
             emission: Vec3::new(e[0], e[1], e[2]) * strength,
+            alpha: bc[3].clamp(0.0, 1.0),
+            alpha_texture,
+            alpha_mode,
+            metallic_texture,
+            roughness_texture,
         });
+    }
+}
+
+/// An image's name for messages: its name, else its URI, else its index.
+fn images_name(doc: &gltf::Document, index: usize) -> String {
+    let Some(img) = doc.images().nth(index) else { return format!("#{index}") };
+    if let Some(n) = img.name() {
+        return n.to_string();
+    }
+    match img.source() {
+        gltf::image::Source::Uri { uri, .. } => uri.to_string(),
+        gltf::image::Source::View { .. } => format!("#{index}"),
     }
 }
 

@@ -98,11 +98,18 @@ pub struct Texture {
     pub width: u32,
     pub height: u32,
     pub texels: Vec<Vec3>,
+    /// Coverage (alpha, linear 0–1) per texel, when the image has an alpha channel that some
+    /// material reads; `None` reads as 1. A coverage-only texture has no `texels`.
+    pub alpha: Option<Vec<f32>>,
 }
 
 impl Texture {
     /// Bilinear lookup with repeat wrapping at image-convention `uv`.
     pub fn sample(&self, uv: Vec2) -> Vec3 {
+        // A coverage-only texture has no colour: white.
+        if self.texels.is_empty() {
+            return Vec3::ONE;
+        }
         let (w, h) = (self.width as i64, self.height as i64);
         let x = uv.x * self.width as f32 - 0.5;
         let y = uv.y * self.height as f32 - 0.5;
@@ -116,6 +123,48 @@ impl Texture {
         let top = at(xi, yi).lerp(at(xi + 1, yi), fx);
         let bottom = at(xi, yi + 1).lerp(at(xi + 1, yi + 1), fx);
         top.lerp(bottom, fy)
+    }
+
+    /// Bilinear coverage at `uv` (repeat wrapping), 1 without an alpha channel; 0 at a
+    /// non-finite `uv`.
+    pub fn sample_alpha(&self, uv: Vec2) -> f32 {
+        let Some(alpha) = &self.alpha else { return 1.0 };
+        let (w, h) = (self.width as i64, self.height as i64);
+        let x = uv.x * self.width as f32 - 0.5;
+        let y = uv.y * self.height as f32 - 0.5;
+        if !(x.is_finite() && y.is_finite()) {
+            return 0.0;
+        }
+        let (x0, y0) = (x.floor(), y.floor());
+        let (fx, fy) = (x - x0, y - y0);
+        let at = |xi: i64, yi: i64| alpha[(yi.rem_euclid(h) * w + xi.rem_euclid(w)) as usize];
+        let (xi, yi) = (x0 as i64, y0 as i64);
+        let top = at(xi, yi) + (at(xi + 1, yi) - at(xi, yi)) * fx;
+        let bottom = at(xi, yi + 1) + (at(xi + 1, yi + 1) - at(xi, yi + 1)) * fx;
+        top + (bottom - top) * fy
+    }
+}
+
+/// How a material's alpha (coverage) lets light through, as glTF's `alphaMode`.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum AlphaMode {
+    /// Alpha is ignored: the surface is solid.
+    Opaque,
+    /// A cut-out: where alpha < `cutoff` the surface is not there at all.
+    Mask { cutoff: f32 },
+    /// Partial coverage: light passes with probability 1 − alpha (Cycles' transparency).
+    Blend,
+}
+
+impl AlphaMode {
+    /// `OPAQUE`, `MASK` or `BLEND` (any case), the mask with `cutoff`.
+    pub fn parse(mode: &str, cutoff: f32) -> Option<AlphaMode> {
+        match mode.to_ascii_uppercase().as_str() {
+            "OPAQUE" => Some(AlphaMode::Opaque),
+            "MASK" => Some(AlphaMode::Mask { cutoff }),
+            "BLEND" => Some(AlphaMode::Blend),
+            _ => None,
+        }
     }
 }
 
@@ -137,6 +186,41 @@ pub struct Material {
     pub specular: f32,
     /// Emitted radiance in W/(m²·sr): emission colour × strength. Emits from both faces.
     pub emission: Vec3,
+    /// Coverage factor (glTF's base colour alpha), multiplied by `alpha_texture`'s alpha.
+    pub alpha: f32,
+    /// Index into [`Scene::textures`] whose alpha channel is the coverage (glTF: the base colour
+    /// texture), sampled with the mesh's `uvs`.
+    pub alpha_texture: Option<usize>,
+    pub alpha_mode: AlphaMode,
+    /// Set where `metallic` is the mean of a texture channel (× factor): its range over it.
+    pub metallic_texture: Option<TexturedScalar>,
+    /// Set where `roughness` is the mean of a texture channel (× factor): its range over it.
+    pub roughness_texture: Option<TexturedScalar>,
+}
+
+/// A scalar material input read from a texture channel. The engine models one value per
+/// material (the channel's mean, which the material holds); this keeps the range, so that the
+/// reduction can say when the texture's variation would change the model.
+#[derive(Clone, Debug, PartialEq)]
+pub struct TexturedScalar {
+    /// The texture's name, for messages.
+    pub texture: String,
+    pub min: f32,
+    pub max: f32,
+}
+
+impl TexturedScalar {
+    /// `(mean, range)` of `factor × values`; `None` for no values or a non-finite one.
+    pub fn summarise(texture: &str, factor: f32, values: &[f32]) -> Option<(f32, TexturedScalar)> {
+        if values.is_empty() || !factor.is_finite() || values.iter().any(|v| !v.is_finite()) {
+            return None;
+        }
+        let sum: f64 = values.iter().map(|&v| v as f64).sum();
+        let (min, max) = values.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
+        let mean = (sum / values.len() as f64) as f32 * factor;
+        let (lo, hi) = if factor >= 0.0 { (min * factor, max * factor) } else { (max * factor, min * factor) };
+        Some((mean, TexturedScalar { texture: texture.to_string(), min: lo, max: hi }))
+    }
 }
 
 impl Default for Material {
@@ -151,6 +235,11 @@ impl Default for Material {
             ior: 1.45,
             specular: 0.0,
             emission: Vec3::ZERO,
+            alpha: 1.0,
+            alpha_texture: None,
+            alpha_mode: AlphaMode::Opaque,
+            metallic_texture: None,
+            roughness_texture: None,
         }
     }
 }

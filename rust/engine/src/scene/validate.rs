@@ -1,7 +1,7 @@
 //! Scene validation: every problem that would make a bake wrong or crash is an error naming the
 //! object; what can be repaired (degenerate triangles) is repaired with a warning.
 
-use super::{Light, LightKind, Material, Mesh, Scene};
+use super::{AlphaMode, Light, LightKind, Material, Mesh, Scene};
 use crate::error::{Error, Result};
 use glam::Vec3;
 
@@ -60,7 +60,11 @@ impl Scene {
 /// Finite, non-negative values and a texture that exists.
 fn check_material(i: usize, m: &Material, textures: usize) -> Result<()> {
     let name = if m.name.is_empty() { format!("#{i}") } else { m.name.clone() };
-    let values = [m.metallic, m.roughness, m.transmission, m.ior, m.specular];
+    let cutoff = match m.alpha_mode {
+        AlphaMode::Mask { cutoff } => cutoff,
+        _ => 0.5,
+    };
+    let values = [m.metallic, m.roughness, m.transmission, m.ior, m.specular, m.alpha, cutoff];
     if !finite3(m.base_color) || !finite3(m.emission) || values.iter().any(|v| !v.is_finite()) {
         return Err(Error::Scene(format!("material '{name}': a parameter is NaN or infinite")));
     }
@@ -70,7 +74,10 @@ fn check_material(i: usize, m: &Material, textures: usize) -> Result<()> {
     if m.ior <= 0.0 {
         return Err(Error::Scene(format!("material '{name}': IOR must be > 0, got {}", m.ior)));
     }
-    if let Some(t) = m.base_color_texture {
+    if !(0.0..=1.0).contains(&m.alpha) || !(0.0..=1.0).contains(&cutoff) {
+        return Err(Error::Scene(format!("material '{name}': alpha {} and alpha cutoff {cutoff} must lie in [0, 1]", m.alpha)));
+    }
+    for t in [m.base_color_texture, m.alpha_texture].into_iter().flatten() {
         if t >= textures {
             return Err(Error::Scene(format!("material '{name}': texture index {t} out of range")));
         }

@@ -54,7 +54,8 @@ pub struct PacketHit {
 }
 
 /// Tests the packet's triangles in lane order against `best_t`, which each accepted hit
-/// lowers; `accept(prim)` may refuse a hit (it then changes nothing). Returns the last accepted
+/// lowers; `accept(prim, u, v)` may refuse a hit at barycentrics `(u, v)` (it then changes
+/// nothing). Returns the last accepted
 /// hit, or with `ANY` the first.
 #[inline(always)]
 pub fn intersect_packet<const KZ: usize, const ANY: bool>(
@@ -62,7 +63,7 @@ pub fn intersect_packet<const KZ: usize, const ANY: bool>(
     origin: Vec3,
     pre: &RayPrecomp,
     best_t: &mut f32,
-    accept: &impl Fn(u32) -> bool,
+    accept: &impl Fn(u32, f32, f32) -> bool,
 ) -> Option<PacketHit> {
     let (kx, ky) = ((KZ + 1) % 3, (KZ + 2) % 3);
     let o = origin.to_array();
@@ -101,7 +102,7 @@ pub fn intersect_packet<const KZ: usize, const ANY: bool>(
             hit_from_edge_functions(u[l], v[l], w[l], [az[l], bz[l], cz[l]], pre.sz, *best_t)
         };
         if let Some(h) = h {
-            if !accept(p.prim[l]) {
+            if !accept(p.prim[l], h.u, h.v) {
                 continue;
             }
             *best_t = h.t;
@@ -121,12 +122,12 @@ mod tests {
     use crate::sampling::{uniform_sphere, Rng};
 
     /// The one-triangle test over the same triangles in order: the oracle.
-    fn one_by_one(tris: &[[Vec3; 3]], origin: Vec3, dir: Vec3, best_t: &mut f32, keep: impl Fn(u32) -> bool) -> Option<(f32, f32, f32, u32)> {
+    fn one_by_one(tris: &[[Vec3; 3]], origin: Vec3, dir: Vec3, best_t: &mut f32, keep: impl Fn(u32, f32, f32) -> bool) -> Option<(f32, f32, f32, u32)> {
         let pre = RayPrecomp::new(dir);
         let mut best = None;
         for (i, t) in tris.iter().enumerate() {
             if let Some(h) = crate::geometry::intersect_triangle(origin, &pre, *best_t, t[0], t[1], t[2]) {
-                if keep(i as u32) {
+                if keep(i as u32, h.u, h.v) {
                     *best_t = h.t;
                     best = Some((h.t, h.u, h.v, i as u32));
                 }
@@ -154,7 +155,8 @@ mod tests {
             let origin = pt() * 2.0;
             let dir = if case % 3 == 0 { (tris[0][0] - origin).normalize() } else { uniform_sphere(glam::Vec2::new(case as f32 / 20_000.0, 0.37)) };
             let pre = RayPrecomp::new(dir);
-            let keep = |p: u32| p != 2;
+            // Refuses one triangle, and the half of another's hits with u > v (a cut-out).
+            let keep = |p: u32, u: f32, v: f32| p != 2 && !(p == 1 && u > v);
             let (mut got_t, mut want_t) = (f32::INFINITY, f32::INFINITY);
             let got = match dominant_axis(dir) {
                 0 => intersect_packet::<0, false>(&packet, origin, &pre, &mut got_t, &keep),

@@ -138,8 +138,9 @@ impl KdTree {
         .is_some()
     }
 
-    /// The closest hit on a triangle that `keep(prim)` accepts.
-    pub fn intersect_filtered(&self, ray: &Ray, keep: impl Fn(u32) -> bool) -> Option<RayHit> {
+    /// The closest hit that `keep(prim, u, v)` accepts (`u`, `v`: the barycentrics of the
+    /// triangle's vertices 1 and 2 at the hit).
+    pub fn intersect_filtered(&self, ray: &Ray, keep: impl Fn(u32, f32, f32) -> bool) -> Option<RayHit> {
         let pre = RayPrecomp::new(ray.dir);
         match pre.kz {
             0 => self.walk_filtered::<false, 0>(ray, &pre, &keep),
@@ -148,13 +149,25 @@ impl KdTree {
         }
     }
 
-    #[inline(always)]
-    fn walk<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp) -> Option<RayHit> {
-        self.walk_filtered::<ANY, KZ>(ray, pre, &|_| true)
+    /// Whether the ray meets a hit that `keep(prim, u, v)` accepts (a shadow ray through
+    /// cut-outs).
+    pub fn occluded_filtered(&self, ray: &Ray, keep: impl Fn(u32, f32, f32) -> bool) -> bool {
+        let pre = RayPrecomp::new(ray.dir);
+        match pre.kz {
+            0 => self.walk_filtered::<true, 0>(ray, &pre, &keep),
+            1 => self.walk_filtered::<true, 1>(ray, &pre, &keep),
+            _ => self.walk_filtered::<true, 2>(ray, &pre, &keep),
+        }
+        .is_some()
     }
 
     #[inline(always)]
-    fn walk_filtered<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp, keep: &impl Fn(u32) -> bool) -> Option<RayHit> {
+    fn walk<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp) -> Option<RayHit> {
+        self.walk_filtered::<ANY, KZ>(ray, pre, &|_, _, _| true)
+    }
+
+    #[inline(always)]
+    fn walk_filtered<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp, keep: &impl Fn(u32, f32, f32) -> bool) -> Option<RayHit> {
         let mut w = Walk::start(self, ray)?;
         let mut stack: Stack = [MaybeUninit::uninit(); STACK];
         let mut best: Option<RayHit> = None;
