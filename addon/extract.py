@@ -72,6 +72,13 @@ class LightRecord:
 class MaterialRecord:
     surface: node_walk.Surface
     texture: Optional[np.ndarray] = None  # (H, W, 4) linear, row 0 at the top
+    #: `alpha_texture`, `metallic_texture`, `roughness_texture`: (H, W) channels, row 0 at the top.
+    channels: Dict[str, np.ndarray] = field(default_factory=dict)
+
+    @property
+    def samples_uv(self) -> bool:
+        """Whether the engine samples a texture of this material at the mesh's UVs."""
+        return self.texture is not None or "alpha_texture" in self.channels
 
 
 @dataclass
@@ -96,7 +103,7 @@ class Extraction:
         """The engine scene of these records (ValueError names the object at fault)."""
         s = photonbake.Scene()
         for m in self.materials:
-            s.add_material(base_color_texture=m.texture, **m.surface.arguments())
+            s.add_material(base_color_texture=m.texture, **m.channels, **m.surface.arguments())
         for m in self.meshes:
             s.add_mesh(**m.arguments())
         add = {"point": s.add_point_light, "spot": s.add_spot_light, "sun": s.add_sun_light, "area": s.add_area_light}
@@ -148,8 +155,8 @@ class _Materials:
         loaded = image.has_data or _load(image)
         if not loaded or image.size[0] == 0 or image.size[1] == 0:
             self.ex.warnings.append(
-                f"material '{material_name}': image '{image.name}' has no pixels (missing file?); its material's "
-                "Base Color value is used")
+                f"material '{material_name}': image '{image.name}' has no pixels (missing file?); the material's "
+                "plain value is used in its place")
         else:
             w, h = image.size[0], image.size[1]
             channels = image.channels
@@ -182,11 +189,25 @@ class _Materials:
             texture = self._texture(surface.texture, surface.name)
             if texture is None:
                 surface.texture = None
+        channels = {}
+        for key, image, channel in surface.images():
+            if channel is None:
+                continue
+            px = self._texture(image, surface.name)
+            if px is None:
+                if key == "alpha_texture":
+                    surface.alpha_mode = "OPAQUE"
+                continue
+            if channel >= px.shape[2]:
+                # An image without alpha reads as alpha 1 (Blender's Alpha output).
+                channels[key] = np.ones(px.shape[:2], np.float32)
+            else:
+                channels[key] = np.ascontiguousarray(px[:, :, channel])
         for w in surface.warnings:
             if w not in self.reported:
                 self.reported.add(w)
                 self.ex.warnings.append(w)
-        self.ex.materials.append(MaterialRecord(surface, texture))
+        self.ex.materials.append(MaterialRecord(surface, texture, channels))
         self.index[key] = len(self.ex.materials) - 1
         return self.index[key]
 
@@ -271,7 +292,7 @@ def _add_geometry(c: _Context, me, name, original, matrix_world, slots, blocker)
     wanted = []
     for k in dict.fromkeys(table):
         rec = ex.materials[k]
-        if rec.texture is not None:
+        if rec.samples_uv:
             wanted.append(rec.surface.texture_uv or _render_uv_name(me) or "")
     wanted = list(dict.fromkeys(wanted))
     if wanted:

@@ -3,12 +3,16 @@ read attributes that bpy nodes have (bl_idname, inputs, links, default_value…)
 plain Python.
 
 Understood exactly: a Principled BSDF reached from the active Material Output (through reroutes),
-with plain values on its inputs, and an Image Texture on Base Color whose coordinates are the
-default UV map or a UV Map node. Anything else is baked with a stated fallback and a warning that
-names the material.
+whose Base Color, Alpha, Metallic and Roughness reduce (`node_values`) to constants or to a factor
+times an image or one of its channels (the graphs Blender's glTF importer builds: Mix Multiply of
+the image by the factor, Separate Color of the metallic-roughness image, the Math alpha cut-off).
+Anything else is baked with a stated fallback and a warning that names the material.
 """
 from dataclasses import dataclass, field
 from typing import Any, List, Optional, Tuple
+
+from . import node_values
+from .node_values import Cut, Texel, Unknown
 
 PRINCIPLED = "ShaderNodeBsdfPrincipled"
 DIFFUSE = "ShaderNodeBsdfDiffuse"
@@ -23,8 +27,7 @@ REROUTE = "NodeReroute"
 DEFAULT_COLOR = (0.8, 0.8, 0.8)
 
 #: Principled inputs whose links are ignored, and whose plain values are taken.
-_SCALAR_INPUTS = ("Metallic", "Roughness", "IOR", "Transmission Weight", "Specular IOR Level",
-                  "Emission Strength")
+_SCALAR_INPUTS = ("IOR", "Transmission Weight", "Specular IOR Level", "Emission Strength")
 #: Principled lobes the engine does not model: a weight above 0 is worth a warning.
 _UNSUPPORTED_WEIGHTS = ("Subsurface Weight", "Coat Weight", "Sheen Weight")
 
@@ -45,6 +48,15 @@ class Surface:
     emission: Tuple[float, float, float] = (0.0, 0.0, 0.0)
     emission_strength: float = 0.0
     specular: float = 1.0
+    #: Coverage: OPAQUE, MASK (cut away where alpha < alpha_cutoff) or BLEND (partial).
+    alpha_mode: str = "OPAQUE"
+    alpha: float = 1.0
+    alpha_cutoff: float = 0.5
+    #: `(image, channel)` whose channel (0–3, 3 = alpha) times `alpha` is the coverage.
+    alpha_source: Optional[Tuple[Any, int]] = None
+    #: `(image, channel)` whose channel times `metallic` / `roughness` is the input.
+    metallic_source: Optional[Tuple[Any, int]] = None
+    roughness_source: Optional[Tuple[Any, int]] = None
     warnings: List[str] = field(default_factory=list)
 
     def arguments(self) -> dict:
@@ -52,37 +64,31 @@ class Surface:
         return dict(name=self.name, base_color=tuple(self.base_color), metallic=self.metallic,
                     roughness=self.roughness, transmission=self.transmission, ior=self.ior,
                     emission=tuple(self.emission), emission_strength=self.emission_strength,
-                    specular=self.specular)
+                    specular=self.specular, alpha=self.alpha, alpha_mode=self.alpha_mode,
+                    alpha_cutoff=self.alpha_cutoff)
+
+    def images(self) -> List[Tuple[str, Any, Optional[int]]]:
+        """`(keyword, image, channel)` of every image the material reads (channel None: RGB)."""
+        out = []
+        if self.texture is not None:
+            out.append(("base_color_texture", self.texture, None))
+        for key, src in (("alpha_texture", self.alpha_source), ("metallic_texture", self.metallic_source),
+                         ("roughness_texture", self.roughness_source)):
+            if src is not None:
+                out.append((key, src[0], src[1]))
+        return out
 
 
 def _rgb(v) -> Tuple[float, float, float]:
     return (float(v[0]), float(v[1]), float(v[2]))
 
 
-def _kind(node) -> str:
-    """A node's type as the UI names it ("Noise Texture"), for messages."""
-    return getattr(node, "bl_label", "") or node.bl_idname
+_kind = node_values.kind
+_source = node_values.source
 
 
 def _fmt(c) -> str:
     return "(" + ", ".join(f"{x:.3g}" for x in c) + ")"
-
-
-def _source(socket) -> Optional[Any]:
-    """The output socket feeding `socket`, through reroutes; None when unlinked or muted."""
-    seen = 0
-    while socket is not None and socket.is_linked and seen < 64:
-        links = [l for l in socket.links if not getattr(l, "is_muted", False)]
-        if not links:
-            return None
-        out = links[0].from_socket
-        node = out.node
-        if node.bl_idname == REROUTE:
-            socket = node.inputs[0]
-            seen += 1
-            continue
-        return out
-    return None
 
 
 def output_node(tree, targets=("CYCLES", "ALL")):
@@ -118,48 +124,76 @@ def principled_of(tree):
     return n if n is not None and n.bl_idname == PRINCIPLED else None
 
 
-def _base_texture(socket, surface: Surface):
-    """Base Color's link: an Image Texture (with its UV map) or a stated fallback."""
-    src = _source(socket)
-    node = src.node
-    fallback = _rgb(socket.default_value)
-    if node.bl_idname != IMAGE or src.identifier != "Color":
-        surface.warnings.append(
-            f"material '{surface.name}': Base Color comes from a {_kind(node)} node ('{node.name}'), which is not "
-            f"understood; its plain value {_fmt(fallback)} is used")
-        return None, ""
-    image = node.image
-    if image is None:
-        surface.warnings.append(
-            f"material '{surface.name}': the Image Texture '{node.name}' on Base Color has no image; "
-            f"{_fmt(fallback)} is used")
-        return None, ""
-    uv = ""
-    vec = node.inputs["Vector"] if "Vector" in node.inputs else None
-    vsrc = _source(vec) if vec is not None else None
-    if vsrc is not None:
-        vnode = vsrc.node
-        if vnode.bl_idname == UV_MAP:
-            uv = vnode.uv_map or ""
-        elif vnode.bl_idname == TEX_COORD and vsrc.identifier == "UV":
-            uv = ""
-        else:
+def _fallback(surface: Surface, name: str, why: str, shown: str) -> None:
+    surface.warnings.append(
+        f"material '{surface.name}': {name} comes from {why}, which is not understood; its plain value {shown} is used")
+
+
+def _read_base_color(socket, surface: Surface) -> None:
+    surface.base_color = _rgb(socket.default_value)
+    v = node_values.evaluate(socket)
+    if isinstance(v, tuple):
+        surface.base_color = v
+    elif isinstance(v, float):
+        surface.base_color = (v, v, v)
+    elif isinstance(v, Texel) and v.channel is None:
+        surface.texture, surface.texture_uv, surface.base_color = v.image, v.uv, tuple(v.factor)
+    else:
+        why = v.reason if isinstance(v, Unknown) else "one channel of a texture"
+        _fallback(surface, "Base Color", why, _fmt(surface.base_color))
+
+
+def _read_scalar(socket, surface: Surface, name: str) -> Tuple[float, Optional[Tuple[Any, int]]]:
+    """`(value, (image, channel) or None)` of Metallic or Roughness."""
+    plain = float(socket.default_value)
+    v = node_values.evaluate(socket)
+    if isinstance(v, float):
+        return v, None
+    if isinstance(v, Texel) and v.channel is not None:
+        return float(v.factor), (v.image, v.channel)
+    why = v.reason if isinstance(v, Unknown) else ("a colour texture" if isinstance(v, Texel) else "a cut-out")
+    _fallback(surface, name, why, f"{plain:.3g}")
+    return plain, None
+
+
+def _read_alpha(socket, surface: Surface) -> None:
+    plain = float(socket.default_value)
+    v = node_values.evaluate(socket)
+    if isinstance(v, tuple):
+        v = node_values._scalar(v)
+    if isinstance(v, float):
+        if v < 1.0:
+            surface.alpha_mode, surface.alpha = "BLEND", min(max(v, 0.0), 1.0)
+        return
+    if isinstance(v, (Cut, Texel)) and v.channel is not None and not getattr(v, "inverted", False):
+        # The engine samples a material's textures with one UV map: the base colour's.
+        if surface.texture is not None and v.uv != surface.texture_uv:
             surface.warnings.append(
-                f"material '{surface.name}': the coordinates of texture '{node.name}' come from a "
-                f"{_kind(vnode)} node, which is not understood; the default UV map is used")
-    return image, uv
+                f"material '{surface.name}': Alpha's texture uses UV map '{v.uv or '(render)'}' and Base Color's "
+                f"'{surface.texture_uv or '(render)'}'; both are read with Base Color's")
+        elif surface.texture is None:
+            surface.texture_uv = v.uv
+        surface.alpha_source = (v.image, v.channel)
+        if isinstance(v, Cut):
+            surface.alpha_mode, surface.alpha_cutoff = "MASK", min(max(v.cutoff, 0.0), 1.0)
+        else:
+            surface.alpha_mode, surface.alpha = "BLEND", min(max(float(v.factor), 0.0), 1.0)
+        return
+    why = v.reason if isinstance(v, Unknown) else ("an inverted cut-out" if isinstance(v, Cut) else "a colour texture")
+    surface.warnings.append(
+        f"material '{surface.name}': Alpha comes from {why}, which is not understood; the surface is opaque"
+        + (f" (its plain Alpha {plain:.3g} is not used)" if plain < 1.0 else ""))
 
 
 def read_principled(node, surface: Surface) -> Surface:
     """Fills `surface` from a Principled BSDF node."""
     ins = node.inputs
-    base = ins["Base Color"]
-    surface.base_color = _rgb(base.default_value)
-    if _source(base) is not None:
-        surface.texture, surface.texture_uv = _base_texture(base, surface)
-        if surface.texture is not None:
-            surface.base_color = (1.0, 1.0, 1.0)
-    for name in _SCALAR_INPUTS + ("Emission Color", "Alpha", "Normal") + _UNSUPPORTED_WEIGHTS:
+    _read_base_color(ins["Base Color"], surface)
+    surface.metallic, surface.metallic_source = _read_scalar(ins["Metallic"], surface, "Metallic")
+    surface.roughness, surface.roughness_source = _read_scalar(ins["Roughness"], surface, "Roughness")
+    if "Alpha" in ins:
+        _read_alpha(ins["Alpha"], surface)
+    for name in _SCALAR_INPUTS + ("Emission Color", "Normal") + _UNSUPPORTED_WEIGHTS:
         if name in ins and _source(ins[name]) is not None:
             src = _source(ins[name]).node
             if name == "Normal":
@@ -169,19 +203,12 @@ def read_principled(node, surface: Surface) -> Surface:
             else:
                 value = ins[name].default_value
                 shown = _fmt(value) if name == "Emission Color" else f"{float(value):.3g}"
-                surface.warnings.append(
-                    f"material '{surface.name}': {name} comes from a {_kind(src)} node ('{src.name}'), which is "
-                    f"not understood; its plain value {shown} is used")
-    surface.metallic = float(ins["Metallic"].default_value)
-    surface.roughness = float(ins["Roughness"].default_value)
+                _fallback(surface, name, f"a {_kind(src)} node ('{src.name}')", shown)
     surface.transmission = float(ins["Transmission Weight"].default_value)
     surface.ior = float(ins["IOR"].default_value)
     surface.emission = _rgb(ins["Emission Color"].default_value)
     surface.emission_strength = float(ins["Emission Strength"].default_value)
     surface.specular = 2.0 * float(ins["Specular IOR Level"].default_value)
-    if "Alpha" in ins and float(ins["Alpha"].default_value) < 1.0:
-        surface.warnings.append(
-            f"material '{surface.name}': Alpha {float(ins['Alpha'].default_value):.3g} is not baked; the surface is opaque")
     for name in _UNSUPPORTED_WEIGHTS:
         if name in ins and _source(ins[name]) is None and float(ins[name].default_value) > 0.0:
             surface.warnings.append(

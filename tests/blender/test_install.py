@@ -11,7 +11,7 @@ import pytest
 
 import build_extension
 
-EXPECTED_FILES = {"__init__.py", "blender_manifest.toml", "params.py", "naming.py", "convert.py", "node_walk.py",
+EXPECTED_FILES = {"__init__.py", "blender_manifest.toml", "params.py", "naming.py", "convert.py", "node_walk.py", "node_values.py",
                   "properties.py", "extract.py", "apply.py", "operators.py", "panels.py", "preview.py",
                   "export.py"}
 

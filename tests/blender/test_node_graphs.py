@@ -1,0 +1,217 @@
+"""Shader graphs between an Image Texture and the Principled BSDF: for every node type the add-on
+reduces, what the engine is given (a factor times an image or a channel, or a cut-off) must equal
+what Cycles renders for that socket. Cycles bakes an Emit pass of the socket's value onto a plane;
+the add-on's reading of the same socket is evaluated at the same texels (nearest texel on both
+sides, so that the comparison is of the graph, not of filtering)."""
+import bpy
+import numpy as np
+import pytest
+
+import blender_helpers as h
+
+SIDE = 8  # the source image, SIDE × SIDE
+RES = 32  # the bake, RES × RES over the plane's 0..1 UVs
+
+
+@pytest.fixture
+def image():
+    """An RGBA image of seeded random values (Non-Color: the channels are data), and its
+    top-down pixels."""
+    rng = np.random.default_rng(7)
+    px = rng.random((SIDE, SIDE, 4)).astype(np.float32)
+    px[..., 3] = (rng.random((SIDE, SIDE)) > 0.5) * 0.8 + 0.1  # alpha 0.1 or 0.9
+    img = bpy.data.images.new("src", SIDE, SIDE, alpha=True, float_buffer=True)
+    img.colorspace_settings.name = "Non-Color"
+    img.pixels.foreach_set(px[::-1].ravel())  # Blender's rows run bottom-up
+    return img, px
+
+
+def _material(name, img):
+    m = h.principled(name)
+    nt = m.node_tree
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    tex.interpolation = "Closest"
+    return m, nt, tex, nt.nodes["Principled BSDF"]
+
+
+def _cycles_emit(mat, socket_name):
+    """Cycles' value of the Principled input `socket_name` over a plane, (RES, RES), top-down."""
+    ob = h.plane("Probe", size=2.0, material=mat)
+    nt = mat.node_tree
+    p = nt.nodes["Principled BSDF"]
+    src = p.inputs[socket_name].links[0].from_socket
+    emit = nt.nodes.new("ShaderNodeEmission")
+    nt.links.new(src, emit.inputs["Color"])
+    out = nt.nodes["Material Output"]
+    nt.links.new(emit.outputs["Emission"], out.inputs["Surface"])
+    target = bpy.data.images.new("bake", RES, RES, float_buffer=True)
+    target.colorspace_settings.name = "Non-Color"
+    node = nt.nodes.new("ShaderNodeTexImage")
+    node.image = target
+    nt.nodes.active = node
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = 1
+    scene.cycles.device = "CPU"
+    for o in bpy.context.scene.objects:
+        o.select_set(False)
+    ob.select_set(True)
+    bpy.context.view_layer.objects.active = ob
+    ob.data.uv_layers["UVMap"].active = True
+    bpy.ops.object.bake(type="EMIT", margin=0, uv_layer="UVMap")
+    a = np.empty(RES * RES * 4, np.float32)
+    target.pixels.foreach_get(a)
+    got = a.reshape(RES, RES, 4)[::-1, :, 0]
+    # Undo the probe: the material is read by the add-on after this.
+    nt.links.new(p.outputs["BSDF"], out.inputs["Surface"])
+    nt.nodes.remove(emit)
+    nt.nodes.remove(node)
+    bpy.data.meshes.remove(ob.data)
+    return got, a.reshape(RES, RES, 4)[::-1, :, :3]
+
+
+def _nearest(px):
+    """The source pixels at the bake's texel centres (nearest texel), (RES, RES, C)."""
+    idx = ((np.arange(RES) + 0.5) / RES * SIDE).astype(int)
+    return px[idx][:, idx]
+
+
+def _surface(mod, mat):
+    return mod.node_walk.read_material(mat, True)
+
+
+def test_base_color_as_an_image_multiplied_by_a_colour(mod, image):
+    img, px = image
+    mat, nt, tex, p = _material("MulColour", img)
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+    mix.inputs["Factor"].default_value = 0.75
+    b = next(i for i in mix.inputs if i.identifier == "B_Color")
+    b.default_value = (0.5, 0.25, 1.0, 1.0)
+    nt.links.new(tex.outputs["Color"], next(i for i in mix.inputs if i.identifier == "A_Color"))
+    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), p.inputs["Base Color"])
+    s = _surface(mod, mat)
+    assert s.texture == img and not s.warnings
+    _, cycles = _cycles_emit(mat, "Base Color")
+    ours = _nearest(px)[..., :3] * np.array(s.base_color, np.float32)
+    assert np.abs(ours - cycles).max() < 1e-4
+
+
+@pytest.mark.parametrize("factor", [0.0, 1.0])
+def test_a_mix_at_either_end_is_that_side(mod, image, factor):
+    img, px = image
+    mat, nt, tex, p = _material(f"MixEnd{factor}", img)
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", "MIX"
+    mix.inputs["Factor"].default_value = factor
+    rgb = nt.nodes.new("ShaderNodeRGB")
+    rgb.outputs[0].default_value = (0.2, 0.4, 0.6, 1.0)
+    ins = {i.identifier: i for i in mix.inputs}
+    nt.links.new(rgb.outputs[0], ins["A_Color"])
+    nt.links.new(tex.outputs["Color"], ins["B_Color"])
+    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), p.inputs["Base Color"])
+    s = _surface(mod, mat)
+    assert not s.warnings
+    _, cycles = _cycles_emit(mat, "Base Color")
+    ours = (_nearest(px)[..., :3] * np.array(s.base_color, np.float32)) if s.texture is not None else np.broadcast_to(np.array(s.base_color, np.float32), cycles.shape)
+    assert (s.texture is not None) == (factor == 1.0)
+    assert np.abs(ours - cycles).max() < 1e-4
+
+
+@pytest.mark.parametrize("socket,output,channel", [("Metallic", "Blue", 2), ("Roughness", "Green", 1), ("Metallic", "Red", 0)])
+def test_separate_color_channels_feed_metallic_and_roughness(mod, image, socket, output, channel):
+    img, px = image
+    mat, nt, tex, p = _material(f"Sep{socket}{output}", img)
+    sep = nt.nodes.new("ShaderNodeSeparateColor")
+    nt.links.new(tex.outputs["Color"], sep.inputs["Color"])
+    math_node = nt.nodes.new("ShaderNodeMath")
+    math_node.operation = "MULTIPLY"
+    nt.links.new(sep.outputs[output], math_node.inputs[0])
+    math_node.inputs[1].default_value = 0.5
+    nt.links.new(math_node.outputs[0], p.inputs[socket])
+    s = _surface(mod, mat)
+    assert not s.warnings
+    source = s.metallic_source if socket == "Metallic" else s.roughness_source
+    factor = s.metallic if socket == "Metallic" else s.roughness
+    assert source == (img, channel)
+    cycles, _ = _cycles_emit(mat, socket)
+    ours = _nearest(px)[..., channel] * factor
+    assert np.abs(ours - cycles).max() < 1e-4
+
+
+@pytest.mark.parametrize("graph", ["one_minus_less_than", "greater_than", "round"])
+def test_alpha_cut_offs_are_masks_at_the_cut_off(mod, image, graph):
+    img, px = image
+    mat, nt, tex, p = _material(f"Cut{graph}", img)
+    if graph == "one_minus_less_than":
+        # What Blender's glTF importer builds for alphaMode MASK.
+        less = nt.nodes.new("ShaderNodeMath")
+        less.operation = "LESS_THAN"
+        nt.links.new(tex.outputs["Alpha"], less.inputs[0])
+        less.inputs[1].default_value = 0.5
+        sub = nt.nodes.new("ShaderNodeMath")
+        sub.operation = "SUBTRACT"
+        sub.inputs[0].default_value = 1.0
+        nt.links.new(less.outputs[0], sub.inputs[1])
+        last = sub
+    else:
+        last = nt.nodes.new("ShaderNodeMath")
+        last.operation = graph.upper()
+        nt.links.new(tex.outputs["Alpha"], last.inputs[0])
+        last.inputs[1].default_value = 0.5
+    nt.links.new(last.outputs[0], p.inputs["Alpha"])
+    s = _surface(mod, mat)
+    assert not s.warnings
+    assert s.alpha_mode == "MASK" and s.alpha_source == (img, 3)
+    cycles, _ = _cycles_emit(mat, "Alpha")
+    ours = (_nearest(px)[..., 3] * s.alpha >= s.alpha_cutoff).astype(np.float32)
+    assert np.array_equal(ours, cycles), "the mask differs from Cycles' at some texels"
+    assert 0 < ours.sum() < ours.size
+
+
+def test_image_alpha_straight_is_partial_coverage(mod, image):
+    img, px = image
+    mat, nt, tex, p = _material("Partial", img)
+    nt.links.new(tex.outputs["Alpha"], p.inputs["Alpha"])
+    s = _surface(mod, mat)
+    assert s.alpha_mode == "BLEND" and s.alpha_source == (img, 3) and not s.warnings
+    cycles, _ = _cycles_emit(mat, "Alpha")
+    assert np.abs(_nearest(px)[..., 3] * s.alpha - cycles).max() < 1e-4
+
+
+def test_rgb_value_and_constant_math_are_folded(mod, image):
+    img, _ = image
+    mat, nt, tex, p = _material("Consts", img)
+    value = nt.nodes.new("ShaderNodeValue")
+    value.outputs[0].default_value = 0.3
+    add = nt.nodes.new("ShaderNodeMath")
+    add.operation = "ADD"
+    nt.links.new(value.outputs[0], add.inputs[0])
+    add.inputs[1].default_value = 0.25
+    nt.links.new(add.outputs[0], p.inputs["Roughness"])
+    rgb = nt.nodes.new("ShaderNodeRGB")
+    rgb.outputs[0].default_value = (0.1, 0.7, 0.3, 1.0)
+    nt.links.new(rgb.outputs[0], p.inputs["Base Color"])
+    s = _surface(mod, mat)
+    assert not s.warnings and s.texture is None
+    assert s.roughness == pytest.approx(0.55)
+    cycles, _ = _cycles_emit(mat, "Roughness")
+    assert np.abs(cycles - 0.55).max() < 1e-4
+    _, colour = _cycles_emit(mat, "Base Color")
+    assert np.abs(colour - np.array(s.base_color, np.float32)).max() < 1e-4
+
+
+def test_a_graph_it_cannot_reduce_says_what_it_used(mod, image):
+    img, _ = image
+    mat, nt, tex, p = _material("Noisy", img)
+    noise = nt.nodes.new("ShaderNodeTexNoise")
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+    ins = {i.identifier: i for i in mix.inputs}
+    nt.links.new(tex.outputs["Color"], ins["A_Color"])
+    nt.links.new(noise.outputs["Color"], ins["B_Color"])
+    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), p.inputs["Base Color"])
+    s = _surface(mod, mat)
+    assert s.texture is None
+    assert len(s.warnings) == 1 and "Base Color comes from" in s.warnings[0] and "Noise Texture" in s.warnings[0]
