@@ -22,8 +22,13 @@ ROOT = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
 REFERENCE = os.path.join(os.path.dirname(ROOT), "shared", "reference")
 MAKE = os.path.join(REFERENCE, "make_scenes.py")
 EXTRA = os.path.join(ROOT, "scripts", "heldout_scenes.py")
-# Scenes whose every light and material glTF carries (no radius, no world, no area light).
-GLTF_FAITHFUL = {"spot_sphere", "glass_point"}
+# Scenes whose every light and material glTF carries (no radius, no area light), with the CLI
+# arguments that give back what it drops: the world, as --sky (their .blend's Background).
+GLTF_FAITHFUL = {
+    "spot_sphere": [], "glass_point": [],
+    "courtyard": ["--sky", "0.45,0.6,0.95,0.8"], "window_room": ["--sky", "0.5,0.65,0.95,1.0"],
+    "leaf_shadow": ["--sky", "0.45,0.6,0.95,0.4"],
+}
 
 
 def run(cmd, **kw):
@@ -62,7 +67,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--samples", type=int, default=1024, help="Cycles samples per reference seed")
     ap.add_argument("--preset", default="production")
-    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard,glass_point,area_shapes,window_room")
+    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard,glass_point,area_shapes,window_room,leaf_shadow")
     args = ap.parse_args()
     sys.path.insert(0, REFERENCE)
     import compare
@@ -88,7 +93,7 @@ def main():
         cycles_s = sum(o["seconds"] for o in meta["objects"].values())
         paths = [("add-on", [sys.executable, os.path.join(ROOT, "scripts", "blender_bake.py"), blend])]
         if scene in GLTF_FAITHFUL:
-            paths.append(("CLI", [cli, "bake", glb]))
+            paths.append(("CLI", [cli, "bake", glb] + GLTF_FAITHFUL[scene]))
         for label, cmd in paths:
             out = os.path.join(d, f"photonbake_{label}")
             shutil.rmtree(out, ignore_errors=True)

@@ -120,4 +120,73 @@ def window_room():
     sun_and_sky((55, 10), 4.0, (0.5, 0.65, 0.95), 1.0)
 
 
-SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room)}
+def leaf_texture(name="leaves", side=256, seed=3):
+    """A card of leaves: random ellipses of varied green, alpha 1 inside them and 0 between, as
+    foliage textures are; packed into the file so the .glb carries it."""
+    import numpy as np
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:side, 0:side] / side
+    alpha = np.zeros((side, side), np.float32)
+    rgb = np.zeros((side, side, 3), np.float32)
+    rgb[:] = (0.25, 0.3, 0.15)
+    for _ in range(26):
+        cx, cy, a, b, th = rng.random(), rng.random(), 0.05 + 0.06 * rng.random(), 0.02 + 0.03 * rng.random(), rng.random() * math.pi
+        u = (x - cx) * math.cos(th) + (y - cy) * math.sin(th)
+        v = -(x - cx) * math.sin(th) + (y - cy) * math.cos(th)
+        inside = (u / a) ** 2 + (v / b) ** 2 < 1
+        alpha[inside] = 1.0
+        rgb[inside] = (0.15 + 0.2 * rng.random(), 0.45 + 0.3 * rng.random(), 0.1 + 0.1 * rng.random())
+    img = bpy.data.images.new(name, side, side, alpha=True)
+    img.pixels.foreach_set(np.concatenate([rgb, alpha[..., None]], axis=2).ravel())
+    img.file_format = "PNG"
+    img.pack()
+    return img
+
+
+def cutout_material(name, img, factor=(0.9, 0.9, 0.9)):
+    """The graph Blender's glTF importer builds for a MASK material: the image times the base
+    colour factor (Mix Multiply) on Base Color, 1 − (alpha < 0.5) on Alpha."""
+    m = material(name, (1, 1, 1))
+    nt = m.node_tree
+    p = nt.nodes["Principled BSDF"]
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+    mix.inputs["Factor"].default_value = 1.0
+    ins = {i.identifier: i for i in mix.inputs}
+    ins["B_Color"].default_value = (*factor, 1)
+    nt.links.new(tex.outputs["Color"], ins["A_Color"])
+    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), p.inputs["Base Color"])
+    less = nt.nodes.new("ShaderNodeMath")
+    less.operation = "LESS_THAN"
+    nt.links.new(tex.outputs["Alpha"], less.inputs[0])
+    less.inputs[1].default_value = 0.5
+    sub = nt.nodes.new("ShaderNodeMath")
+    sub.operation = "SUBTRACT"
+    sub.inputs[0].default_value = 1.0
+    nt.links.new(less.outputs[0], sub.inputs[1])
+    nt.links.new(sub.outputs[0], p.inputs["Alpha"])
+    return m
+
+
+def leaf_shadow():
+    """A sunlit floor under two cards of leaves cut out by their texture's alpha (glTF MASK), a
+    crate beside them, sun and sky: the floor's shadow must show the leaves, not the cards."""
+    grey, red, _ = palette()
+    bpy.ops.mesh.primitive_plane_add(size=6, location=(0, 0, 0))
+    floor = bpy.context.active_object
+    floor.name = "Ground"
+    link(floor, grey)
+    img = leaf_texture()
+    leaves = cutout_material("leaves", img)
+    for name, loc, rot in (("LeafCard", (-0.4, 0.2, 1.4), (10, 0, 20)), ("LeafCard2", (0.9, -0.6, 0.9), (-15, 5, -30))):
+        bpy.ops.mesh.primitive_plane_add(size=1.6, location=loc, rotation=tuple(math.radians(a) for a in rot))
+        card = bpy.context.active_object
+        card.name = name
+        link(card, leaves)
+    box("Crate", 0.8, (-1.6, -1.2, 0.4), 20, red)
+    sun_and_sky((30, 40), 3.0, (0.45, 0.6, 0.95), 0.4)
+
+
+SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow)}

@@ -6,20 +6,23 @@ import pytest
 
 from conftest import REFERENCE, bake_cli
 
-# (scene, preset, limit): the targets of the engine-core and final-gather issues.
+# (scene, preset, limit, CLI arguments): the targets of the engine-core and final-gather issues,
+# and the outdoor scene through glTF with its .blend's world given back as --sky (without it the
+# scene is 32 % too dark: glTF carries no world light).
 TARGETS = [
-    ("cornell_mesh", "preview", 0.08),
-    ("caustics", "preview", 0.12),
-    ("cornell_mesh", "production", 0.025),
-    ("caustics", "production", 0.04),
-    ("cornell_mesh", "draft", 0.15),
+    ("cornell_mesh", "preview", 0.08, ()),
+    ("caustics", "preview", 0.12, ()),
+    ("cornell_mesh", "production", 0.025, ()),
+    ("caustics", "production", 0.04, ()),
+    ("cornell_mesh", "draft", 0.15, ()),
+    ("outdoor", "production", 0.025, ("--sky", "0.5,0.65,0.9,0.6")),
 ]
 
 
-@pytest.mark.parametrize("scene,preset,limit", TARGETS)
-def test_agreement_with_cycles(cli, compare, tmp_path, scene, preset, limit):
+@pytest.mark.parametrize("scene,preset,limit,extra", TARGETS)
+def test_agreement_with_cycles(cli, compare, tmp_path, scene, preset, limit, extra):
     # The references are 128×128 per object.
-    out = bake_cli(cli, REFERENCE / scene / f"{scene}.glb", tmp_path / "out", preset, "--resolution", "128")
+    out = bake_cli(cli, REFERENCE / scene / f"{scene}.glb", tmp_path / "out", preset, "--resolution", "128", *extra)
     rel, bias, missing, net, noise = compare.compare("exr", str(out), str(REFERENCE / scene / "cycles"), quiet=True)
     report = json.loads((out / "report.json").read_text())
     print(f"{scene} {preset}: net {net:.4f} rel_rmse {rel:.4f} bias {bias:+.4f} in {report['seconds_total']:.2f} s")

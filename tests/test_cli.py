@@ -38,6 +38,8 @@ def test_errors_are_one_line_with_a_non_zero_exit(cli, tmp_path):
     assert r.returncode != 0 and "junk.glb" in r.stderr and "panicked" not in r.stderr
     r = run(cli, "bake", str(REFERENCE / "point_plane" / "point_plane.glb"), "--out", str(tmp_path / "o"), "--set", "photon=3")
     assert r.returncode != 0 and "unknown setting 'photon'" in r.stderr and "photons" in r.stderr
+    r = run(cli, "bake", str(REFERENCE / "point_plane" / "point_plane.glb"), "--out", str(tmp_path / "o"), "--sky", "0.5,0.6,x,1")
+    assert r.returncode != 0 and "--sky 0.5,0.6,x,1" in r.stderr and "R,G,B,STRENGTH" in r.stderr
     r = run(cli, "bake", str(REFERENCE / "point_plane" / "point_plane.glb"), "--out", str(tmp_path / "o"), "--preset", "fast")
     assert r.returncode != 0 and "draft, preview, production, ultra" in r.stderr
 
