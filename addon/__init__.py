@@ -1,6 +1,6 @@
 """photonbake for Blender: photon-mapped lightmaps and caustic maps.
 
-Logic that needs no bpy lives in `params`, `naming`, `convert` and `node_walk`; the bpy side is
+Logic that needs no bpy lives in `params`, `naming`, `convert`, `node_values` and `node_walk`; the bpy side is
 `properties` (scene.photonbake, obj.photonbake), `extract` (depsgraph → photonbake.Scene),
 `operators` (the bake), `apply` (files → images, UV layers), `preview` (the "Show baked lighting"
 toggle), `export` (the baked glTF export) and `panels`.
@@ -22,9 +22,11 @@ def register():
         bpy.utils.register_class(cls)
     properties.register()
     operators.register()
+    export.register()
 
 
 def unregister():
+    export.unregister()
     operators.unregister()
     properties.unregister()
     for cls in reversed(classes):

@@ -367,4 +367,17 @@ class PHOTONBAKE_OT_export_gltf(bpy.types.Operator, ExportHelper):
         return {"FINISHED"}
 
 
+def menu_export(self, context):
+    """File → Export → Baked glTF (photonbake)."""
+    self.layout.operator(PHOTONBAKE_OT_export_gltf.bl_idname, text="Baked glTF (photonbake) (.glb)")
+
+
 classes = (PHOTONBAKE_OT_export_gltf,)
+
+
+def register():
+    bpy.types.TOPBAR_MT_file_export.append(menu_export)
+
+
+def unregister():
+    bpy.types.TOPBAR_MT_file_export.remove(menu_export)

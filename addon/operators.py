@@ -185,8 +185,11 @@ def interactive(context) -> bool:
 _ACTIVE: List["PHOTONBAKE_OT_bake_lightmaps"] = []
 
 
+@bpy.app.handlers.persistent
 def _cancel_all(*_args):
-    """load_pre handler: a file being replaced cancels a running bake (its results are dropped)."""
+    """load_pre handler: a file being replaced cancels a running bake (its results are dropped).
+    Persistent: a plain handler is dropped at the first file load, so only the first would be
+    caught."""
     for op in _ACTIVE:
         if op.job is not None:
             op.job.cancel_requested = True
@@ -281,6 +284,19 @@ class PHOTONBAKE_OT_bake_lightmaps(bpy.types.Operator):
         state = properties.runtime(scene)
         state.update(status="", progress=0.0, running=False)
         self._redraw(context)
+
+    def cancel(self, context):
+        """Blender ends the operator from outside (its window closes, Blender quits): stop the
+        bake, drop its results and leave the scene as it was."""
+        job = getattr(self, "job", None)
+        if job is None:
+            return
+        job.cancel_requested = True
+        thread = getattr(self, "thread", None)
+        if thread is not None:
+            thread.join()
+        job.cleanup()
+        self._end(context, context.scene)
 
     def modal(self, context, event):
         job = self.job

@@ -29,7 +29,7 @@ def test_zip_has_the_files_at_its_root_and_the_real_wheel_name(extension_zip):
     assert {k: manifest[k] for k in ("schema_version", "id", "version", "name", "type", "blender_version_min",
                                      "license", "platforms")} == {
         "schema_version": "1.0.0", "id": "photonbake", "version": "0.1.0", "name": "photonbake", "type": "add-on",
-        "blender_version_min": "4.2.0", "license": ["SPDX:MIT"], "platforms": ["linux-x64"]}
+        "blender_version_min": "4.2.0", "license": ["SPDX:GPL-3.0-or-later"], "platforms": ["linux-x64"]}
     assert manifest["maintainer"] and manifest["tagline"]
 
 

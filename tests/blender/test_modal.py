@@ -38,7 +38,7 @@ def _driver(mod):
     Op = mod.operators.PHOTONBAKE_OT_bake_lightmaps
 
     class Driver:
-        invoke, modal, execute = Op.invoke, Op.modal, Op.execute
+        invoke, modal, execute, cancel = Op.invoke, Op.modal, Op.execute, Op.cancel
         _end, _redraw, _report_result = Op._end, Op._redraw, Op._report_result
         job = thread = timer = None
         stale = False
@@ -126,6 +126,28 @@ def test_loading_another_file_drops_a_running_bake(mod, scene):
     mod.operators._cancel_all()  # what the load_pre handler does
     assert _run(op, ctx) == {"CANCELLED"}
     assert bpy.data.objects["Floor"].photonbake.lightmap is None
+
+
+def test_blender_ending_the_operator_stops_the_bake_and_leaves_the_file_as_it_was(mod, scene):
+    scene.preset = "CUSTOM"
+    scene.photons = 5_000_000
+    before = h.file_signature()
+    op = _driver(mod)
+    ctx, wm = _context()
+    assert op.invoke(ctx, None) == {"RUNNING_MODAL"}
+    op.cancel(ctx)  # what Blender calls when it ends a modal operator itself (window closed, quit)
+    assert not op.thread.is_alive()
+    assert h.file_signature() == before
+    assert wm.calls[-1] == ("end",) and mod.operators._ACTIVE == []
+    assert not mod.properties.runtime(bpy.context.scene).get("running")
+
+
+def test_the_load_handler_survives_file_loads_and_the_export_is_in_the_file_menu(mod):
+    # Every test starts with a file load (fresh_file): a handler without @persistent is gone by now.
+    assert mod.operators._cancel_all in bpy.app.handlers.load_pre
+    bpy.ops.wm.read_homefile(use_empty=True, use_factory_startup=True)
+    assert mod.operators._cancel_all in bpy.app.handlers.load_pre
+    assert mod.export.menu_export in bpy.types.TOPBAR_MT_file_export._dyn_ui_initialize()
 
 
 def test_invoke_reports_what_cannot_be_baked(mod, monkeypatch):
