@@ -61,18 +61,34 @@ impl Coverage {
         }
     }
 
+    /// The coverage at `uv`: factor × the texture's alpha (1 for a solid surface).
+    #[inline]
+    fn alpha(&self, textures: &[Texture], uv: Vec2) -> f32 {
+        let (factor, texture) = match *self {
+            Coverage::Solid => return 1.0,
+            Coverage::Mask { factor, texture, .. } | Coverage::Blend { factor, texture } => (factor, texture),
+        };
+        texture.map_or(factor, |t| factor * textures[t].sample_alpha(uv))
+    }
+
+    /// Whether the surface is absent at `uv`: cut away by a mask, or of coverage 0. Cycles' bake
+    /// of such a point is 0 (nothing there to light), and so is a lightmap's.
+    pub fn absent(&self, textures: &[Texture], uv: Vec2) -> bool {
+        match *self {
+            Coverage::Solid => false,
+            Coverage::Mask { cutoff, .. } => self.alpha(textures, uv) < cutoff,
+            Coverage::Blend { .. } => self.alpha(textures, uv) <= 0.0,
+        }
+    }
+
     /// Whether light passes the surface at texture coordinates `uv`; `u` in [0, 1) decides a
     /// partial coverage (the same `u` gives the same answer).
     #[inline]
     pub fn passes(&self, textures: &[Texture], uv: Vec2, u: f32) -> bool {
-        let alpha = |factor: f32, texture: Option<usize>| match texture {
-            Some(t) => factor * textures[t].sample_alpha(uv),
-            None => factor,
-        };
         match *self {
             Coverage::Solid => false,
-            Coverage::Mask { factor, texture, cutoff } => alpha(factor, texture) < cutoff,
-            Coverage::Blend { factor, texture } => u >= alpha(factor, texture),
+            Coverage::Mask { cutoff, .. } => self.alpha(textures, uv) < cutoff,
+            Coverage::Blend { .. } => u >= self.alpha(textures, uv),
         }
     }
 }

@@ -159,6 +159,14 @@ impl RenderScene {
         }
     }
 
+    /// Whether triangle `prim`'s surface is absent (cut away) at barycentric weights `b` of its
+    /// three vertices.
+    pub fn absent(&self, prim: u32, b: Vec3) -> bool {
+        let a = &self.tris[prim as usize];
+        let coverage = &self.materials[a.material as usize].coverage;
+        *coverage != Coverage::Solid && coverage.absent(&self.textures, a.uv[0] * b.x + a.uv[1] * b.y + a.uv[2] * b.z)
+    }
+
     /// Whether a ray hitting triangle `prim` at barycentrics `(u, v)` stops there: false where
     /// the material's coverage lets light through.
     #[inline]

@@ -12,6 +12,7 @@ use std::f32::consts::PI;
 /// The sun's irradiance, W/m², falling straight down.
 const SUN: f32 = 4.0;
 const RES: usize = 32;
+const CARD_RES: usize = 16;
 
 /// A 4 × 4 m floor (mapped linearly onto its lightmap) under a 2 × 2 m card 1 m up whose
 /// texture is cut away on its half x < 0 (alpha 0 there, 1 on the other half).
@@ -37,7 +38,8 @@ fn card_over_floor(mode: AlphaMode, alpha: f32, textured: bool) -> Scene {
     let (e, f, g, h) = (Vec3::new(-1.0, -1.0, 1.0), Vec3::new(1.0, -1.0, 1.0), Vec3::new(1.0, 1.0, 1.0), Vec3::new(-1.0, 1.0, 1.0));
     let mut card = soup_mesh("Card", &[[e, f, g], [e, g, h]], 1, 8);
     card.uvs = Some(card.positions.iter().map(|&p| Vec2::new((p.x + 1.0) / 2.0, (p.y + 1.0) / 2.0)).collect());
-    card.bake = false;
+    card.lightmap_uvs = card.uvs.clone();
+    card.resolution = CARD_RES as u32;
     s.meshes.push(card);
     s.lights.push(Light { name: "Sun".into(), kind: LightKind::Sun { direction: Vec3::NEG_Z, angle: 0.01 }, color: Vec3::ONE, power: SUN });
     s
@@ -74,6 +76,23 @@ fn a_masked_card_lets_the_sun_through_where_it_is_cut_away() {
     // The cut half: the open sun plus a little light the card's solid half sends down.
     assert!((cut / open - 1.0).abs() < 0.05, "under the cut-away half {cut}, the open sun gives {open}");
     assert!(solid < 0.1 * open, "under the solid half {solid}");
+
+    // The card's own map: 0 where it is cut away (nothing there, as Cycles bakes it), the sun
+    // where it is solid, and a texel half cut away reads the light of its solid half, not a
+    // blend with 0.
+    let card = &out.images[out.objects.iter().find(|o| o.name == "Card").unwrap().image];
+    let mut seen = [0usize; 2];
+    for (i, v) in card.lightmap.iter().enumerate() {
+        let u = ((i % CARD_RES) as f32 + 0.5) / CARD_RES as f32;
+        if u < 0.4 {
+            assert_eq!(v.x, 0.0, "a cut-away texel at u {u} reads {}", v.x);
+            seen[0] += 1;
+        } else if v.x != 0.0 {
+            assert!((v.x / open - 1.0).abs() < 0.05, "a texel of the card's solid part at u {u} reads {}, the sun gives {open}", v.x);
+            seen[1] += 1;
+        }
+    }
+    assert!(seen[0] >= 6 * CARD_RES && seen[1] >= 7 * CARD_RES, "{seen:?}");
 
     // The same card opaque shadows both halves: the mask is what let the light through.
     let out = bake_draft(&mut card_over_floor(AlphaMode::Opaque, 1.0, true));

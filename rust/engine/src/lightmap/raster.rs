@@ -24,7 +24,8 @@ pub struct SamplePoint {
     /// World-space length of one texel edge here, metres.
     pub texel_world: f32,
     /// Another object's surface lies on this point face to face (a block resting on the
-    /// ground, the floor under it): no light reaches it.
+    /// ground, the floor under it): no light reaches it. Or the surface is cut away here by its
+    /// alpha: nothing is there to light. Either way the point reads 0, as in Cycles' bake.
     pub sealed: bool,
 }
 
@@ -206,6 +207,24 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, plan: &MapPlan, supersampling:
     Ok(layout)
 }
 
+/// A texel partly cut away by its alpha keeps only the points where the surface is there: its
+/// value is the light of what is there, as Cycles' bake (its diffuse light over its diffuse
+/// colour, both of which the coverage scales) makes it. A texel cut away entirely keeps its
+/// points, which read 0. (Points are marked `sealed` here only where the surface is absent.)
+fn keep_present_points(samples: &mut Vec<SamplePoint>, first: usize) {
+    let points = &samples[first..];
+    if points.iter().any(|p| p.sealed) && points.iter().any(|p| !p.sealed) {
+        let mut k = first;
+        for i in first..samples.len() {
+            if !samples[i].sealed {
+                samples[k] = samples[i];
+                k += 1;
+            }
+        }
+        samples.truncate(k);
+    }
+}
+
 /// One object's texels in its `n × n` image (their point ranges start at 0), its sample
 /// points and its warnings.
 fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, s: usize) -> (ObjectLayout, Vec<SamplePoint>, Vec<String>) {
@@ -226,6 +245,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
         let (x, y) = (texel % n, texel / n);
         let first = samples.len() as u32;
         let (covered, overlap) = object.texel_points(x, y, &candidates, s, &mut samples);
+        keep_present_points(&mut samples, first as usize);
         overlapping += overlap as usize;
         texels.push(Texel { x: x as u32, y: y as u32, first, count: samples.len() as u32 - first, covered });
     }
@@ -383,7 +403,7 @@ impl ObjectTriangles<'_> {
 /// finds the other one at once: the point is dark, and so is it here.
 fn mark_sealed(rs: &RenderScene, samples: &mut [SamplePoint]) {
     use rayon::prelude::*;
-    samples.par_iter_mut().for_each(|s| s.sealed = is_sealed(rs, s));
+    samples.par_iter_mut().for_each(|s| s.sealed = s.sealed || is_sealed(rs, s));
 }
 
 /// Triangle barycentrics below this are on an edge: the neighbour across the edge of a point's
@@ -422,7 +442,7 @@ fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SampleP
     if ns == Vec3::ZERO {
         ns = a.ng;
     }
-    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world: texel_world(a.area, uv), sealed: false }
+    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world: texel_world(a.area, uv), sealed: rs.absent(prim, b) }
 }
 
 /// World-space length (metres) of one texel edge on a triangle of `area` m² whose lightmap UVs
