@@ -10,6 +10,10 @@ use glam::{Vec2, Vec3};
 /// Roughness up to which a specular lobe is treated as a perfect mirror.
 pub const SMOOTH_ROUGHNESS: f32 = 0.1;
 
+/// A lobe weight below which its approximation is not worth a warning: it moves the result by
+/// less than that share (a metallic texture meant to be 0 averages a few thousandths in JPEG).
+const NEGLIGIBLE_WEIGHT: f32 = 0.02;
+
 /// A spread of a metallic texture's values below which its mean stands for it (8-bit codes and
 /// JPEG noise span a few hundredths on a texture meant to be uniform).
 const METALLIC_SPREAD: f32 = 0.1;
@@ -150,7 +154,7 @@ impl MaterialModel {
         let metal = metallic;
         let glass = (1.0 - metallic) * transmission;
         let base = (1.0 - metallic) * (1.0 - transmission);
-        if metal > 0.0 && !smooth {
+        if metal >= NEGLIGIBLE_WEIGHT && !smooth {
             warnings.push(format!(
                 "material '{}': rough metal (roughness {:.2}) is approximated as diffuse",
                 m.name, m.roughness
