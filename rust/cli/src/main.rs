@@ -80,6 +80,13 @@ struct BakeArgs {
     /// world Background node (e.g. 0.5,0.65,0.9,0.6).
     #[arg(long, value_name = "R,G,B,STRENGTH")]
     sky: Option<String>,
+    /// An equirectangular .exr or .hdr sky (Blender's Environment Texture mapping), importance
+    /// sampled; its radiance is multiplied by --sky-strength.
+    #[arg(long, value_name = "FILE", conflicts_with = "sky")]
+    sky_image: Option<PathBuf>,
+    /// Multiplies --sky-image's radiance (Blender's Background Strength).
+    #[arg(long, value_name = "S", default_value_t = 1.0, requires = "sky_image")]
+    sky_strength: f32,
 }
 
 /// `--sky R,G,B,STRENGTH` as the world's radiance (colour × strength), W/(m²·sr).
@@ -90,7 +97,7 @@ fn parse_sky(text: &str) -> Result<photonbake::scene::World, Error> {
     if [r, g, b, strength].iter().any(|v| !v.is_finite() || *v < 0.0) {
         return Err(bad("every value must be finite and not negative"));
     }
-    Ok(photonbake::scene::World { color: Vec3::new(r, g, b) * strength })
+    Ok(photonbake::scene::World::uniform(Vec3::new(r, g, b) * strength))
 }
 
 #[derive(Subcommand)]
@@ -264,7 +271,14 @@ fn settings_from(args: &BakeArgs, quiet: bool) -> Result<(BakeSettings, Vec<Stri
 
 fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quiet: bool) -> Result<(), Error> {
     let (settings, overridden) = settings_from(args, quiet)?;
-    let sky = args.sky.as_deref().map(parse_sky).transpose()?;
+    let mut sky = args.sky.as_deref().map(parse_sky).transpose()?;
+    if let Some(path) = &args.sky_image {
+        if !(args.sky_strength.is_finite() && args.sky_strength >= 0.0) {
+            return Err(Error::Settings(format!("--sky-strength {}: must be finite and not negative", args.sky_strength)));
+        }
+        let image = photonbake::scene::environment_file::load_environment(path)?;
+        sky = Some(photonbake::scene::World { color: Vec3::splat(args.sky_strength), image: Some(std::sync::Arc::new(image)) });
+    }
     let (mut scene, import) = match scene_bytes {
         Some(b) => gltf_import::load_bytes(b, None, &scene_path.display().to_string())?,
         None => gltf_import::load(scene_path)?,
@@ -373,6 +387,8 @@ fn main() {
                 trade_data: None,
                 memory_limit: None,
                 sky: None,
+                sky_image: None,
+                sky_strength: 1.0,
             };
             run_bake(Some(BUNDLED_SCENE), Path::new("scenes/cornell_box.glb (bundled)"), &args, cli.quiet)
         }

@@ -12,7 +12,7 @@ use glam::{Mat4, Vec3, Vec4};
 use numpy::{PyArray, PyArrayMethods};
 use photonbake::pool::run_in_pool;
 use photonbake::progress::{Progress, ProgressSink};
-use photonbake::scene::{AlphaMode, AreaShape, Light, LightKind, Material, Mesh, Scene as EngineScene, Texture, TexturedScalar, World};
+use photonbake::scene::{AlphaMode, AreaShape, EnvironmentImage, Light, LightKind, Material, Mesh, Scene as EngineScene, Texture, TexturedScalar, World};
 use photonbake::BakeSettings;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -296,11 +296,25 @@ impl Scene {
         self.push_light(name, kind, color, power)
     }
 
-    /// A uniform environment of radiance `color × strength`.
-    fn set_world(&mut self, color: &Bound<'_, PyAny>, strength: f64) -> PyResult<()> {
+    /// The environment: radiance `color × strength`, times `image` when given, an (H, W, 3|4)
+    /// equirectangular array of linear radiance, row 0 at the top (the zenith), mapped as
+    /// Blender's Environment Texture maps it.
+    #[pyo3(signature = (color, strength, image=None))]
+    fn set_world(&mut self, color: &Bound<'_, PyAny>, strength: f64, image: Option<&Bound<'_, PyAny>>) -> PyResult<()> {
         let c = floats::<3>("world", "color", color)?;
         let s = finite("world", "strength", strength)?;
-        self.inner.world = Some(World { color: Vec3::from_array(c) * s });
+        let image = match image {
+            Some(i) if !i.is_none() => {
+                let (width, height, channels, px) = image_rows("world", "image", i, &[3, 4])?;
+                let texels: Vec<Vec3> = px.chunks_exact(channels).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
+                if texels.iter().any(|t| t.min_element() < 0.0) {
+                    return Err(PyValueError::new_err("world: image radiance must be >= 0"));
+                }
+                Some(std::sync::Arc::new(EnvironmentImage { width, height, texels }))
+            }
+            _ => None,
+        };
+        self.inner.world = Some(World { color: Vec3::from_array(c) * s, image });
         Ok(())
     }
 

@@ -8,7 +8,8 @@ use glam::Vec3;
 pub struct EmitterValues {
     lights: Vec<f32>,
     emission: Vec<Vec3>,
-    world: Option<Vec3>,
+    /// The world's colour and its image's brightest texel (1 without an image).
+    world: Option<(Vec3, f32)>,
 }
 
 impl EmitterValues {
@@ -16,7 +17,7 @@ impl EmitterValues {
         Self {
             lights: scene.lights.iter().map(|l| l.power).collect(),
             emission: scene.materials.iter().map(|m| m.emission).collect(),
-            world: scene.world.map(|w| w.color),
+            world: scene.world.as_ref().map(|w| (w.color, if w.color.max_element() > 0.0 { w.peak() / w.color.max_element() } else { 1.0 })),
         }
     }
 
@@ -27,7 +28,7 @@ impl EmitterValues {
             .iter()
             .copied()
             .chain(self.emission.iter().map(|e| e.max_element()))
-            .chain(self.world.map(|w| w.max_element()))
+            .chain(self.world.map(|(c, image)| c.max_element() * image))
             .fold(0.0f32, f32::max);
         if m > 0.0 && m.is_finite() {
             m
@@ -37,13 +38,13 @@ impl EmitterValues {
     }
 
     pub fn scaled(&self, k: f32) -> Self {
-        Self { lights: self.lights.iter().map(|p| p * k).collect(), emission: self.emission.iter().map(|e| *e * k).collect(), world: self.world.map(|w| w * k) }
+        Self { lights: self.lights.iter().map(|p| p * k).collect(), emission: self.emission.iter().map(|e| *e * k).collect(), world: self.world.map(|(c, image)| (c * k, image)) }
     }
 
     pub fn apply(&self, scene: &mut Scene) {
         scene.lights.iter_mut().zip(&self.lights).for_each(|(l, p)| l.power = *p);
         scene.materials.iter_mut().zip(&self.emission).for_each(|(m, e)| m.emission = *e);
-        if let (Some(w), Some(c)) = (scene.world.as_mut(), self.world) {
+        if let (Some(w), Some((c, _))) = (scene.world.as_mut(), self.world) {
             w.color = c;
         }
     }

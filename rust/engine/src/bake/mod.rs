@@ -17,6 +17,7 @@ use crate::gather::photon_density::indirect_density;
 use crate::gather::schedule::{indirect_cached, indirect_every_texel};
 use crate::lightmap::maps::MapPlan;
 use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
+use crate::lights::environment::Environment;
 use crate::lights::LightSet;
 use crate::photon::estimate::{irradiance, Estimate, KindMask};
 use crate::photon::trace::{trace_photons, PhotonMaps, TraceParams};
@@ -24,7 +25,7 @@ use crate::photon::NearestHeap;
 use crate::progress::Progress;
 use crate::render_scene::{RenderScene, SurfaceBoundary};
 use crate::sampling::Rng;
-use crate::scene::Scene;
+use crate::scene::{Scene, World};
 use crate::settings::{BakeSettings, IndirectMethod};
 use emitters::EmitterValues;
 use glam::Vec3;
@@ -288,7 +289,7 @@ fn gather_stage(
     let ctx = GatherContext {
         rs,
         irradiance,
-        world: scene.world.map_or(Vec3::ZERO, |w| w.color),
+        world: Environment::new(scene.world.as_ref().unwrap_or(&World::uniform(Vec3::ZERO))),
         emission: !settings.sample_emitters,
         through_specular: maps.caustic.is_none(),
         max_depth: settings.max_depth,

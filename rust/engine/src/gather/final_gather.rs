@@ -10,6 +10,7 @@
 use super::irradiance_points::IrradianceMap;
 use crate::geometry::{Frame, Ray};
 use crate::lightmap::SamplePoint;
+use crate::lights::environment::Environment;
 use crate::material::{reflect, refract};
 use crate::photon::NearestHeap;
 use crate::render_scene::RenderScene;
@@ -23,7 +24,7 @@ pub struct GatherContext<'a> {
     pub rs: &'a RenderScene,
     pub irradiance: &'a IrradianceMap,
     /// Uniform environment radiance seen by rays that escape.
-    pub world: Vec3,
+    pub world: Environment,
     /// Emission of surfaces hit first is counted (emissive meshes left to the gather).
     pub emission: bool,
     /// Light reaching the texel through mirrors or glass is counted (no caustic map).
@@ -77,7 +78,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, rng: &mut Rng, heap: &mut NearestHea
         let specular_chain = depth > 0;
         let Some(hit) = ctx.rs.trace(&ray) else {
             if !specular_chain || ctx.through_specular {
-                radiance += weight * ctx.world;
+                radiance += weight * ctx.world.radiance(ray.dir);
             }
             break;
         };

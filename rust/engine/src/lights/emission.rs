@@ -54,10 +54,13 @@ impl Emitter {
                 let EmitterKind::Mesh { area, .. } = &self.kind else { unreachable!() };
                 Some(PhotonRay { origin, dir, power: l * (2.0 * PI * area), surface: Some((n, a.offset)) })
             }
-            EmitterKind::World { .. } => {
-                let dir = uniform_sphere(u0);
+            EmitterKind::World { env } => {
+                // From a direction drawn by the radiance, across the disk of the scene's bounding
+                // sphere that faces it: L / pdf · πr² (the uniform world: 4π L · πr², its flux).
+                let s = env.sample(u0)?;
+                let dir = -s.wi;
                 let origin = disk_origin(rs.sphere_center, rs.sphere_radius, dir, u1);
-                Some(PhotonRay { origin, dir, power: self.flux, surface: None })
+                Some(PhotonRay { origin, dir, power: s.radiance * (PI * rs.sphere_radius * rs.sphere_radius / s.pdf), surface: None })
             }
         }
     }
@@ -154,10 +157,11 @@ impl Emitter {
                 let (origin, pdf_area) = disks_origin(targets, dir, u[0], Vec2::new(u[3], u[4]), rs)?;
                 Some(PhotonRay { origin, dir, power: *irradiance / pdf_area, surface: None })
             }
-            EmitterKind::World { radiance } => {
-                let dir = uniform_sphere(uv);
+            EmitterKind::World { env } => {
+                let s = env.sample(uv)?;
+                let dir = -s.wi;
                 let (origin, pdf_area) = disks_origin(targets, dir, u[0], Vec2::new(u[3], u[4]), rs)?;
-                Some(PhotonRay { origin, dir, power: *radiance * (4.0 * PI / pdf_area), surface: None })
+                Some(PhotonRay { origin, dir, power: s.radiance / (s.pdf * pdf_area), surface: None })
             }
         }
     }

@@ -37,8 +37,8 @@ pub enum EmitterKind {
     /// light, by [`mesh_importance`] where it has few enough triangles). `orientation` is +1 or -1
     /// when they form a closed surface wound outwards or inwards, 0 when they do not.
     Mesh { object: u32, tris: Vec<u32>, cdf: Vec<f32>, area: f32, orientation: f32 },
-    /// Uniform environment radiance.
-    World { radiance: Vec3 },
+    /// The environment: uniform, or an importance-sampled image.
+    World { env: super::environment::Environment },
 }
 
 #[derive(Clone, Debug)]
@@ -192,10 +192,16 @@ impl Emitter {
                 let p_tri = rs.tris[tris[k] as usize].area / area;
                 sample_mesh_triangle(rs, p, n, tris[k], p_tri, *area, Vec2::new(rem, u.y))
             }
-            EmitterKind::World { radiance } => {
+            EmitterKind::World { env } if env.is_uniform() => {
                 // Cosine-weighted: L cos θ / (cos θ / π) = π L.
                 let wi = Frame::from_normal(n).to_world(cosine_hemisphere(u));
-                Some(LightSample { wi, target: None, target_surface: None, irradiance: *radiance * PI })
+                Some(LightSample { wi, target: None, target_surface: None, irradiance: env.radiance(wi) * PI })
+            }
+            EmitterKind::World { env } => {
+                // By the image's brightness: L cos θ / pdf; directions below the surface add nothing.
+                let s = env.sample(u)?;
+                let cos = s.wi.dot(n);
+                (cos > 0.0).then(|| LightSample { wi: s.wi, target: None, target_surface: None, irradiance: s.radiance * (cos / s.pdf) })
             }
         }
     }

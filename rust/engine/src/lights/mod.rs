@@ -5,6 +5,7 @@
 mod emission;
 mod emitter;
 mod enclosure;
+pub mod environment;
 pub mod mesh_importance;
 mod set;
 mod spherical;

@@ -153,7 +153,9 @@ fn mesh_lights(scene: &Scene, rs: &RenderScene) -> Vec<Emitter> {
 
 /// The uniform environment, when it emits.
 fn world(scene: &Scene, rs: &RenderScene) -> Option<Emitter> {
-    let w = scene.world.as_ref().filter(|w| w.color.max_element() > 0.0)?;
+    let w = scene.world.as_ref().filter(|w| w.peak() > 0.0)?;
+    let env = super::environment::Environment::new(w);
     let r = rs.sphere_radius;
-    Some(Emitter { name: "World".into(), kind: EmitterKind::World { radiance: w.color }, flux: w.color * (4.0 * PI * PI * r * r) })
+    let flux = env.integral() * (PI * r * r);
+    Some(Emitter { name: "World".into(), kind: EmitterKind::World { env }, flux })
 }

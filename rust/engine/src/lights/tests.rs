@@ -256,7 +256,7 @@ fn direct_samples_integrate_to_the_analytic_irradiance() {
             color: Vec3::ONE,
             power: 60.0,
         });
-        s.world = Some(World { color: Vec3::new(0.5, 0.65, 0.9) * 0.6 });
+        s.world = Some(World::uniform(Vec3::new(0.5, 0.65, 0.9) * 0.6));
     });
     let p = Vec3::new(0.2, 0.0, 0.1);
     let n = Vec3::Y;

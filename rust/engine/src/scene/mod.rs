@@ -3,6 +3,7 @@
 //! checks it before a bake.
 
 mod gltf_accessor;
+pub mod environment_file;
 pub mod gltf_file;
 pub mod gltf_import;
 pub mod units;
@@ -293,10 +294,34 @@ pub struct Light {
     pub power: f32,
 }
 
-/// A uniform environment of radiance `color` (Blender's world Background colour × strength).
-#[derive(Clone, Copy, Debug, PartialEq)]
+/// The environment: radiance `color` (Blender's world Background colour × strength), times an
+/// equirectangular `image` when there is one (Blender's Environment Texture on the Background).
+#[derive(Clone, Debug, PartialEq)]
 pub struct World {
     pub color: Vec3,
+    pub image: Option<std::sync::Arc<EnvironmentImage>>,
+}
+
+impl World {
+    /// A uniform world of radiance `color`, W/(m²·sr).
+    pub fn uniform(color: Vec3) -> World {
+        World { color, image: None }
+    }
+
+    /// The brightest radiance it holds (per channel maximum).
+    pub fn peak(&self) -> f32 {
+        let image = self.image.as_ref().map_or(1.0, |i| i.texels.iter().fold(0.0f32, |a, t| a.max(t.max_element())));
+        self.color.max_element() * image
+    }
+}
+
+/// An equirectangular image of linear radiance, row 0 at the top (the zenith), column 0 at
+/// u = 0 of Blender's mapping (see `lights::environment`).
+#[derive(Clone, Debug, PartialEq)]
+pub struct EnvironmentImage {
+    pub width: u32,
+    pub height: u32,
+    pub texels: Vec<Vec3>,
 }
 
 /// A whole scene, ready to validate and bake.

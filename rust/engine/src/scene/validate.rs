@@ -45,11 +45,19 @@ impl Scene {
             if !finite3(w.color) || w.color.min_element() < 0.0 {
                 return Err(Error::Scene(format!("{src}: world colour must be finite and >= 0, got {:?}", w.color)));
             }
+            if let Some(img) = &w.image {
+                if img.width == 0 || img.height == 0 || img.texels.len() != (img.width as usize) * (img.height as usize) {
+                    return Err(Error::Scene(format!("{src}: the world image has {} texels for {}×{}", img.texels.len(), img.width, img.height)));
+                }
+                if let Some(i) = img.texels.iter().position(|t| !finite3(*t) || t.min_element() < 0.0) {
+                    return Err(Error::Scene(format!("{src}: the world image's texel {i} is {:?}: radiance must be finite and >= 0", img.texels[i])));
+                }
+            }
         }
         let emissive = self.materials.iter().any(|m| m.emission.max_element() > 0.0);
         let lit = self.lights.iter().any(|l| l.power > 0.0 && l.color.max_element() > 0.0)
             || emissive
-            || self.world.is_some_and(|w| w.color.max_element() > 0.0);
+            || self.world.as_ref().is_some_and(|w| w.peak() > 0.0);
         if !lit {
             report.warnings.push(format!("{src}: the scene has no lights; every lightmap will be black"));
         }
