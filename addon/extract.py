@@ -87,6 +87,8 @@ class Extraction:
     materials: List[MaterialRecord] = field(default_factory=list)
     lights: List[LightRecord] = field(default_factory=list)
     world: Optional[tuple] = None  # (color, strength)
+    #: The world's equirectangular radiance, (H, W, 3|4) linear, row 0 at the top.
+    world_image: Optional[np.ndarray] = None
     warnings: List[str] = field(default_factory=list)
 
     def mesh(self, name: str) -> MeshRecord:
@@ -110,7 +112,7 @@ class Extraction:
         for light in self.lights:
             add[light.kind](name=light.name, **light.arguments)
         if self.world is not None:
-            s.set_world(*self.world)
+            s.set_world(*self.world, image=self.world_image)
         return s
 
 
@@ -147,7 +149,9 @@ class _Materials:
         self.pixels: Dict[int, Optional[np.ndarray]] = {}
         self.reported = set()
 
-    def _texture(self, image, material_name) -> Optional[np.ndarray]:
+    def pixels_of(self, image, owner) -> Optional[np.ndarray]:
+        """An image's linear pixels (H, W, 3|4), row 0 at the top, read once per image; None
+        (and a warning naming `owner`, e.g. "material 'M'") when it has none."""
         key = image.as_pointer()
         if key in self.pixels:
             return self.pixels[key]
@@ -155,8 +159,7 @@ class _Materials:
         loaded = image.has_data or _load(image)
         if not loaded or image.size[0] == 0 or image.size[1] == 0:
             self.ex.warnings.append(
-                f"material '{material_name}': image '{image.name}' has no pixels (missing file?); the material's "
-                "plain value is used in its place")
+                f"{owner}: image '{image.name}' has no pixels (missing file?); the plain value is used in its place")
         else:
             w, h = image.size[0], image.size[1]
             channels = image.channels
@@ -186,14 +189,14 @@ class _Materials:
         surface = node_walk.read_material(mat, uses_nodes(mat) if mat is not None else False)
         texture = None
         if surface.texture is not None:
-            texture = self._texture(surface.texture, surface.name)
+            texture = self.pixels_of(surface.texture, f"material '{surface.name}'")
             if texture is None:
                 surface.texture = None
         channels = {}
         for key, image, channel in surface.images():
             if channel is None:
                 continue
-            px = self._texture(image, surface.name)
+            px = self.pixels_of(image, f"material '{surface.name}'")
             if px is None:
                 if key == "alpha_texture":
                     surface.alpha_mode = "OPAQUE"
@@ -467,9 +470,11 @@ def extract(context, resolution: Optional[int] = None) -> Extraction:
         _geometry_of(c, ob, ob, ob.name_full, ob.matrix_world.copy(), blocker=ob.library is not None)
 
     world = context.scene.world
-    color, strength, warnings = node_walk.read_world(world, uses_nodes(world) if world is not None else False)
+    color, strength, warnings, image = node_walk.read_world(world, uses_nodes(world) if world is not None else False)
     ex.warnings.extend(warnings)
-    if strength > 0.0 and max(color) > 0.0:
+    if image is not None:
+        ex.world_image = c.materials.pixels_of(image, f"world '{world.name}'")
+    if strength > 0.0 and max(color) > 0.0 and (image is None or ex.world_image is not None):
         ex.world = (tuple(color), float(strength))
     ex.meshes.sort(key=lambda m: m.name)
     return ex

@@ -256,30 +256,74 @@ def read_material(mat, uses_nodes: bool = True) -> Surface:
     return s
 
 
-def read_world(world, uses_nodes: bool = True) -> Tuple[Tuple[float, float, float], float, List[str]]:
-    """`(color, strength, warnings)` of a world: its Background shader's Color × Strength, or
-    world.color when it has no nodes. The engine's environment is uniform."""
+ENVIRONMENT = "ShaderNodeTexEnvironment"
+
+
+def _environment_image(socket, world_name, warnings) -> Tuple[Any, Tuple[float, float, float]]:
+    """`(image, factor)` when Background Color is an equirectangular Environment Texture (times
+    a colour), else `(None, None)`, with a warning for what is not understood."""
+    src = _source(socket)
+    node = src.node
+    factor = (1.0, 1.0, 1.0)
+    if node.bl_idname == "ShaderNodeMix" and node.data_type == "RGBA" and node.blend_type == "MULTIPLY" \
+            and float(node_values.evaluate(node_values._input(node, "Factor_Float"))) == 1.0:
+        a, b = node_values._input(node, "A_Color"), node_values._input(node, "B_Color")
+        if _source(b) is None and _source(a) is not None:
+            factor, src = _rgb(b.default_value), _source(a)
+            node = src.node
+    if node.bl_idname != ENVIRONMENT or src.identifier != "Color":
+        return None, None
+    vec = node.inputs["Vector"] if "Vector" in node.inputs else None
+    if node.image is None or node.projection != "EQUIRECTANGULAR" or (vec is not None and _source(vec) is not None):
+        what = ("has no image" if node.image is None else
+                f"uses the {node.projection.lower()} projection" if node.projection != "EQUIRECTANGULAR" else
+                "has its own coordinates")
+        warnings.append(f"world '{world_name}': the Environment Texture '{node.name}' {what}, which is not understood; "
+                        f"the Background's plain colour {_fmt(_rgb(socket.default_value))} is used")
+        return None, None
+    return node.image, factor
+
+
+def read_world(world, uses_nodes: bool = True) -> Tuple[Tuple[float, float, float], float, List[str], Any]:
+    """`(color, strength, warnings, image)` of a world: its Background shader's Color × Strength,
+    or world.color when it has no nodes. Where Color is an equirectangular Environment Texture
+    (times a colour), `image` is its bpy Image and `color` the factor; else `image` is None."""
     if world is None:
-        return (0.0, 0.0, 0.0), 0.0, []
+        return (0.0, 0.0, 0.0), 0.0, [], None
     tree = world.node_tree if uses_nodes else None
     if tree is None:
-        return _rgb(world.color), 1.0, []
+        return _rgb(world.color), 1.0, [], None
     warnings = []
     node = surface_shader(tree)
     if node is None:
-        return (0.0, 0.0, 0.0), 0.0, []
+        return (0.0, 0.0, 0.0), 0.0, [], None
     if node.bl_idname != BACKGROUND:
         warnings.append(
             f"world '{world.name}': the surface is a {_kind(node)}, not a Background shader; its viewport colour "
             f"{_fmt(world.color)} is used")
-        return _rgb(world.color), 1.0, warnings
+        return _rgb(world.color), 1.0, warnings, None
     color = node.inputs["Color"]
     strength = node.inputs["Strength"]
     c, st = _rgb(color.default_value), float(strength.default_value)
-    for sock, shown in ((color, _fmt(c)), (strength, f"{st:.3g}")):
-        src = _source(sock)
-        if src is not None:
+    image = None
+    if _source(color) is not None:
+        image, factor = _environment_image(color, world.name, warnings)
+        if image is not None:
+            c = factor
+        else:
+            v = node_values.evaluate(color)
+            if isinstance(v, tuple):
+                c = v
+            elif not warnings:
+                warnings.append(
+                    f"world '{world.name}': Background Color comes from a {_kind(_source(color).node)} node, which is "
+                    f"not understood; its plain value {_fmt(c)} is used")
+    if _source(strength) is not None:
+        v = node_values.evaluate(strength)
+        if isinstance(v, float):
+            st = v
+        else:
             warnings.append(
-                f"world '{world.name}': Background {sock.name} comes from a {_kind(src.node)} node, but the "
-                f"environment is uniform; its plain value {shown} is used")
-    return c, st, warnings
+                f"world '{world.name}': Background Strength comes from a {_kind(_source(strength).node)} node, which "
+                f"is not understood; its plain value {st:.3g} is used")
+    return c, st, warnings, image

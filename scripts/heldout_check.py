@@ -28,7 +28,21 @@ GLTF_FAITHFUL = {
     "spot_sphere": [], "glass_point": [],
     "courtyard": ["--sky", "0.45,0.6,0.95,0.8"], "window_room": ["--sky", "0.5,0.65,0.95,1.0"],
     "leaf_shadow": ["--sky", "0.45,0.6,0.95,0.4"],
+    # Its world's image, written beside the scene by `sky_image` below.
+    "hdr_court": ["--sky-image", "{dir}/hdr_sky.exr"],
 }
+
+
+def sky_image(d):
+    """hdr_court's sky as an EXR for the CLI (the .blend packs the same pixels)."""
+    import OpenEXR
+    sys.path.insert(0, os.path.join(ROOT, "scripts"))
+    sys.path.insert(0, REFERENCE)
+    from heldout_scenes import hdr_sky_pixels
+    px = np.ascontiguousarray(hdr_sky_pixels())
+    header = {"compression": OpenEXR.ZIP_COMPRESSION, "type": OpenEXR.scanlineimage}
+    with OpenEXR.File(header, {"RGB": px}) as f:
+        f.write(os.path.join(d, "hdr_sky.exr"))
 
 
 def run(cmd, **kw):
@@ -67,7 +81,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--samples", type=int, default=1024, help="Cycles samples per reference seed")
     ap.add_argument("--preset", default="production")
-    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard,glass_point,area_shapes,window_room,leaf_shadow")
+    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard,glass_point,area_shapes,window_room,leaf_shadow,hdr_court")
     args = ap.parse_args()
     sys.path.insert(0, REFERENCE)
     import compare
@@ -93,7 +107,9 @@ def main():
         cycles_s = sum(o["seconds"] for o in meta["objects"].values())
         paths = [("add-on", [sys.executable, os.path.join(ROOT, "scripts", "blender_bake.py"), blend])]
         if scene in GLTF_FAITHFUL:
-            paths.append(("CLI", [cli, "bake", glb] + GLTF_FAITHFUL[scene]))
+            if scene == "hdr_court":
+                sky_image(d)
+            paths.append(("CLI", [cli, "bake", glb] + [a.replace("{dir}", d) for a in GLTF_FAITHFUL[scene]]))
         for label, cmd in paths:
             out = os.path.join(d, f"photonbake_{label}")
             shutil.rmtree(out, ignore_errors=True)

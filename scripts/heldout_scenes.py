@@ -189,4 +189,55 @@ def leaf_shadow():
     sun_and_sky((30, 40), 3.0, (0.45, 0.6, 0.95), 0.4)
 
 
-SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow)}
+def hdr_sky_pixels(width=256, height=128):
+    """An equirectangular sky (Blender's mapping: u = 0.5 − atan2(y, x)/2π, v = 0.5 +
+    elevation/π), rows top-down: a blue-to-pale gradient, a dark ground, and a 2.5° sun 40°
+    up towards (−0.5, 0.7) carrying about 3 W/m²: most of the light in 0.05 % of the sphere,
+    which only importance sampling finds."""
+    import numpy as np
+    v = 1.0 - (np.arange(height) + 0.5) / height
+    u = (np.arange(width) + 0.5) / width
+    uu, vv = np.meshgrid(u, v)
+    phi, elev = (0.5 - uu) * 2 * np.pi, (vv - 0.5) * np.pi
+    d = np.stack([np.cos(phi) * np.cos(elev), np.sin(phi) * np.cos(elev), np.sin(elev)], axis=-1)
+    s = np.sin(np.clip(elev, 0, None))[..., None]
+    sky = np.array([0.9, 0.85, 0.8]) * 0.6 * (1 - s) + np.array([0.25, 0.45, 0.9]) * 0.5 * s
+    px = np.where(elev[..., None] > 0, sky, np.array([0.15, 0.12, 0.1]) * 0.3)
+    sun = np.array([-0.5, 0.7, 0.0])
+    sun[2] = np.tan(np.radians(40)) * np.linalg.norm(sun[:2])
+    sun /= np.linalg.norm(sun)
+    disc = d @ sun > np.cos(np.radians(2.5))
+    px[disc] = 500.0
+    return px.astype(np.float32)
+
+
+def hdr_court():
+    """courtyard's open-topped room and pillar lit only by an HDR sky image on the world (an
+    Environment Texture): a sun in the image, a gradient sky and a dark ground."""
+    import numpy as np
+    grey, red, _ = palette()
+    r = room((6, 6, 3), grey)
+    import bmesh
+    bm = bmesh.new()
+    bm.from_mesh(r.data)
+    top = max(v.co.z for v in bm.verts)
+    for f in [f for f in bm.faces if f.calc_center_median().z > top - 1e-3]:
+        bm.faces.remove(f)
+    bm.to_mesh(r.data)
+    bm.free()
+    box("Pillar", 0.8, (0.5, -0.4, 1.0), 15, red, height=2.5)
+    px = hdr_sky_pixels()
+    h, w = px.shape[:2]
+    img = bpy.data.images.new("hdr_sky", w, h, float_buffer=True, alpha=False)
+    img.pixels.foreach_set(np.concatenate([px[::-1], np.ones((h, w, 1), np.float32)], axis=2).ravel())
+    img.pack()
+    nt = bpy.context.scene.world.node_tree
+    env = nt.nodes.new("ShaderNodeTexEnvironment")
+    env.image = img
+    env.interpolation = "Linear"
+    bg = nt.nodes["Background"]
+    nt.links.new(env.outputs["Color"], bg.inputs["Color"])
+    bg.inputs["Strength"].default_value = 1.0
+
+
+SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow, hdr_court)}

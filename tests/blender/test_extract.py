@@ -244,6 +244,39 @@ def test_world_background_colour_times_strength(mod):
     assert _extract(mod).world is None
 
 
+def test_world_environment_texture_is_an_image_of_radiance_top_down(mod):
+    world = bpy.data.worlds.new("Env")
+    bpy.context.scene.world = world
+    nt = world.node_tree
+    bg = nt.nodes["Background"]
+    bg.inputs["Strength"].default_value = 1.5
+    img = bpy.data.images.new("sky", 8, 4, float_buffer=True)
+    px = np.zeros((4, 8, 4), np.float32)  # Blender's rows, bottom-up
+    px[0, :, :3] = 0.1   # bottom row: ground
+    px[3, :, :3] = 5.0   # top row: bright zenith
+    px[..., 3] = 1.0
+    img.pixels.foreach_set(px.ravel())
+    env = nt.nodes.new("ShaderNodeTexEnvironment")
+    env.image = img
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+    mix.inputs["Factor"].default_value = 1.0
+    ins = {i.identifier: i for i in mix.inputs}
+    ins["B_Color"].default_value = (0.5, 1.0, 1.0, 1.0)
+    nt.links.new(env.outputs["Color"], ins["A_Color"])
+    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), bg.inputs["Color"])
+    h.plane()
+    ex = _extract(mod)
+    assert not ex.warnings
+    assert ex.world[0] == pytest.approx((0.5, 1.0, 1.0)) and ex.world[1] == pytest.approx(1.5)
+    assert ex.world_image.shape[:2] == (4, 8)
+    assert ex.world_image[0, :, 0] == pytest.approx(5.0) and ex.world_image[3, :, 0] == pytest.approx(0.1)
+    ex.scene()  # the engine takes it
+    env.projection = "MIRROR_BALL"
+    ex = _extract(mod)
+    assert any("Environment Texture" in w and "mirror_ball projection" in w for w in ex.warnings)
+
+
 def test_instances_block_light_but_get_no_lightmap(mod):
     src = bpy.data.collections.new("Source")
     h.box("Instanced", collection=src)

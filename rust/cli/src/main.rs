@@ -277,7 +277,8 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
             return Err(Error::Settings(format!("--sky-strength {}: must be finite and not negative", args.sky_strength)));
         }
         let image = photonbake::scene::environment_file::load_environment(path)?;
-        sky = Some(photonbake::scene::World { color: Vec3::splat(args.sky_strength), image: Some(std::sync::Arc::new(image)) });
+        // The CLI bakes glTF, whose frame is Y up.
+        sky = Some(photonbake::scene::World { color: Vec3::splat(args.sky_strength), image: Some(std::sync::Arc::new(image)), y_up: true });
     }
     let (mut scene, import) = match scene_bytes {
         Some(b) => gltf_import::load_bytes(b, None, &scene_path.display().to_string())?,

@@ -314,7 +314,7 @@ impl Scene {
             }
             _ => None,
         };
-        self.inner.world = Some(World { color: Vec3::from_array(c) * s, image });
+        self.inner.world = Some(World { color: Vec3::from_array(c) * s, image, y_up: false });
         Ok(())
     }
 

@@ -255,7 +255,7 @@ fn texel_stage(scene: &Scene, rs: &RenderScene, plan: &MapPlan, settings: &BakeS
 /// Direct irradiance per texel (its sample points share the strata).
 fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, settings: &BakeSettings, progress: &Progress) -> Result<Vec<Vec3>> {
     let gather = settings.indirect == IndirectMethod::FinalGather;
-    let scope = DirectScope { mesh_lights: settings.sample_emitters || !gather, world: !gather };
+    let scope = DirectScope { mesh_lights: settings.sample_emitters || !gather, world: !gather || lights.world_is_image() };
     let texels: Vec<(usize, usize)> = layout
         .objects
         .iter()
@@ -290,6 +290,7 @@ fn gather_stage(
         rs,
         irradiance,
         world: Environment::new(scene.world.as_ref().unwrap_or(&World::uniform(Vec3::ZERO))),
+        world_in_direct: scene.world.as_ref().is_some_and(|w| w.image.is_some()),
         emission: !settings.sample_emitters,
         through_specular: maps.caustic.is_none(),
         max_depth: settings.max_depth,

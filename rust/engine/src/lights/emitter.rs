@@ -106,6 +106,8 @@ impl Emitter {
     /// exact where nothing is in the way, and no noise from the light's shape.
     pub fn unoccluded_irradiance(&self, rs: &RenderScene, p: Vec3, n: Vec3) -> Option<Vec3> {
         match &self.kind {
+            // An image world's, from its table: the samples then measure only what is hidden.
+            EmitterKind::World { env } if !env.is_uniform() => Some(env.irradiance(n)),
             EmitterKind::Area { center, axis_x, axis_y, normal, half, round, radiance, .. } => {
                 // One-sided: nothing reaches a point behind the emitting face.
                 if (p - *center).dot(*normal) <= 0.0 {
@@ -198,10 +200,19 @@ impl Emitter {
                 Some(LightSample { wi, target: None, target_surface: None, irradiance: env.radiance(wi) * PI })
             }
             EmitterKind::World { env } => {
-                // By the image's brightness: L cos θ / pdf; directions below the surface add nothing.
-                let s = env.sample(u)?;
-                let cos = s.wi.dot(n);
-                (cos > 0.0).then(|| LightSample { wi: s.wi, target: None, target_surface: None, irradiance: s.radiance * (cos / s.pdf) })
+                // Half the strata by the image's brightness (a sun in it), half by the cosine (the
+                // broad sky), each weighted by the pair's mixture pdf: L cos θ / (½ pdf_image +
+                // ½ cos θ/π). Directions below the surface add nothing.
+                let (wi, radiance) = if u.x < 0.5 {
+                    let wi = Frame::from_normal(n).to_world(cosine_hemisphere(Vec2::new(u.x * 2.0, u.y)));
+                    (wi, env.radiance(wi))
+                } else {
+                    let s = env.sample(Vec2::new(u.x * 2.0 - 1.0, u.y))?;
+                    (s.wi, s.radiance)
+                };
+                let cos = wi.dot(n);
+                let pdf = 0.5 * env.pdf(wi) + 0.5 * cos.max(0.0) / PI;
+                (cos > 0.0 && pdf > 0.0).then(|| LightSample { wi, target: None, target_surface: None, irradiance: radiance * (cos / pdf) })
             }
         }
     }

@@ -12,6 +12,8 @@ use std::f32::consts::PI;
 pub struct Environment {
     color: Vec3,
     map: Option<EnvironmentMap>,
+    /// Directions are in glTF's frame (see [`World::y_up`]).
+    y_up: bool,
 }
 
 /// An equirectangular image and its sampling distribution: rows by their summed weight, then
@@ -26,6 +28,8 @@ struct EnvironmentMap {
     image: std::sync::Arc<EnvironmentImage>,
     /// Per row, the prefix sum of its pixels' weights.
     columns: Vec<Vec<f32>>,
+    /// Unoccluded irradiance by normal (Blender's frame).
+    irradiance: IrradianceTable,
     /// The prefix sum of the rows' total weights.
     rows: Vec<f32>,
 }
@@ -62,13 +66,32 @@ fn luminance(c: Vec3) -> f32 {
 impl Environment {
     /// The environment of `world`: its colour alone, or times its image.
     pub fn new(world: &World) -> Environment {
+        let y_up = world.y_up;
         match &world.image {
-            None => Environment { color: world.color, map: None },
+            None => Environment { color: world.color, map: None, y_up },
             Some(img) => match EnvironmentMap::new(img.clone()) {
-                Some(map) => Environment { color: world.color, map: Some(map) },
+                Some(map) => Environment { color: world.color, map: Some(map), y_up },
                 // An image black everywhere: no light.
-                None => Environment { color: Vec3::ZERO, map: None },
+                None => Environment { color: Vec3::ZERO, map: None, y_up },
             },
+        }
+    }
+
+    /// A scene direction in Blender's frame (Z up).
+    fn to_blender(&self, d: Vec3) -> Vec3 {
+        if self.y_up {
+            Vec3::new(d.x, -d.z, d.y)
+        } else {
+            d
+        }
+    }
+
+    /// A direction in Blender's frame in the scene's.
+    fn from_blender(&self, d: Vec3) -> Vec3 {
+        if self.y_up {
+            Vec3::new(d.x, d.z, -d.y)
+        } else {
+            d
         }
     }
 
@@ -76,7 +99,7 @@ impl Environment {
     pub fn radiance(&self, dir: Vec3) -> Vec3 {
         match &self.map {
             None => self.color,
-            Some(m) => self.color * m.lookup(equirectangular(dir)),
+            Some(m) => self.color * m.lookup(equirectangular(self.to_blender(dir))),
         }
     }
 
@@ -87,7 +110,7 @@ impl Environment {
             None => Some(EnvironmentSample { wi: uniform_sphere(u), radiance: self.color, pdf: 1.0 / (4.0 * PI) }),
             Some(m) => {
                 let (uv, pdf) = m.sample(u)?;
-                let wi = equirectangular_direction(uv);
+                let wi = self.from_blender(equirectangular_direction(uv));
                 Some(EnvironmentSample { wi, radiance: self.color * m.lookup(uv), pdf })
             }
         }
@@ -97,7 +120,15 @@ impl Environment {
     pub fn pdf(&self, dir: Vec3) -> f32 {
         match &self.map {
             None => 1.0 / (4.0 * PI),
-            Some(m) => m.pdf(equirectangular(dir)),
+            Some(m) => m.pdf(equirectangular(self.to_blender(dir))),
+        }
+    }
+
+    /// The unoccluded irradiance on a surface of normal `n`, ∫ L max(0, n·ω) dω (W/m²).
+    pub fn irradiance(&self, n: Vec3) -> Vec3 {
+        match &self.map {
+            None => self.color * PI,
+            Some(m) => self.color * m.irradiance.lookup(self.to_blender(n)),
         }
     }
 
@@ -147,7 +178,7 @@ impl EnvironmentMap {
             rows.push(total);
             columns.push(cdf);
         }
-        (total > 0.0).then(|| EnvironmentMap { width, height, image: image.clone(), columns, rows })
+        (total > 0.0).then(|| EnvironmentMap { width, height, image: image.clone(), columns, rows, irradiance: IrradianceTable::new(&image) })
     }
 
     /// Bilinear radiance at `uv` (v = 0 at the bottom), wrapping around the horizon and
@@ -213,6 +244,82 @@ impl EnvironmentMap {
     }
 }
 
+/// Normals per side of the octahedral grid of [`IrradianceTable`]: irradiance is a cosine
+/// convolution of the sky, smooth in the normal, so 64² normals hold it within a fraction of a
+/// per cent.
+const IRRADIANCE_SIDE: usize = 64;
+/// The image is box-filtered to at most this many columns (and half as many rows) for the
+/// table: 1.4° blocks, finer than the cosine lobe varies.
+const IRRADIANCE_MAX_WIDTH: usize = 256;
+
+/// Unoccluded irradiance on an octahedral grid of normals, interpolated bilinearly.
+#[derive(Clone, Debug)]
+struct IrradianceTable {
+    values: Vec<Vec3>,
+}
+
+fn octahedral_encode(n: Vec3) -> Vec2 {
+    let p = Vec2::new(n.x, n.y) / (n.x.abs() + n.y.abs() + n.z.abs()).max(f32::MIN_POSITIVE);
+    let p = if n.z < 0.0 { Vec2::new((1.0 - p.y.abs()) * p.x.signum(), (1.0 - p.x.abs()) * p.y.signum()) } else { p };
+    p * 0.5 + Vec2::splat(0.5)
+}
+
+fn octahedral_decode(uv: Vec2) -> Vec3 {
+    let p = uv * 2.0 - Vec2::ONE;
+    let z = 1.0 - p.x.abs() - p.y.abs();
+    let (x, y) = if z < 0.0 { ((1.0 - p.y.abs()) * p.x.signum(), (1.0 - p.x.abs()) * p.y.signum()) } else { (p.x, p.y) };
+    Vec3::new(x, y, z).normalize()
+}
+
+impl IrradianceTable {
+    fn new(image: &EnvironmentImage) -> IrradianceTable {
+        use rayon::prelude::*;
+        let (w, h) = (image.width as usize, image.height as usize);
+        let step = w.div_ceil(IRRADIANCE_MAX_WIDTH).max(1);
+        let (bw, bh) = (w.div_ceil(step), h.div_ceil(step));
+        // Blocks of the image: mean radiance, direction of the centre, exact solid angle.
+        let elevation = |row: f32| (0.5 - row / h as f32) * PI;
+        let mut blocks: Vec<(Vec3, Vec3)> = Vec::with_capacity(bw * bh);
+        for by in 0..bh {
+            let (r0, r1) = (by * step, ((by + 1) * step).min(h));
+            let band = elevation(r0 as f32).sin() - elevation(r1 as f32).sin();
+            for bx in 0..bw {
+                let (c0, c1) = (bx * step, ((bx + 1) * step).min(w));
+                let mut sum = Vec3::ZERO;
+                for r in r0..r1 {
+                    for c in c0..c1 {
+                        sum += image.texels[r * w + c];
+                    }
+                }
+                let mean = sum / ((r1 - r0) * (c1 - c0)) as f32;
+                let omega = 2.0 * PI * (c1 - c0) as f32 / w as f32 * band;
+                let uv = Vec2::new((c0 + c1) as f32 * 0.5 / w as f32, 1.0 - (r0 + r1) as f32 * 0.5 / h as f32);
+                blocks.push((equirectangular_direction(uv), mean * omega));
+            }
+        }
+        let values = (0..IRRADIANCE_SIDE * IRRADIANCE_SIDE)
+            .into_par_iter()
+            .map(|i| {
+                let uv = Vec2::new(((i % IRRADIANCE_SIDE) as f32 + 0.5) / IRRADIANCE_SIDE as f32, ((i / IRRADIANCE_SIDE) as f32 + 0.5) / IRRADIANCE_SIDE as f32);
+                let n = octahedral_decode(uv);
+                blocks.iter().fold(Vec3::ZERO, |acc, (d, flux)| acc + *flux * n.dot(*d).max(0.0))
+            })
+            .collect();
+        IrradianceTable { values }
+    }
+
+    fn lookup(&self, n: Vec3) -> Vec3 {
+        let side = IRRADIANCE_SIDE as f32;
+        let uv = octahedral_encode(n) * side - Vec2::splat(0.5);
+        let (x0, y0) = (uv.x.floor(), uv.y.floor());
+        let (fx, fy) = (uv.x - x0, uv.y - y0);
+        let at = |x: f32, y: f32| self.values[(y.clamp(0.0, side - 1.0) as usize) * IRRADIANCE_SIDE + x.clamp(0.0, side - 1.0) as usize];
+        let top = at(x0, y0).lerp(at(x0 + 1.0, y0), fx);
+        let bottom = at(x0, y0 + 1.0).lerp(at(x0 + 1.0, y0 + 1.0), fx);
+        top.lerp(bottom, fy)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -227,7 +334,7 @@ mod tests {
                 f(equirectangular_direction(Vec2::new((c as f32 + 0.5) / width as f32, 1.0 - (r as f32 + 0.5) / height as f32)))
             })
             .collect();
-        World { color: Vec3::ONE, image: Some(Arc::new(EnvironmentImage { width: width as u32, height: height as u32, texels })) }
+        World { color: Vec3::ONE, image: Some(Arc::new(EnvironmentImage { width: width as u32, height: height as u32, texels })), y_up: false }
     }
 
     #[test]
@@ -265,6 +372,45 @@ mod tests {
             total += env.pdf(uniform_sphere(rng.next_2d())) as f64 * 4.0 * std::f64::consts::PI;
         }
         assert!((total / n as f64 - 1.0).abs() < 0.01, "{}", total / n as f64);
+    }
+
+    #[test]
+    fn a_gltf_scene_sees_the_image_turned_as_blender_exports_it() {
+        // A bright zenith: up is +Z in Blender, +Y in glTF.
+        let mut w = world(32, 16, |d| Vec3::splat(if d.z > 0.9 { 10.0 } else { 0.1 }));
+        assert!(Environment::new(&w).radiance(Vec3::Z).x > 5.0);
+        w.y_up = true;
+        let env = Environment::new(&w);
+        assert!(env.radiance(Vec3::Y).x > 5.0 && env.radiance(Vec3::Z).x < 1.0);
+        // Blender's +Y (u = 0.25) is glTF's −Z.
+        let mut v = world(32, 16, |d| Vec3::splat(if d.y > 0.9 { 10.0 } else { 0.1 }));
+        v.y_up = true;
+        assert!(Environment::new(&v).radiance(Vec3::NEG_Z).x > 5.0);
+        let mut rng = Rng::new(9, 9);
+        for _ in 0..200 {
+            let s = env.sample(rng.next_2d()).unwrap();
+            assert!((env.pdf(s.wi) / s.pdf - 1.0).abs() < 1e-3);
+        }
+    }
+
+    #[test]
+    fn the_irradiance_table_is_the_cosine_integral_of_the_sky() {
+        // A bright cap around +X and a dim rest: E(n) by brute-force sampling against the table.
+        let w = world(128, 64, |d| Vec3::splat(0.3) + Vec3::new(20.0, 10.0, 5.0) * (d.dot(Vec3::new(0.8, 0.2, 0.55).normalize()) > 0.95) as u8 as f32);
+        let env = Environment::new(&w);
+        let mut rng = Rng::new(11, 11);
+        for n in [Vec3::Z, Vec3::X, Vec3::new(0.3, -0.8, 0.5).normalize(), Vec3::NEG_Z, Vec3::new(-0.6, 0.1, -0.79).normalize()] {
+            let count = 200_000;
+            let mut e = Vec3::ZERO;
+            for _ in 0..count {
+                let s = env.sample(rng.next_2d()).unwrap();
+                e += s.radiance * (s.wi.dot(n).max(0.0) / s.pdf);
+            }
+            e /= count as f32;
+            let got = env.irradiance(n);
+            assert!(((got - e) / e.max(Vec3::splat(0.05))).abs().max_element() < 0.02, "n {n}: table {got}, integral {e}");
+        }
+        assert!(Environment::new(&World::uniform(Vec3::splat(0.5))).irradiance(Vec3::Z).abs_diff_eq(Vec3::splat(0.5 * PI), 1e-6));
     }
 
     #[test]

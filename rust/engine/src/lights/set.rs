@@ -8,6 +8,14 @@ use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
 /// All emitters of a scene, with the power table photons are distributed by.
+impl LightSet {
+    /// Whether the world is an image: its light, concentrated where a gather's rays would
+    /// rarely look (a sun in the sky), is then sampled by direct light, not found by gathers.
+    pub fn world_is_image(&self) -> bool {
+        self.emitters.iter().any(|e| matches!(&e.kind, EmitterKind::World { env } if !env.is_uniform()))
+    }
+}
+
 pub struct LightSet {
     pub emitters: Vec<Emitter>,
     /// Prefix sum of `power()`.

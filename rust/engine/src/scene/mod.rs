@@ -300,12 +300,15 @@ pub struct Light {
 pub struct World {
     pub color: Vec3,
     pub image: Option<std::sync::Arc<EnvironmentImage>>,
+    /// The scene is in glTF's frame (Y up), which Blender's exporter makes of Blender's
+    /// (x, y, z) as (x, z, −y): the image is mapped as Blender maps it before that turn.
+    pub y_up: bool,
 }
 
 impl World {
     /// A uniform world of radiance `color`, W/(m²·sr).
     pub fn uniform(color: Vec3) -> World {
-        World { color, image: None }
+        World { color, image: None, y_up: false }
     }
 
     /// The brightest radiance it holds (per channel maximum).
