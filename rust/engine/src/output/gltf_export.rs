@@ -547,7 +547,9 @@ fn albedo_triangles(file: &GltfFile, source_mesh: usize, item: &NodeLightmap) ->
         let reader = prim.reader(|b| file.buffer(b.index()));
         let Some(lm) = reader.read_tex_coords(item.uvs.texcoord()).map(|t| t.into_f32().map(Vec2::from).collect::<Vec<_>>()) else { continue };
         let uv_set = prim.material().pbr_metallic_roughness().base_color_texture().map_or(0, |t| t.tex_coord());
-        let uv: Option<Vec<Vec2>> = reader.read_tex_coords(uv_set).map(|t| t.into_f32().map(Vec2::from).collect());
+        // Moved by the texture's KHR_texture_transform, as the import moves them.
+        let transform = prim.material().pbr_metallic_roughness().base_color_texture().as_ref().and_then(crate::scene::gltf_import::uv_transform);
+        let uv: Option<Vec<Vec2>> = reader.read_tex_coords(uv_set).map(|t| t.into_f32().map(|q| transform.map_or(Vec2::from(q), |m| m.transform_point2(Vec2::from(q)))).collect());
         let idx: Vec<u32> = reader.read_indices().map(|i| i.into_u32().collect()).unwrap_or_else(|| (0..lm.len() as u32).collect());
         for t in idx.chunks_exact(3) {
             let t = [t[0] as usize, t[1] as usize, t[2] as usize];

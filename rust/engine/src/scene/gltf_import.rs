@@ -68,6 +68,16 @@ pub(crate) fn decode_texture(name: &str, img: &gltf::image::Data, keep_alpha: bo
     Some(Texture { name: name.to_string(), width: w, height: h, texels, alpha })
 }
 
+/// The `KHR_texture_transform` of a texture reference as a map of its UVs (offset · rotation ·
+/// scale, the extension's order), or `None` without one.
+pub(crate) fn uv_transform(info: &gltf::texture::Info) -> Option<glam::Affine2> {
+    let t = info.texture_transform()?;
+    let (s, c) = t.rotation().sin_cos();
+    // glTF's rotation matrix [[cos, sin], [−sin, cos]] (columns below).
+    let rotation = glam::Mat2::from_cols(Vec2::new(c, -s), Vec2::new(s, c));
+    Some(glam::Affine2::from_mat2_translation(rotation * glam::Mat2::from_diagonal(Vec2::from(t.scale())), Vec2::from(t.offset())))
+}
+
 /// One linear channel (0 = R … 3 = A) of an 8-bit glTF image, or `None` for other formats or a
 /// channel it lacks.
 fn image_channel(img: &gltf::image::Data, channel: usize) -> Option<Vec<f32>> {
@@ -160,8 +170,9 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
         let bc = pbr.base_color_factor();
         let mut base_color_texture = None;
         if let Some(info) = pbr.base_color_texture() {
-            if info.tex_coord() != 0 {
-                report.warnings.push(format!("material '{name}': base colour texture uses TEXCOORD_{}; read with TEXCOORD_0", info.tex_coord()));
+            let set = info.texture_transform().and_then(|t| t.tex_coord()).unwrap_or(info.tex_coord());
+            if set != 0 {
+                report.warnings.push(format!("material '{name}': base colour texture uses TEXCOORD_{set}; read with TEXCOORD_0"));
             }
             let img = info.texture().source().index();
             match (texture_of_image.get(img).copied().flatten(), images.get(img)) {
@@ -334,7 +345,11 @@ fn import_mesh(
         let prim_normals =
             reader.read_normals().map(|it| it.map(|q| (normal_matrix * DVec3::new(q[0] as f64, q[1] as f64, q[2] as f64)).normalize_or_zero().as_vec3()).collect());
         normals.push(prim_normals, n, Vec3::ZERO, "NORMAL", &name, source)?;
-        uvs.push(reader.read_tex_coords(0).map(|it| it.into_f32().map(Vec2::from).collect()), n, Vec2::ZERO, "TEXCOORD_0", &name, source)?;
+        // The base colour texture's transform (KHR_texture_transform) moves the UVs it is read
+        // with; its alpha is read with the same.
+        let transform = prim.material().pbr_metallic_roughness().base_color_texture().as_ref().and_then(uv_transform);
+        let prim_uvs = reader.read_tex_coords(0).map(|it| it.into_f32().map(|q| transform.map_or(Vec2::from(q), |t| t.transform_point2(Vec2::from(q)))).collect());
+        uvs.push(prim_uvs, n, Vec2::ZERO, "TEXCOORD_0", &name, source)?;
         lm.push(reader.read_tex_coords(1).map(|it| it.into_f32().map(Vec2::from).collect()), n, Vec2::ZERO, "TEXCOORD_1", &name, source)?;
         let idx: Vec<u32> = match reader.read_indices() {
             Some(i) => i.into_u32().collect(),
@@ -438,6 +453,35 @@ mod tests {
 
     fn reference(name: &str) -> std::path::PathBuf {
         std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("../../../shared/reference").join(name)
+    }
+
+    #[test]
+    fn the_base_colour_textures_transform_moves_the_uvs_it_reads() {
+        // One triangle with TEXCOORD_0 (0,0), (1,0), (0,1) and a 1×1 texture moved by
+        // KHR_texture_transform: offset (0.5, 0.25), rotation 90°, scale (2, 3).
+        // Positions (0,0,0), (1,0,0), (0,1,0), then TEXCOORD_0 (0,0), (1,0), (0,1), as f32 LE.
+        let buffer = "AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAIA/";
+        let png = "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAIAAACQd1PeAAAADElEQVR4nGP4z8AAAAMBAQDJ/pLvAAAAAElFTkSuQmCC";
+        let json = format!(
+            r#"{{"asset":{{"version":"2.0"}},"extensionsUsed":["KHR_texture_transform"],"scene":0,"scenes":[{{"nodes":[0]}}],
+            "nodes":[{{"mesh":0,"name":"Card"}}],
+            "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"material":0}}]}}],
+            "materials":[{{"name":"m","pbrMetallicRoughness":{{"baseColorTexture":{{"index":0,"extensions":{{"KHR_texture_transform":{{"offset":[0.5,0.25],"rotation":1.5707964,"scale":[2,3]}}}}}}}}}}],
+            "textures":[{{"source":0}}],"images":[{{"uri":"data:image/png;base64,{png}"}}],
+            "buffers":[{{"byteLength":60,"uri":"data:application/octet-stream;base64,{buffer}"}}],
+            "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":24}}],
+            "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                         {{"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}}]}}"#
+        );
+        // (A data-URI image is not decoded from a byte slice: only the UVs are looked at here.)
+        let (scene, report) = load_bytes(json.as_bytes(), None, "transform.gltf").unwrap();
+        assert!(!report.warnings.iter().any(|w| w.contains("TEXCOORD")), "{:?}", report.warnings);
+        let uvs = scene.meshes[0].uvs.as_ref().unwrap();
+        // uv' = offset + R(90°)·(2u, 3v), R = [[cos, sin], [−sin, cos]] as the extension writes it.
+        let want = [Vec2::new(0.5, 0.25), Vec2::new(0.5, -1.75), Vec2::new(3.5, 0.25)];
+        for (got, want) in uvs.iter().zip(want) {
+            assert!((*got - want).length() < 1e-5, "{got} against {want}");
+        }
     }
 
     #[test]
