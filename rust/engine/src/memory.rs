@@ -65,7 +65,11 @@ impl MemoryEstimate {
         let vertex_bytes = size_of::<Vec3>() * 2 + 8 * 2;
         let texture_bytes: usize = scene.textures.iter().map(|t| t.texels.len() * size_of::<Vec3>() + t.alpha.as_ref().map_or(0, |a| a.len() * size_of::<f32>())).sum();
         e.scene = (verts * vertex_bytes + tris * (12 + 4) + texture_bytes) as u64;
-        e.kdtree = (tris * (size_of::<TriangleAttributes>() + KD_BUILD_BYTES_PER_TRIANGLE)) as u64;
+        // Vertex colours: per vertex in the scene, per triangle corner in the render scene.
+        let colored = scene.meshes.iter().any(|m| m.colors.is_some());
+        e.scene += if colored { (verts * size_of::<Vec3>()) as u64 } else { 0 };
+        let color_bytes = if colored { size_of::<[Vec3; 3]>() } else { 0 };
+        e.kdtree = (tris * (size_of::<TriangleAttributes>() + color_bytes + KD_BUILD_BYTES_PER_TRIANGLE)) as u64;
 
         // Traced photons are kept (for the irradiance precomputation) beside the 20-byte map,
         // with an index per photon while the map is built. (Measured: 53 B per photon.)

@@ -41,6 +41,8 @@ pub struct SurfaceHit {
     /// The ray arrived from the side opposite the triangle's own normal.
     pub backface: bool,
     pub t: f32,
+    /// The vertex colour there (white where the mesh has none).
+    pub tint: Vec3,
 }
 
 /// Immutable, shared by all stages of a bake.
@@ -55,6 +57,8 @@ pub struct RenderScene {
     pub mesh_offsets: Vec<u32>,
     pub materials: Vec<MaterialModel>,
     pub textures: Vec<Texture>,
+    /// Vertex colours per prim, empty when no mesh has any.
+    pub tri_colors: Vec<[Vec3; 3]>,
     pub bounds: Aabb,
     /// Bounding sphere (centre, radius in metres) of all geometry.
     pub sphere_center: Vec3,
@@ -137,6 +141,11 @@ impl RenderScene {
                 });
             }
         }
+        let tri_colors: Vec<[Vec3; 3]> = if scene.meshes.iter().any(|m| m.colors.is_some()) {
+            scene.meshes.iter().flat_map(|m| m.indices.iter().map(move |t| m.colors.as_ref().map_or([Vec3::ONE; 3], |c| t.map(|i| c[i as usize])))).collect()
+        } else {
+            Vec::new()
+        };
         let tree = KdTree::build(verts, params);
         let bounds = tree.bounds();
         let sphere_center = bounds.center();
@@ -150,6 +159,7 @@ impl RenderScene {
             mesh_offsets,
             materials,
             textures: scene.textures.clone(),
+            tri_colors,
             bounds,
             sphere_center,
             sphere_radius,
@@ -186,7 +196,7 @@ impl RenderScene {
 
     /// Base colour at a hit (texture applied).
     pub fn color(&self, hit: &SurfaceHit) -> Vec3 {
-        self.material(hit).color(&self.textures, hit.uv)
+        self.material(hit).color(&self.textures, hit.uv) * hit.tint
     }
 
     /// Surface data at a hit point, normals facing the ray's origin.
@@ -202,7 +212,8 @@ impl RenderScene {
         let uv = a.uv[0] * w + a.uv[1] * hit.u + a.uv[2] * hit.v;
         let backface = a.ng.dot(ray.dir) > 0.0;
         let (ng, ns) = if backface { (-a.ng, -ns) } else { (a.ng, ns) };
-        SurfaceHit { p, ng, ns, uv, prim: hit.prim, material: a.material, offset: a.offset, backface, t: hit.t }
+        let tint = self.tri_colors.get(hit.prim as usize).map_or(Vec3::ONE, |c| c[0] * w + c[1] * hit.u + c[2] * hit.v);
+        SurfaceHit { p, ng, ns, uv, prim: hit.prim, material: a.material, offset: a.offset, backface, t: hit.t, tint }
     }
 
     /// Closest hit along `ray` with its surface data.

@@ -117,6 +117,20 @@ fn white_furnace_inside_an_emitting_sphere() {
 }
 
 #[test]
+fn vertex_colours_multiply_the_base_colour() {
+    // The thesis sphere again, white, with every vertex coloured ρ = 0.5 (glTF COLOR_0): the
+    // interreflected light must be that of a ρ = 0.5 wall, 1/(1−ρ) times the direct.
+    let rho = 0.5;
+    let mut scene = closed_sphere(1.0, 0.0, true);
+    let n = scene.meshes[0].positions.len();
+    scene.meshes[0].colors = Some(vec![Vec3::splat(rho); n]);
+    let out = bake(&mut scene, &settings("preview", &["photons=400000", "supersampling=1"]), &Progress::none()).unwrap();
+    let want = 100.0 / (4.0 * PI) / (1.0 - rho) / PI;
+    let got = mean_covered(&out);
+    assert!((got / want - 1.0).abs() < 0.02, "mean texel {got}, want {want}");
+}
+
+#[test]
 fn a_bake_is_the_same_bytes_on_one_and_two_threads() {
     // Both indirect paths: the final gather with its cache, and the photon density lattice.
     for (preset, overrides) in [("production", &["photons=50000", "gather_rays=64", "max_gather_rays=256"][..]), ("draft", &[][..])] {

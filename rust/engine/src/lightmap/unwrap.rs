@@ -55,6 +55,9 @@ pub fn apply(mesh: &mut Mesh, u: Unwrapped) {
     if let Some(n) = &mesh.normals {
         mesh.normals = Some(pick(n));
     }
+    if let Some(c) = &mesh.colors {
+        mesh.colors = Some(pick(c));
+    }
     if let Some(t) = &mesh.uvs {
         mesh.uvs = Some(u.xref.iter().map(|&i| t[i as usize]).collect());
     }

@@ -16,18 +16,20 @@ pub const MAX_VIEWLESS_ELEMENTS: usize = 1 << 24;
 pub struct Expected {
     /// Attribute name for messages ("POSITION", "indices", ...).
     pub what: &'static str,
-    pub dimensions: Dimensions,
+    pub dimensions: &'static [Dimensions],
     pub data_types: &'static [DataType],
     /// Integer components must be normalized (TEXCOORD); ignored for floats.
     pub normalized_ints: bool,
 }
 
-pub const POSITION: Expected = Expected { what: "POSITION", dimensions: Dimensions::Vec3, data_types: &[DataType::F32], normalized_ints: false };
-pub const NORMAL: Expected = Expected { what: "NORMAL", dimensions: Dimensions::Vec3, data_types: &[DataType::F32], normalized_ints: false };
+pub const POSITION: Expected = Expected { what: "POSITION", dimensions: &[Dimensions::Vec3], data_types: &[DataType::F32], normalized_ints: false };
+pub const NORMAL: Expected = Expected { what: "NORMAL", dimensions: &[Dimensions::Vec3], data_types: &[DataType::F32], normalized_ints: false };
 pub const TEXCOORD: Expected =
-    Expected { what: "TEXCOORD", dimensions: Dimensions::Vec2, data_types: &[DataType::F32, DataType::U8, DataType::U16], normalized_ints: true };
+    Expected { what: "TEXCOORD", dimensions: &[Dimensions::Vec2], data_types: &[DataType::F32, DataType::U8, DataType::U16], normalized_ints: true };
+pub const COLOR: Expected =
+    Expected { what: "COLOR_0", dimensions: &[Dimensions::Vec3, Dimensions::Vec4], data_types: &[DataType::F32, DataType::U8, DataType::U16], normalized_ints: true };
 pub const INDICES: Expected =
-    Expected { what: "indices", dimensions: Dimensions::Scalar, data_types: &[DataType::U8, DataType::U16, DataType::U32], normalized_ints: false };
+    Expected { what: "indices", dimensions: &[Dimensions::Scalar], data_types: &[DataType::U8, DataType::U16, DataType::U32], normalized_ints: false };
 
 /// Bytes `[offset, offset + stride·(count−1) + element)` must lie inside `view`, and the view
 /// inside its buffer; all with overflow checks.
@@ -51,7 +53,7 @@ fn check_range(what: &str, view: &gltf::buffer::View, buffers: &[gltf::buffer::D
 /// Checks `acc` can be read as `expected` from `buffers` (the loaded buffer bytes, by index).
 pub fn check(acc: &gltf::Accessor, buffers: &[gltf::buffer::Data], expected: Expected) -> Result<(), String> {
     let what = expected.what;
-    if acc.dimensions() != expected.dimensions || !expected.data_types.contains(&acc.data_type()) {
+    if !expected.dimensions.contains(&acc.dimensions()) || !expected.data_types.contains(&acc.data_type()) {
         return Err(format!("{what} accessor has type {:?} of {:?}, expected {:?} of {:?}", acc.dimensions(), acc.data_type(), expected.dimensions, expected.data_types));
     }
     if expected.normalized_ints && acc.data_type() != DataType::F32 && !acc.normalized() {

@@ -268,17 +268,19 @@ fn import_light(node: &gltf::Node, light: &gltf::khr_lights_punctual::Light, wor
 struct Gathered<T> {
     values: Vec<T>,
     everywhere: bool,
+    anywhere: bool,
 }
 
 impl<T: Copy> Gathered<T> {
     fn new() -> Self {
-        Gathered { values: Vec::new(), everywhere: true }
+        Gathered { values: Vec::new(), everywhere: true, anywhere: false }
     }
     /// Appends a primitive's values, or `n` fillers when it has none.
     fn push(&mut self, v: Option<Vec<T>>, n: usize, filler: T, what: &str, mesh: &str, source: &str) -> Result<()> {
         match v {
             Some(v) if v.len() != n => Err(Error::file(source, format!("mesh '{mesh}': {what} count {} differs from POSITION count {n}", v.len()))),
             Some(v) => {
+                self.anywhere = true;
                 self.values.extend(v);
                 Ok(())
             }
@@ -291,6 +293,10 @@ impl<T: Copy> Gathered<T> {
     }
     fn complete(self) -> Option<Vec<T>> {
         self.everywhere.then_some(self.values)
+    }
+    /// The values when some primitive had them (the others hold the filler).
+    fn partial(self) -> Option<Vec<T>> {
+        self.anywhere.then_some(self.values)
     }
 }
 
@@ -313,7 +319,7 @@ fn import_mesh(
     let (resolution, lightmap_scale) = lightmap_extras(node, &name, report);
     let mut p = Pending { mesh: Mesh { name: name.clone(), resolution, lightmap_scale, bake: true, ..Default::default() }, world: Vec::new() };
     let mut ranges: Vec<PrimitiveRange> = Vec::new();
-    let (mut normals, mut uvs, mut lm) = (Gathered::new(), Gathered::new(), Gathered::new());
+    let (mut normals, mut uvs, mut lm, mut colors) = (Gathered::new(), Gathered::new(), Gathered::new(), Gathered::new());
     for prim in gmesh.primitives() {
         if prim.mode() != gltf::mesh::Mode::Triangles {
             report.warnings.push(format!("mesh '{name}': a primitive in mode {:?} is skipped (only triangles are baked)", prim.mode()));
@@ -325,6 +331,7 @@ fn import_mesh(
             (prim.get(&Semantic::Normals), gltf_accessor::NORMAL),
             (prim.get(&Semantic::TexCoords(0)), gltf_accessor::TEXCOORD),
             (prim.get(&Semantic::TexCoords(1)), gltf_accessor::TEXCOORD),
+            (prim.get(&Semantic::Colors(0)), gltf_accessor::COLOR),
             (prim.indices(), gltf_accessor::INDICES),
         ];
         for (acc, expected) in checks {
@@ -351,6 +358,8 @@ fn import_mesh(
         let prim_uvs = reader.read_tex_coords(0).map(|it| it.into_f32().map(|q| transform.map_or(Vec2::from(q), |t| t.transform_point2(Vec2::from(q)))).collect());
         uvs.push(prim_uvs, n, Vec2::ZERO, "TEXCOORD_0", &name, source)?;
         lm.push(reader.read_tex_coords(1).map(|it| it.into_f32().map(Vec2::from).collect()), n, Vec2::ZERO, "TEXCOORD_1", &name, source)?;
+        // COLOR_0 (linear) multiplies the base colour; a primitive without it is white.
+        colors.push(reader.read_colors(0).map(|it| it.into_rgb_f32().map(Vec3::from).collect()), n, Vec3::ONE, "COLOR_0", &name, source)?;
         let idx: Vec<u32> = match reader.read_indices() {
             Some(i) => i.into_u32().collect(),
             None => (0..n as u32).collect(),
@@ -390,6 +399,7 @@ fn import_mesh(
     }
     p.mesh.uvs = uvs.complete();
     p.mesh.lightmap_uvs = lm.complete();
+    p.mesh.colors = colors.partial();
     Ok(Some(p))
 }
 
@@ -456,22 +466,24 @@ mod tests {
     }
 
     #[test]
-    fn the_base_colour_textures_transform_moves_the_uvs_it_reads() {
+    fn the_base_colour_textures_transform_moves_the_uvs_it_reads_and_color_0_is_kept() {
         // One triangle with TEXCOORD_0 (0,0), (1,0), (0,1) and a 1×1 texture moved by
         // KHR_texture_transform: offset (0.5, 0.25), rotation 90°, scale (2, 3).
-        // Positions (0,0,0), (1,0,0), (0,1,0), then TEXCOORD_0 (0,0), (1,0), (0,1), as f32 LE.
-        let buffer = "AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAIA/";
+        // Positions (0,0,0), (1,0,0), (0,1,0), TEXCOORD_0 (0,0), (1,0), (0,1), COLOR_0 red, green,
+        // blue, as f32 LE.
+        let buffer = "AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAIA/AACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/";
         let png = "iVBORw0KGgoAAAANSUhEUgAAAAEAAAABCAIAAACQd1PeAAAADElEQVR4nGP4z8AAAAMBAQDJ/pLvAAAAAElFTkSuQmCC";
         let json = format!(
             r#"{{"asset":{{"version":"2.0"}},"extensionsUsed":["KHR_texture_transform"],"scene":0,"scenes":[{{"nodes":[0]}}],
             "nodes":[{{"mesh":0,"name":"Card"}}],
-            "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"material":0}}]}}],
+            "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1,"COLOR_0":2}},"material":0}}]}}],
             "materials":[{{"name":"m","pbrMetallicRoughness":{{"baseColorTexture":{{"index":0,"extensions":{{"KHR_texture_transform":{{"offset":[0.5,0.25],"rotation":1.5707964,"scale":[2,3]}}}}}}}}}}],
             "textures":[{{"source":0}}],"images":[{{"uri":"data:image/png;base64,{png}"}}],
-            "buffers":[{{"byteLength":60,"uri":"data:application/octet-stream;base64,{buffer}"}}],
-            "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":24}}],
+            "buffers":[{{"byteLength":96,"uri":"data:application/octet-stream;base64,{buffer}"}}],
+            "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":24}},{{"buffer":0,"byteOffset":60,"byteLength":36}}],
             "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
-                         {{"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}}]}}"#
+                         {{"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}},
+                         {{"bufferView":2,"componentType":5126,"count":3,"type":"VEC3"}}]}}"#
         );
         // (A data-URI image is not decoded from a byte slice: only the UVs are looked at here.)
         let (scene, report) = load_bytes(json.as_bytes(), None, "transform.gltf").unwrap();
@@ -482,6 +494,8 @@ mod tests {
         for (got, want) in uvs.iter().zip(want) {
             assert!((*got - want).length() < 1e-5, "{got} against {want}");
         }
+        // COLOR_0 is kept per vertex.
+        assert_eq!(scene.meshes[0].colors.as_deref(), Some(&[Vec3::X, Vec3::Y, Vec3::Z][..]));
     }
 
     #[test]

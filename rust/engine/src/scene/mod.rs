@@ -27,6 +27,9 @@ pub struct Mesh {
     pub uvs: Option<Vec<Vec2>>,
     /// Lightmap coordinates per vertex (glTF `TEXCOORD_1`), image convention like `uvs`.
     pub lightmap_uvs: Option<Vec<Vec2>>,
+    /// Linear RGB per vertex (glTF `COLOR_0`, Blender's colour attribute): multiplies the base
+    /// colour.
+    pub colors: Option<Vec<Vec3>>,
     pub indices: Vec<[u32; 3]>,
     /// Per triangle, an index into [`Scene::materials`].
     pub material_indices: Vec<u32>,
@@ -55,6 +58,7 @@ impl Default for Mesh {
             normals: None,
             uvs: None,
             lightmap_uvs: None,
+            colors: None,
             indices: Vec::new(),
             material_indices: Vec::new(),
             polygons: None,

@@ -104,6 +104,7 @@ fn check_mesh(m: &Mesh, materials: usize) -> Result<()> {
         ("normals", m.normals.as_ref().map(|v| v.len())),
         ("uvs", m.uvs.as_ref().map(|v| v.len())),
         ("lightmap_uvs", m.lightmap_uvs.as_ref().map(|v| v.len())),
+        ("colors", m.colors.as_ref().map(|v| v.len())),
     ] {
         if let Some(len) = len {
             if len != n {
@@ -114,6 +115,11 @@ fn check_mesh(m: &Mesh, materials: usize) -> Result<()> {
     if let Some(normals) = &m.normals {
         if let Some(v) = normals.iter().position(|p| !p.is_finite()) {
             return Err(Error::Scene(format!("mesh '{name}': normal {v} is not finite")));
+        }
+    }
+    if let Some(colors) = &m.colors {
+        if let Some(v) = colors.iter().position(|c| !c.is_finite() || c.min_element() < 0.0) {
+            return Err(Error::Scene(format!("mesh '{name}': the colour of vertex {v} is {:?}; it must be finite and >= 0", colors[v])));
         }
     }
     for (what, uvs) in [("uv", &m.uvs), ("lightmap uv", &m.lightmap_uvs)] {
