@@ -153,3 +153,25 @@ def test_fold_warnings_makes_one_line_of_many_alike():
     folded = photonbake.fold_warnings(many + ["the scene has no lights"])
     assert folded == [many[0] + " (and 4 more materials alike: m1, m2, m3, m4)", "the scene has no lights"]
     assert photonbake.fold_warnings(many[:3]) == many[:3]
+
+
+def test_colours_alpha_and_world_images_are_checked_where_they_enter():
+    s = plane_scene()
+    pos = np.zeros((3, 3), np.float32)
+    idx = np.array([[0, 1, 2]], np.uint32)
+    with pytest.raises(ValueError, match="colors has 2 rows for 3 positions"):
+        s.add_mesh("Tinted", pos, idx, colors=np.ones((2, 3), np.float32))
+    with pytest.raises(ValueError, match="alpha_mode must be OPAQUE, MASK or BLEND"):
+        s.add_material(name="leaf", alpha_mode="CLIP")
+    with pytest.raises(ValueError, match="world: image radiance must be >= 0"):
+        s.set_world((1, 1, 1), 1.0, image=-np.ones((4, 8, 3), np.float32))
+    # A sky image bakes: a plane under a uniform image of radiance 0.25 × strength 2 reads
+    # E/π = 0.5 with the point light off.
+    sky = photonbake.Scene()
+    sky.add_material(base_color=(1, 1, 1), name="white")
+    uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+    sky.add_mesh("Plane", np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], np.float32),
+                 np.array([[0, 1, 2], [0, 2, 3]], np.uint32), lightmap_uv=uv, resolution=8)
+    sky.set_world((1, 1, 1), 2.0, image=np.full((16, 32, 3), 0.25, np.float32))
+    lm = photonbake.bake(sky, preset="preview").lightmaps["Plane"]
+    assert abs(float(lm[2:6, 2:6].mean()) - 0.5) < 0.02

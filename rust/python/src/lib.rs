@@ -132,8 +132,9 @@ impl Scene {
 
     /// Adds a mesh object. `positions` (N, 3), `indices` (M, 3), `normals` (N, 3), `uv` and
     /// `lightmap_uv` (N, 2), `material_indices` (M,). Without `lightmap_uv` the mesh is
-    /// unwrapped with xatlas at bake time.
-    #[pyo3(signature = (name, positions, indices, normals=None, uv=None, lightmap_uv=None, material_indices=None, resolution=None, bake=true, lightmap_scale=1.0, polygons=None))]
+    /// unwrapped with xatlas at bake time. `colors` (N, 3) linear RGB per vertex multiply the
+    /// base colour (a colour attribute, glTF COLOR_0).
+    #[pyo3(signature = (name, positions, indices, normals=None, uv=None, lightmap_uv=None, material_indices=None, resolution=None, bake=true, lightmap_scale=1.0, polygons=None, colors=None))]
     #[allow(clippy::too_many_arguments)]
     fn add_mesh(
         &mut self,
@@ -148,6 +149,7 @@ impl Scene {
         bake: bool,
         lightmap_scale: f64,
         polygons: Option<&Bound<'_, PyAny>>,
+        colors: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<()> {
         let owner = format!("mesh '{name}'");
         if self.names.contains(&name) {
@@ -176,7 +178,9 @@ impl Scene {
         let normals = opt(normals).map(|a| vec3s(&owner, "normals", a)).transpose()?;
         let uv = opt(uv).map(|a| uvs(&owner, "uv", a)).transpose()?;
         let lightmap_uv = opt(lightmap_uv).map(|a| uvs(&owner, "lightmap_uv", a)).transpose()?;
-        for (what, len) in [("normals", normals.as_ref().map(Vec::len)), ("uv", uv.as_ref().map(Vec::len)), ("lightmap_uv", lightmap_uv.as_ref().map(Vec::len))] {
+        // Linear RGB per vertex, multiplying the base colour.
+        let colors = opt(colors).map(|a| vec3s(&owner, "colors", a)).transpose()?;
+        for (what, len) in [("normals", normals.as_ref().map(Vec::len)), ("uv", uv.as_ref().map(Vec::len)), ("lightmap_uv", lightmap_uv.as_ref().map(Vec::len)), ("colors", colors.as_ref().map(Vec::len))] {
             if let Some(l) = len {
                 if l != n {
                     return Err(PyValueError::new_err(format!("{owner}: {what} has {l} rows for {n} positions")));
@@ -218,6 +222,7 @@ impl Scene {
             normals,
             uvs: uv,
             lightmap_uvs: lightmap_uv,
+            colors,
             indices: tri,
             material_indices: materials,
             polygons,
