@@ -24,9 +24,10 @@ def test_no_arguments_bakes_the_bundled_cornell_box(cli, tmp_path):
     for f in ["Room.lightmap.exr", "TallBox.lightmap.exr", "Room.caustics.exr", "report.json", "preview.png", "scene.glb"]:
         assert (out / f).exists(), f
     report = json.loads((out / "report.json").read_text())
-    for key in ["seconds_total", "phases", "photons", "irradiance_cache", "objects", "warnings", "settings"]:
+    for key in ["seconds_total", "phases", "photons", "irradiance_cache", "objects", "warnings", "warnings_all", "settings"]:
         assert key in report
     assert report["photons"]["caustic_stored"] > 0
+    assert len(report["warnings_all"]) >= len(report["warnings"])
 
 
 def test_errors_are_one_line_with_a_non_zero_exit(cli, tmp_path):

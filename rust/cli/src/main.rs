@@ -308,7 +308,7 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         Error::Scene(m) => Error::file(scene_path, m),
         other => other,
     })?;
-    result.report.warnings.splice(0..0, import.warnings.into_iter().chain(settings.unused(&overridden)));
+    result.report.add_warnings(import.warnings.into_iter().chain(settings.unused(&overridden)), true);
     let mut written = photonbake::output::write_outputs(&args.out, &mut result, settings.exr_float)?;
     if let Some(out) = &args.gltf {
         use photonbake::output::gltf_export::{export_bytes, export_file, ExportOptions, GltfMode};
@@ -326,7 +326,7 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
                 println!("  {}: lightmap texture intensity {:.4}, 8-bit quantisation error {:.3} % (relative RMSE)", t.object, t.intensity, 100.0 * t.quantization_rel_rmse);
             }
         }
-        result.report.warnings.extend(exported.warnings.iter().cloned());
+        result.report.add_warnings(exported.warnings.iter().cloned(), false);
         let gltf_report = serde_json::json!({ "file": out.display().to_string(), "mode": args.gltf_mode, "textures": exported.textures, "lights_dropped": exported.lights_dropped });
         // Rewrite report.json with the export's figures.
         let mut report_json = serde_json::to_value(&result.report).map_err(|e| Error::Scene(e.to_string()))?;

@@ -418,7 +418,7 @@ fn bake(py: Python<'_>, scene: &Scene, preset: &str, progress: Option<Py<PyAny>>
         }
     }
     let mut result = outcome.map_err(to_py)?;
-    result.report.warnings.extend(settings.unused(&keys));
+    result.report.add_warnings(settings.unused(&keys), false);
     let lightmaps = PyDict::new(py);
     let caustic_maps = PyDict::new(py);
     let lightmap_uvs = PyDict::new(py);

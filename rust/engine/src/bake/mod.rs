@@ -184,7 +184,8 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     let (images, objects) = image_stage(scene, &plan, &layout, &texel_values, settings.dilation, &mut report)?;
     timer.lap(&mut report, "images");
     report.memory.peak_rss_bytes = crate::memory::peak_rss_bytes();
-    report.warnings = crate::warnings::fold(std::mem::take(&mut report.warnings));
+    let all = std::mem::take(&mut report.warnings);
+    report.add_warnings(all, false);
     report.seconds_total = timer.start.elapsed().as_secs_f64();
     progress.update("done", 1.0)?;
     Ok(BakeOutput { images, objects, report })

@@ -50,7 +50,10 @@ pub struct Report {
     pub photons: PhotonReport,
     pub irradiance_cache: CacheReport,
     pub objects: indexmap_like::OrderedMap<ObjectReport>,
+    /// The warnings with every group of more than three alike folded into one line (what a
+    /// person reads); the full list is `warnings_all`.
     pub warnings: Vec<String>,
+    pub warnings_all: Vec<String>,
     pub settings: Option<BakeSettings>,
     pub triangles: usize,
     pub threads: usize,
@@ -61,6 +64,20 @@ pub struct Report {
     /// With `--atlas`: its pages.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub atlas: Option<AtlasReport>,
+}
+
+impl Report {
+    /// Adds warnings (before the others when `first`): `warnings_all` keeps every one, and
+    /// `warnings` is that list folded.
+    pub fn add_warnings(&mut self, warnings: impl IntoIterator<Item = String>, first: bool) {
+        let new: Vec<String> = warnings.into_iter().collect();
+        if first {
+            self.warnings_all.splice(0..0, new);
+        } else {
+            self.warnings_all.extend(new);
+        }
+        self.warnings = crate::warnings::fold(self.warnings_all.clone());
+    }
 }
 
 /// The atlas pages of a bake.
@@ -132,5 +149,21 @@ pub mod indexmap_like {
             }
             m.end()
         }
+    }
+}
+
+#[cfg(test)]
+mod warning_tests {
+    use super::Report;
+
+    #[test]
+    fn the_report_keeps_every_warning_beside_the_folded_list() {
+        let mut r = Report::default();
+        r.add_warnings((0..5).map(|i| format!("mesh 'm{i}': dropped {i} degenerate triangle(s)")), false);
+        r.add_warnings(["file.glb: no lights".to_string()], true);
+        assert_eq!(r.warnings_all.len(), 6);
+        assert_eq!(r.warnings_all[0], "file.glb: no lights");
+        assert_eq!(r.warnings.len(), 2, "{:?}", r.warnings);
+        assert!(r.warnings[1].contains("and 4 more meshes alike"), "{:?}", r.warnings);
     }
 }

@@ -38,7 +38,7 @@ pub fn write_outputs(dir: &Path, result: &mut BakeOutput, exr_float: bool) -> Re
         let n = m.resolution as usize;
         let path = dir.join(format!("{safe}.lightmap.exr"));
         if let Some(w) = exr_file::write_rgb(&path, n, n, &m.lightmap, exr_float)? {
-            result.report.warnings.push(format!("lightmap '{}': {w}", m.name));
+            result.report.add_warnings([format!("lightmap '{}': {w}", m.name)], false);
         }
         written.push(path.clone());
         let mut caustics_file = None;
@@ -46,7 +46,7 @@ pub fn write_outputs(dir: &Path, result: &mut BakeOutput, exr_float: bool) -> Re
         match &m.caustics {
             Some(c) => {
                 if let Some(w) = exr_file::write_rgb(&cpath, n, n, c, exr_float)? {
-                    result.report.warnings.push(format!("lightmap '{}' caustics: {w}", m.name));
+                    result.report.add_warnings([format!("lightmap '{}' caustics: {w}", m.name)], false);
                 }
                 caustics_file = Some(file_name(&cpath));
                 written.push(cpath);
