@@ -169,25 +169,29 @@ impl RenderScene {
         }
     }
 
+    /// The coverage of triangle `prim`'s material and the texture coordinates at barycentric
+    /// weights `b` of its three vertices; `None` for a solid material.
+    #[inline]
+    fn coverage_at(&self, prim: u32, b: Vec3) -> Option<(&Coverage, Vec2)> {
+        let a = &self.tris[prim as usize];
+        let coverage = &self.materials[a.material as usize].coverage;
+        (*coverage != Coverage::Solid).then(|| (coverage, a.uv[0] * b.x + a.uv[1] * b.y + a.uv[2] * b.z))
+    }
+
     /// Whether triangle `prim`'s surface is absent (cut away) at barycentric weights `b` of its
     /// three vertices.
     pub fn absent(&self, prim: u32, b: Vec3) -> bool {
-        let a = &self.tris[prim as usize];
-        let coverage = &self.materials[a.material as usize].coverage;
-        *coverage != Coverage::Solid && coverage.absent(&self.textures, a.uv[0] * b.x + a.uv[1] * b.y + a.uv[2] * b.z)
+        self.coverage_at(prim, b).is_some_and(|(coverage, uv)| coverage.absent(&self.textures, uv))
     }
 
     /// Whether a ray hitting triangle `prim` at barycentrics `(u, v)` stops there: false where
     /// the material's coverage lets light through.
     #[inline]
     pub fn blocks(&self, prim: u32, u: f32, v: f32) -> bool {
-        let a = &self.tris[prim as usize];
-        let coverage = &self.materials[a.material as usize].coverage;
-        if *coverage == Coverage::Solid {
-            return true;
+        match self.coverage_at(prim, Vec3::new(1.0 - u - v, u, v)) {
+            None => true,
+            Some((coverage, uv)) => !coverage.passes(&self.textures, uv, coverage_hash(prim, u, v)),
         }
-        let uv = a.uv[0] * (1.0 - u - v) + a.uv[1] * u + a.uv[2] * v;
-        !coverage.passes(&self.textures, uv, coverage_hash(prim, u, v))
     }
 
     pub fn material(&self, hit: &SurfaceHit) -> &MaterialModel {

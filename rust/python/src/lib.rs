@@ -73,7 +73,7 @@ impl Scene {
         let alpha_mode = AlphaMode::parse(alpha_mode, finite(&owner, "alpha_cutoff", alpha_cutoff)?)
             .ok_or_else(|| PyValueError::new_err(format!("{owner}: alpha_mode must be OPAQUE, MASK or BLEND, got {alpha_mode:?}")))?;
         let reads_alpha = alpha_mode != AlphaMode::Opaque;
-        let mut texture = match base_color_texture {
+        let texture = match base_color_texture {
             Some(t) if !t.is_none() => Some(image_rows(&owner, "base_color_texture", t, &[3, 4])?),
             _ => None,
         };
@@ -82,7 +82,7 @@ impl Scene {
             _ => None,
         };
         let mut alpha_texture = None;
-        let base_color_texture = texture.take().map(|(w, h, channels, px)| {
+        let base_color_texture = texture.map(|(w, h, channels, px)| {
             let texels = px.chunks_exact(channels).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
             let alpha = (reads_alpha && own_alpha.is_none() && channels == 4).then(|| px.chunks_exact(4).map(|c| c[3].clamp(0.0, 1.0)).collect::<Vec<f32>>());
             let has_alpha = alpha.is_some();

@@ -17,7 +17,7 @@ impl EmitterValues {
         Self {
             lights: scene.lights.iter().map(|l| l.power).collect(),
             emission: scene.materials.iter().map(|m| m.emission).collect(),
-            world: scene.world.as_ref().map(|w| (w.color, if w.color.max_element() > 0.0 { w.peak() / w.color.max_element() } else { 1.0 })),
+            world: scene.world.as_ref().map(|w| (w.color, w.image_peak())),
         }
     }
 

@@ -17,7 +17,6 @@ use crate::gather::photon_density::indirect_density;
 use crate::gather::schedule::{indirect_cached, indirect_every_texel};
 use crate::lightmap::maps::MapPlan;
 use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
-use crate::lights::environment::Environment;
 use crate::lights::LightSet;
 use crate::photon::estimate::{irradiance, Estimate, KindMask};
 use crate::photon::trace::{trace_photons, PhotonMaps, TraceParams};
@@ -25,7 +24,7 @@ use crate::photon::NearestHeap;
 use crate::progress::Progress;
 use crate::render_scene::{RenderScene, SurfaceBoundary};
 use crate::sampling::Rng;
-use crate::scene::{Scene, World};
+use crate::scene::Scene;
 use crate::settings::{BakeSettings, IndirectMethod};
 use emitters::EmitterValues;
 use glam::Vec3;
@@ -172,7 +171,7 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
         IndirectMethod::FinalGather => {
             let irradiance = IrradianceMap::build(&maps.global, &maps.global_traced, &estimates.global, &SurfaceBoundary { rs: &rs, edges: false });
             timer.lap(&mut report, "precompute");
-            let (e, cache) = gather_stage(scene, &rs, &maps, &irradiance, &layout, settings, progress)?;
+            let (e, cache) = gather_stage(&rs, &lights, &maps, &irradiance, &layout, settings, progress)?;
             report.irradiance_cache = cache;
             e
         }
@@ -279,8 +278,8 @@ fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, se
 /// (or at every point), and the cache's statistics.
 #[allow(clippy::too_many_arguments)]
 fn gather_stage(
-    scene: &Scene,
     rs: &RenderScene,
+    lights: &LightSet,
     maps: &PhotonMaps,
     irradiance: &IrradianceMap,
     layout: &LightmapLayout,
@@ -290,8 +289,7 @@ fn gather_stage(
     let ctx = GatherContext {
         rs,
         irradiance,
-        world: Environment::new(scene.world.as_ref().unwrap_or(&World::uniform(Vec3::ZERO))),
-        world_in_direct: scene.world.as_ref().is_some_and(|w| w.image.is_some()),
+        world: lights.environment(),
         emission: !settings.sample_emitters,
         through_specular: maps.caustic.is_none(),
         max_depth: settings.max_depth,

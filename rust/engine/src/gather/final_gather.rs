@@ -23,11 +23,9 @@ use std::f32::consts::{PI, TAU};
 pub struct GatherContext<'a> {
     pub rs: &'a RenderScene,
     pub irradiance: &'a IrradianceMap,
-    /// The environment, seen by rays that escape.
-    pub world: Environment,
-    /// The direct stage sampled the environment (an image world): a ray escaping straight from
-    /// the texel adds nothing here.
-    pub world_in_direct: bool,
+    /// The environment, seen by rays that escape; `None` when it is dark. An image world is
+    /// sampled by the direct stage, so a ray escaping straight from the texel adds nothing.
+    pub world: Option<&'a Environment>,
     /// Emission of surfaces hit first is counted (emissive meshes left to the gather).
     pub emission: bool,
     /// Light reaching the texel through mirrors or glass is counted (no caustic map).
@@ -80,8 +78,10 @@ fn incoming(ctx: &GatherContext, ray: &Ray, rng: &mut Rng, heap: &mut NearestHea
     for depth in 0..ctx.max_depth.max(1) {
         let specular_chain = depth > 0;
         let Some(hit) = ctx.rs.trace(&ray) else {
-            if (!specular_chain && !ctx.world_in_direct) || (specular_chain && ctx.through_specular) {
-                radiance += weight * ctx.world.radiance(ray.dir);
+            if let Some(env) = ctx.world {
+                if (!specular_chain && env.is_uniform()) || (specular_chain && ctx.through_specular) {
+                    radiance += weight * env.radiance(ray.dir);
+                }
             }
             break;
         };

@@ -3,7 +3,7 @@
 //! importance-sampled by the image's brightness over solid angle.
 
 use crate::sampling::{sample_prefix_sum, uniform_sphere};
-use crate::scene::{EnvironmentImage, World};
+use crate::scene::{bilinear_taps, EnvironmentImage, World};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
@@ -184,19 +184,10 @@ impl EnvironmentMap {
     /// Bilinear radiance at `uv` (v = 0 at the bottom), wrapping around the horizon and
     /// clamped at the poles.
     fn lookup(&self, uv: Vec2) -> Vec3 {
-        let (w, h) = (self.width as i64, self.height as i64);
-        let x = uv.x * self.width as f32 - 0.5;
-        let y = (1.0 - uv.y) * self.height as f32 - 0.5;
-        if !(x.is_finite() && y.is_finite()) {
-            return Vec3::ZERO;
-        }
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0, y - y0);
-        let at = |xi: i64, yi: i64| self.image.texels[(yi.clamp(0, h - 1) * w + xi.rem_euclid(w)) as usize];
-        let (xi, yi) = (x0 as i64, y0 as i64);
-        let top = at(xi, yi).lerp(at(xi + 1, yi), fx);
-        let bottom = at(xi, yi + 1).lerp(at(xi + 1, yi + 1), fx);
-        top.lerp(bottom, fy)
+        let taps = bilinear_taps(self.image.width, self.image.height, Vec2::new(uv.x, 1.0 - uv.y), true);
+        let Some(([a, b, c, d], fx, fy)) = taps else { return Vec3::ZERO };
+        let t = &self.image.texels;
+        t[a].lerp(t[b], fx).lerp(t[c].lerp(t[d], fx), fy)
     }
 
     /// Solid angle of a direction at equirectangular `v`, per unit of u·v: 2π · π · cos(elevation).

@@ -1,6 +1,7 @@
 //! Every emitter of a scene, and the power tables photons are distributed by.
 
 use super::emitter::{spot_attenuation, Emitter, EmitterKind};
+use super::environment::Environment;
 use super::mesh_importance;
 use crate::render_scene::RenderScene;
 use crate::scene::{AreaShape, Light, LightKind, Scene};
@@ -8,14 +9,6 @@ use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
 /// All emitters of a scene, with the power table photons are distributed by.
-impl LightSet {
-    /// Whether the world is an image: its light, concentrated where a gather's rays would
-    /// rarely look (a sun in the sky), is then sampled by direct light, not found by gathers.
-    pub fn world_is_image(&self) -> bool {
-        self.emitters.iter().any(|e| matches!(&e.kind, EmitterKind::World { env } if !env.is_uniform()))
-    }
-}
-
 pub struct LightSet {
     pub emitters: Vec<Emitter>,
     /// Prefix sum of `power()`.
@@ -26,6 +19,20 @@ pub struct LightSet {
 }
 
 impl LightSet {
+    /// The world's light, when it emits.
+    pub fn environment(&self) -> Option<&Environment> {
+        self.emitters.iter().find_map(|e| match &e.kind {
+            EmitterKind::World { env } => Some(env),
+            _ => None,
+        })
+    }
+
+    /// Whether the world is an image: its light, concentrated where a gather's rays would
+    /// rarely look (a sun in the sky), is then sampled by direct light, not found by gathers.
+    pub fn world_is_image(&self) -> bool {
+        self.environment().is_some_and(|env| !env.is_uniform())
+    }
+
     /// Collects the analytic lights, one mesh light per object with emissive triangles, and
     /// the world. Lights of zero power are left out (they light nothing).
     pub fn build(scene: &Scene, rs: &RenderScene) -> LightSet {
@@ -162,7 +169,7 @@ fn mesh_lights(scene: &Scene, rs: &RenderScene) -> Vec<Emitter> {
 /// The uniform environment, when it emits.
 fn world(scene: &Scene, rs: &RenderScene) -> Option<Emitter> {
     let w = scene.world.as_ref().filter(|w| w.peak() > 0.0)?;
-    let env = super::environment::Environment::new(w);
+    let env = Environment::new(w);
     let r = rs.sphere_radius;
     let flux = env.integral() * (PI * r * r);
     Some(Emitter { name: "World".into(), kind: EmitterKind::World { env }, flux })

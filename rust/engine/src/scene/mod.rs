@@ -108,45 +108,45 @@ pub struct Texture {
     pub alpha: Option<Vec<f32>>,
 }
 
+/// The four texels around image-convention `uv` of a `width × height` image (top-left,
+/// top-right, bottom-left, bottom-right) and the fractions between them, for a bilinear lookup
+/// with texel centres at half-integers. Columns wrap; rows wrap too, or with `clamp_rows` stop
+/// at the first and last row (an equirectangular image's poles). `None` at a non-finite `uv`.
+#[inline]
+pub(crate) fn bilinear_taps(width: u32, height: u32, uv: Vec2, clamp_rows: bool) -> Option<([usize; 4], f32, f32)> {
+    let (w, h) = (width as i64, height as i64);
+    let x = uv.x * width as f32 - 0.5;
+    let y = uv.y * height as f32 - 0.5;
+    if !(x.is_finite() && y.is_finite()) {
+        return None;
+    }
+    let (x0, y0) = (x.floor(), y.floor());
+    let (xi, yi) = (x0 as i64, y0 as i64);
+    let row = |r: i64| if clamp_rows { r.clamp(0, h - 1) } else { r.rem_euclid(h) };
+    let at = |c: i64, r: i64| (row(r) * w + c.rem_euclid(w)) as usize;
+    Some(([at(xi, yi), at(xi + 1, yi), at(xi, yi + 1), at(xi + 1, yi + 1)], x - x0, y - y0))
+}
+
 impl Texture {
     /// Bilinear lookup with repeat wrapping at image-convention `uv`.
+    #[inline]
     pub fn sample(&self, uv: Vec2) -> Vec3 {
         // A coverage-only texture has no colour: white.
         if self.texels.is_empty() {
             return Vec3::ONE;
         }
-        let (w, h) = (self.width as i64, self.height as i64);
-        let x = uv.x * self.width as f32 - 0.5;
-        let y = uv.y * self.height as f32 - 0.5;
-        if !(x.is_finite() && y.is_finite()) {
-            return Vec3::ZERO;
-        }
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0, y - y0);
-        let at = |xi: i64, yi: i64| self.texels[(yi.rem_euclid(h) * w + xi.rem_euclid(w)) as usize];
-        let (xi, yi) = (x0 as i64, y0 as i64);
-        let top = at(xi, yi).lerp(at(xi + 1, yi), fx);
-        let bottom = at(xi, yi + 1).lerp(at(xi + 1, yi + 1), fx);
-        top.lerp(bottom, fy)
+        let Some(([a, b, c, d], fx, fy)) = bilinear_taps(self.width, self.height, uv, false) else { return Vec3::ZERO };
+        let t = &self.texels;
+        t[a].lerp(t[b], fx).lerp(t[c].lerp(t[d], fx), fy)
     }
 
     /// Bilinear coverage at `uv` (repeat wrapping), 1 without an alpha channel; 0 at a
     /// non-finite `uv`.
     pub fn sample_alpha(&self, uv: Vec2) -> f32 {
         let Some(alpha) = &self.alpha else { return 1.0 };
-        let (w, h) = (self.width as i64, self.height as i64);
-        let x = uv.x * self.width as f32 - 0.5;
-        let y = uv.y * self.height as f32 - 0.5;
-        if !(x.is_finite() && y.is_finite()) {
-            return 0.0;
-        }
-        let (x0, y0) = (x.floor(), y.floor());
-        let (fx, fy) = (x - x0, y - y0);
-        let at = |xi: i64, yi: i64| alpha[(yi.rem_euclid(h) * w + xi.rem_euclid(w)) as usize];
-        let (xi, yi) = (x0 as i64, y0 as i64);
-        let top = at(xi, yi) + (at(xi + 1, yi) - at(xi, yi)) * fx;
-        let bottom = at(xi, yi + 1) + (at(xi + 1, yi + 1) - at(xi, yi + 1)) * fx;
-        top + (bottom - top) * fy
+        let Some(([a, b, c, d], fx, fy)) = bilinear_taps(self.width, self.height, uv, false) else { return 0.0 };
+        let lerp = |p: f32, q: f32, f: f32| p + (q - p) * f;
+        lerp(lerp(alpha[a], alpha[b], fx), lerp(alpha[c], alpha[d], fx), fy)
     }
 }
 
@@ -317,8 +317,12 @@ impl World {
 
     /// The brightest radiance it holds (per channel maximum).
     pub fn peak(&self) -> f32 {
-        let image = self.image.as_ref().map_or(1.0, |i| i.texels.iter().fold(0.0f32, |a, t| a.max(t.max_element())));
-        self.color.max_element() * image
+        self.color.max_element() * self.image_peak()
+    }
+
+    /// The image's brightest texel (per channel maximum), 1 without an image.
+    pub fn image_peak(&self) -> f32 {
+        self.image.as_ref().map_or(1.0, |i| i.texels.iter().fold(0.0f32, |a, t| a.max(t.max_element())))
     }
 }
 
