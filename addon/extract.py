@@ -193,9 +193,7 @@ class _Materials:
             if texture is None:
                 surface.texture = None
         channels = {}
-        for key, image, channel in surface.images():
-            if channel is None:
-                continue
+        for key, image, channel in surface.channel_sources():
             px = self.pixels_of(image, f"material '{surface.name}'")
             if px is None:
                 if key == "alpha_texture":

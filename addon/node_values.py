@@ -78,7 +78,7 @@ def source(socket) -> Optional[Any]:
     return None
 
 
-def _input(node, identifier):
+def input_by_identifier(node, identifier):
     """A node's input by identifier ("A_Color"; names repeat across a Mix node's variants)."""
     for i in node.inputs:
         if i.identifier == identifier:
@@ -101,7 +101,7 @@ def _rgb(v) -> Tuple[float, float, float]:
     return v if isinstance(v, tuple) else (v, v, v)
 
 
-def _scalar(v) -> float:
+def scalar(v) -> float:
     # A colour read as a float is its luminance (Rec. 709 weights): Cycles' implicit conversion.
     if isinstance(v, tuple):
         return 0.2126 * v[0] + 0.7152 * v[1] + 0.0722 * v[2]
@@ -186,7 +186,7 @@ def _output(out, depth) -> Value:
             return Unknown(f"the Combine Color '{node.name}' is in {node.mode} mode")
         parts = [evaluate(i, depth) for i in node.inputs[:3]]
         if all(_is_const(p) for p in parts):
-            return tuple(_scalar(p) for p in parts)
+            return tuple(scalar(p) for p in parts)
         return next((p for p in parts if isinstance(p, Unknown)), Unknown(f"Combine Color '{node.name}' of textures"))
     if t == "ShaderNodeMath":
         return _math(node, depth)
@@ -203,14 +203,14 @@ def _mix(node, depth) -> Value:
             return Unknown(f"the Mix '{node.name}' mixes {dt.lower()}s")
         colour = dt == "RGBA"
         suffix = "Color" if colour else "Float"
-        fac_in = _input(node, "Factor_Float")
-        a_in, b_in = _input(node, "A_" + suffix), _input(node, "B_" + suffix)
+        fac_in = input_by_identifier(node, "Factor_Float")
+        a_in, b_in = input_by_identifier(node, "A_" + suffix), input_by_identifier(node, "B_" + suffix)
         clamp = getattr(node, "clamp_result", False)
     blend = getattr(node, "blend_type", "MIX") if colour else "MIX"
     f = evaluate(fac_in, depth)
     if not _is_const(f):
         return f if isinstance(f, Unknown) else Unknown(f"the Mix '{node.name}' has a textured factor")
-    f = min(max(_scalar(f), 0.0), 1.0)
+    f = min(max(scalar(f), 0.0), 1.0)
     a, b = evaluate(a_in, depth), evaluate(b_in, depth)
     for v in (a, b):
         if isinstance(v, Unknown):
@@ -245,7 +245,7 @@ def _lerp(a, b, f, colour):
     if colour:
         a, b = _rgb(a), _rgb(b)
         return tuple(x + (y - x) * f for x, y in zip(a, b))
-    return _scalar(a) + (_scalar(b) - _scalar(a)) * f
+    return scalar(a) + (scalar(b) - scalar(a)) * f
 
 
 def _clamped(v, clamp: bool):
@@ -265,7 +265,7 @@ def _math(node, depth) -> Value:
     for v in vals:
         if isinstance(v, Unknown):
             return v
-    vals = [_scalar(v) if _is_const(v) else v for v in vals]
+    vals = [scalar(v) if _is_const(v) else v for v in vals]
     a = vals[0]
     b = vals[1] if len(vals) > 1 else 0.0
     clamp = getattr(node, "use_clamp", False)

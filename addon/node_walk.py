@@ -67,16 +67,12 @@ class Surface:
                     specular=self.specular, alpha=self.alpha, alpha_mode=self.alpha_mode,
                     alpha_cutoff=self.alpha_cutoff)
 
-    def images(self) -> List[Tuple[str, Any, Optional[int]]]:
-        """`(keyword, image, channel)` of every image the material reads (channel None: RGB)."""
-        out = []
-        if self.texture is not None:
-            out.append(("base_color_texture", self.texture, None))
-        for key, src in (("alpha_texture", self.alpha_source), ("metallic_texture", self.metallic_source),
-                         ("roughness_texture", self.roughness_source)):
-            if src is not None:
-                out.append((key, src[0], src[1]))
-        return out
+    def channel_sources(self) -> List[Tuple[str, Any, int]]:
+        """`(keyword of Scene.add_material, image, channel)` of every image channel the material
+        reads besides its base colour texture."""
+        sources = (("alpha_texture", self.alpha_source), ("metallic_texture", self.metallic_source),
+                   ("roughness_texture", self.roughness_source))
+        return [(key, src[0], src[1]) for key, src in sources if src is not None]
 
 
 def _rgb(v) -> Tuple[float, float, float]:
@@ -160,7 +156,7 @@ def _read_alpha(socket, surface: Surface) -> None:
     plain = float(socket.default_value)
     v = node_values.evaluate(socket)
     if isinstance(v, tuple):
-        v = node_values._scalar(v)
+        v = node_values.scalar(v)
     if isinstance(v, float):
         if v < 1.0:
             surface.alpha_mode, surface.alpha = "BLEND", min(max(v, 0.0), 1.0)
@@ -266,8 +262,8 @@ def _environment_image(socket, world_name, warnings) -> Tuple[Any, Tuple[float, 
     node = src.node
     factor = (1.0, 1.0, 1.0)
     if node.bl_idname == "ShaderNodeMix" and node.data_type == "RGBA" and node.blend_type == "MULTIPLY" \
-            and float(node_values.evaluate(node_values._input(node, "Factor_Float"))) == 1.0:
-        a, b = node_values._input(node, "A_Color"), node_values._input(node, "B_Color")
+            and float(node_values.evaluate(node_values.input_by_identifier(node, "Factor_Float"))) == 1.0:
+        a, b = node_values.input_by_identifier(node, "A_Color"), node_values.input_by_identifier(node, "B_Color")
         if _source(b) is None and _source(a) is not None:
             factor, src = _rgb(b.default_value), _source(a)
             node = src.node
