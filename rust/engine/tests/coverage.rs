@@ -114,3 +114,24 @@ fn a_partly_covering_card_dims_the_sun_by_its_coverage() {
     let under = mean_floor(&out, -0.8, 0.8);
     assert!((under / open - 1.0).abs() < 0.03, "a card cut away everywhere: {under}, open {open}");
 }
+
+#[test]
+fn a_texel_with_only_a_sliver_of_surface_reads_the_light_of_that_sliver() {
+    // The card's texture is solid only along one thin stripe in each of its texels, between
+    // the texel's sample points: a cut-off of 0.9 on a one-pixel column of a 16-pixel texel
+    // leaves a stripe a fifth of a pixel wide. Cycles' jittered samples find it and the texel
+    // reads the sun; it must not read 0.
+    let mut scene = card_over_floor(AlphaMode::Mask { cutoff: 0.9 }, 1.0, true);
+    let (w, h) = (16 * CARD_RES, 16);
+    let coverage: Vec<f32> = (0..w * h).map(|i| if i % 16 == 7 { 1.0 } else { 0.0 }).collect();
+    scene.textures[0] = Texture { name: "stripes".into(), width: w as u32, height: h as u32, texels: vec![Vec3::ONE; w * h], alpha: Some(coverage) };
+    let out = bake_draft(&mut scene);
+    let open = SUN / PI;
+    let card = &out.images[out.objects.iter().find(|o| o.name == "Card").unwrap().image];
+    for (i, v) in card.lightmap.iter().enumerate() {
+        assert!((v.x / open - 1.0).abs() < 0.05, "card texel ({}, {}) reads {}, the sun on its stripe gives {open}", i % CARD_RES, i / CARD_RES, v.x);
+    }
+    // The stripes hardly shade the floor.
+    let under = mean_floor(&out, -0.8, 0.8);
+    assert!(under > 0.95 * open, "under the striped card {under}, open {open}");
+}

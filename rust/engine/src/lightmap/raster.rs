@@ -3,8 +3,11 @@
 //! averages, measured: a square ±¼ texel around the centre), each on the triangle under it;
 //! texels that triangles only partly cover (chart borders) get the sample points of a full-texel
 //! grid that land on a triangle, so bilinear filtering at chart edges reads light, not black.
+//! Points where alpha cuts the surface away are dropped; a texel that loses them all is searched
+//! again on finer grids, so that a sliver of leaf in it is lit as in Cycles.
 
 use crate::render_scene::RenderScene;
+use crate::sampling::Rng;
 use super::maps::{MapPlan, PlannedObject};
 use crate::error::Result;
 use crate::progress::Progress;
@@ -207,22 +210,28 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, plan: &MapPlan, supersampling:
     Ok(layout)
 }
 
+/// Sides of the finer grids that look, in turn, for the surface in a texel whose every sample
+/// point its alpha cuts away. Their points are jittered in their cells, so that a thin strip
+/// of surface along a cell row is found too: the last, 32×32, finds a sliver of about a
+/// thousandth of the footprint, as Cycles' bake does with its thousand or so samples jittered
+/// over it.
+const COVERAGE_PROBE_GRIDS: [usize; 2] = [8, 32];
+/// Random stream of the coverage probes' jitter (fixed: the texels do not depend on the seed).
+const DOMAIN_COVERAGE_PROBE: u64 = 0xC0FE;
+
 /// A texel partly cut away by its alpha keeps only the points where the surface is there: its
 /// value is the light of what is there, as Cycles' bake (its diffuse light over its diffuse
-/// colour, both of which the coverage scales) makes it. A texel cut away entirely keeps its
-/// points, which read 0. (Points are marked `sealed` here only where the surface is absent.)
+/// colour, both of which the coverage scales) makes it. (Points are marked `sealed` here only
+/// where the surface is absent.)
 fn keep_present_points(samples: &mut Vec<SamplePoint>, first: usize) {
-    let points = &samples[first..];
-    if points.iter().any(|p| p.sealed) && points.iter().any(|p| !p.sealed) {
-        let mut k = first;
-        for i in first..samples.len() {
-            if !samples[i].sealed {
-                samples[k] = samples[i];
-                k += 1;
-            }
+    let mut k = first;
+    for i in first..samples.len() {
+        if !samples[i].sealed {
+            samples[k] = samples[i];
+            k += 1;
         }
-        samples.truncate(k);
     }
+    samples.truncate(k);
 }
 
 /// One object's texels in its `n × n` image (their point ranges start at 0), its sample
@@ -245,7 +254,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
         let (x, y) = (texel % n, texel / n);
         let first = samples.len() as u32;
         let (covered, overlap) = object.texel_points(x, y, &candidates, s, &mut samples);
-        keep_present_points(&mut samples, first as usize);
+        object.keep_surface_points(x, y, &candidates, s, &mut samples, first as usize);
         overlapping += overlap as usize;
         texels.push(Texel { x: x as u32, y: y as u32, first, count: samples.len() as u32 - first, covered });
     }
@@ -327,14 +336,66 @@ impl ObjectTriangles<'_> {
     }
 
     fn place(&self, t: u32, bary: Vec3, samples: &mut Vec<SamplePoint>) {
-        let uv = &self.uvs[t as usize];
-        let bary = keep_inside(bary, uv, self.margin(t));
-        samples.push(sample_point(self.rs, (self.first_prim + t as usize) as u32, bary, uv));
+        samples.push(sample_point(self.rs, self.prim(t), self.inside(t, bary), &self.uvs[t as usize]));
+    }
+
+    /// Drops the points of texel `(x, y)` (from `first` on) where alpha cuts the surface away.
+    /// When that is every point, finer grids over the same footprint look for the surface, and
+    /// up to the texel's usual count of the points they find stand in; a texel with no surface
+    /// anywhere keeps its points, which read 0.
+    fn keep_surface_points(&self, x: usize, y: usize, candidates: &[u32], s: usize, samples: &mut Vec<SamplePoint>, first: usize) {
+        if samples[first..].iter().all(|p| !p.sealed) {
+            return;
+        }
+        let count = samples.len() - first;
+        keep_present_points(samples, first);
+        if samples.len() > first {
+            return;
+        }
+        let item = ((self.first_prim as u64) << 40) ^ ((y as u64) << 20) ^ x as u64;
+        let mut jitter = Rng::for_item(0, DOMAIN_COVERAGE_PROBE, item);
+        for side in COVERAGE_PROBE_GRIDS.into_iter().filter(|g| *g > s) {
+            let (grid, _, _) = self.texel_grid(x, y, candidates, side, Some(&mut jitter));
+            let present: Vec<(u32, Vec3)> = grid.into_iter().filter(|&(t, b)| !self.rs.absent(self.prim(t), self.inside(t, b))).collect();
+            if !present.is_empty() {
+                let step = present.len().div_ceil(count.max(1));
+                for (t, b) in present.into_iter().step_by(step) {
+                    self.place(t, b, samples);
+                }
+                return;
+            }
+        }
+        // Nothing there: the texel's points stay, marked absent.
+        for (t, b) in self.texel_grid(x, y, candidates, s, None).0 {
+            self.place(t, b, samples);
+        }
     }
 
     /// Appends the sample points of texel `(x, y)` given the triangles that overlap it.
     /// Returns whether a triangle covers its centre, and whether two do (overlapping UVs).
     fn texel_points(&self, x: usize, y: usize, candidates: &[u32], s: usize, samples: &mut Vec<SamplePoint>) -> (bool, bool) {
+        let (grid, covered, overlap) = self.texel_grid(x, y, candidates, s, None);
+        for (t, b) in grid {
+            self.place(t, b, samples);
+        }
+        (covered, overlap)
+    }
+
+    /// The render-scene index of the object's triangle `t`.
+    fn prim(&self, t: u32) -> u32 {
+        (self.first_prim + t as usize) as u32
+    }
+
+    /// Barycentrics `b` on triangle `t` where [`Self::place`] puts the point.
+    fn inside(&self, t: u32, b: Vec3) -> Vec3 {
+        keep_inside(b, &self.uvs[t as usize], self.margin(t))
+    }
+
+    /// Where texel `(x, y)`'s points go, as (triangle, barycentrics) on an s × s grid, given
+    /// the triangles that overlap it (at the cells' centres, or `jitter`ed in them); whether a
+    /// triangle covers its centre, and whether two do (overlapping UVs).
+    fn texel_grid(&self, x: usize, y: usize, candidates: &[u32], s: usize, mut jitter: Option<&mut Rng>) -> (Vec<(u32, Vec3)>, bool, bool) {
+        let mut cell = move || jitter.as_mut().map_or(Vec2::splat(0.5), |r| r.next_2d());
         let center = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
         // The first triangle under the texel centre owns it; two strictly under it are
         // overlapping UVs (a shared edge through the centre is not an overlap).
@@ -350,43 +411,40 @@ impl ObjectTriangles<'_> {
                 }
             }
         }
+        let mut grid = Vec::with_capacity(s * s);
         match owner {
             Some(owner) => {
                 // Grid over the central half-texel square, each point on the triangle under
                 // it (the owner first), else clamped onto the owner.
                 for sy in 0..s {
                     for sx in 0..s {
-                        let off = Vec2::new((sx as f32 + 0.5) / s as f32 - 0.5, (sy as f32 + 0.5) / s as f32 - 0.5) * 0.5;
+                        let off = ((Vec2::new(sx as f32, sy as f32) + cell()) / s as f32 - Vec2::splat(0.5)) * 0.5;
                         let q = center + off;
                         let found = std::iter::once(owner).chain(candidates.iter().copied()).find_map(|t| self.under(t, q));
-                        let (t, b) = found.unwrap_or_else(|| {
+                        grid.push(found.unwrap_or_else(|| {
                             let [a, b, c] = self.uvs[owner as usize];
                             (owner, barycentric(q, a, b, c).unwrap())
-                        });
-                        self.place(t, b, samples);
+                        }));
                     }
                 }
             }
             None => {
                 // Partly covered: the points of a full-texel grid that land on a triangle.
                 let g = s.max(3);
-                let before = samples.len();
                 for sy in 0..g {
                     for sx in 0..g {
-                        let q = Vec2::new(x as f32 + (sx as f32 + 0.5) / g as f32, y as f32 + (sy as f32 + 0.5) / g as f32);
-                        if let Some((t, b)) = candidates.iter().find_map(|&t| self.under(t, q)) {
-                            self.place(t, b, samples);
-                        }
+                        let q = Vec2::new(x as f32, y as f32) + (Vec2::new(sx as f32, sy as f32) + cell()) / g as f32;
+                        grid.extend(candidates.iter().find_map(|&t| self.under(t, q)));
                     }
                 }
-                if samples.len() == before {
+                if grid.is_empty() {
                     let t = candidates[0];
                     let [a, b, c] = self.uvs[t as usize];
-                    self.place(t, barycentric(center, a, b, c).unwrap(), samples);
+                    grid.push((t, barycentric(center, a, b, c).unwrap()));
                 }
             }
         }
-        (owner.is_some(), strictly_over > 1)
+        (grid, owner.is_some(), strictly_over > 1)
     }
 }
 
