@@ -53,12 +53,14 @@ class MeshRecord:
     tri_corners: Optional[np.ndarray] = None
     corner_count: int = 0
     mesh_name: str = ""
+    #: Linear RGB per vertex multiplying the base colour (a material's colour attribute), (N, 3).
+    colors: Optional[np.ndarray] = None
 
     def arguments(self) -> dict:
         return dict(name=self.name, positions=self.positions, indices=self.indices, normals=self.normals,
                     uv=self.uv, lightmap_uv=self.lightmap_uv, material_indices=self.material_indices,
                     resolution=self.resolution or None, bake=self.bake, lightmap_scale=self.lightmap_scale,
-                    polygons=self.polygons)
+                    polygons=self.polygons, colors=self.colors)
 
 
 @dataclass
@@ -239,6 +241,37 @@ def _uv_of(me, name) -> Optional[np.ndarray]:
     return _foreach(layer.uv, "vector", np.float32, 2, len(me.loops))
 
 
+def _corner_colors(ex: Extraction, me, name, table, tri, tri_mat) -> Optional[np.ndarray]:
+    """Linear RGB per face corner (L, 3) of the colour attribute the object's materials multiply
+    their base colour by, white on the faces of materials that do not; None when none does."""
+    wanted = [ex.materials[k].surface.color_attribute for k in table]
+    names = list(dict.fromkeys(w for w in wanted if w is not None))
+    if not names:
+        return None
+    if len(names) > 1:
+        ex.warnings.append(f"object '{name}': its materials use different colour attributes "
+                           f"({', '.join(n or '(render)' for n in names)}); '{names[0] or '(render)'}' is used for all")
+    attrs = me.color_attributes
+    if names[0]:
+        layer = attrs.get(names[0])
+    else:
+        index = getattr(attrs, "render_color_index", -1)
+        layer = attrs[index] if 0 <= index < len(attrs) else (attrs[0] if len(attrs) else None)
+    if layer is None or layer.domain not in ("POINT", "CORNER"):
+        ex.warnings.append(f"object '{name}': colour attribute '{names[0] or '(render)'}' of its material is "
+                           "missing (or not on points or corners); white is used")
+        return None
+    count = len(me.vertices) if layer.domain == "POINT" else len(me.loops)
+    rgba = _foreach(layer.data, "color", np.float32, 4, count)  # linear for byte and float colours
+    rgb = rgba[:, :3]
+    if layer.domain == "POINT":
+        rgb = rgb[_foreach(me.loops, "vertex_index", np.int32, 1)]
+    rgb = np.ascontiguousarray(rgb, np.float32)
+    uses = np.asarray([w is not None for w in wanted])[np.clip(tri_mat, 0, len(table) - 1)]
+    rgb[tri[~uses].ravel()] = 1.0
+    return rgb
+
+
 def _render_uv_name(me) -> Optional[str]:
     for layer in me.uv_layers:
         if layer.active_render:
@@ -329,9 +362,10 @@ def _add_geometry(c: _Context, me, name, original, matrix_world, slots, blocker)
         else:
             c.claimed_meshes[data.as_pointer()] = name
 
+    colors = _corner_colors(ex, me, name, table, tri, tri_mat)
     flip = convert.mirrors(mw)
     tri = convert.wind(tri, flip)
-    rep, vertex_of_corner = convert.split_corners(corner_vertex, normals, uv, lightmap_uv)
+    rep, vertex_of_corner = convert.split_corners(corner_vertex, normals, uv, lightmap_uv, colors)
     positions = convert.transform_points(co[corner_vertex[rep]], mw)
     if not np.isfinite(positions).all():
         raise ValueError(f"object '{name}': its evaluated geometry has non-finite positions")
@@ -353,6 +387,7 @@ def _add_geometry(c: _Context, me, name, original, matrix_world, slots, blocker)
         tri_corners=tri.astype(np.int64) if bake else None,
         corner_count=len(me.loops),
         mesh_name=original.data.name if original.type == "MESH" else "",
+        colors=None if colors is None else colors[rep],
     )
     ex.meshes.append(rec)
 

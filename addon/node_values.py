@@ -3,7 +3,9 @@ attributes are read (bl_idname, inputs, outputs, links, default_value, operation
 
 A socket's value is one of
 - a constant: a float, or an (r, g, b) tuple;
-- `Texel`: a constant factor times an image's colour or one of its channels (R, G, B, alpha);
+- `Texel`: a constant factor times an image's colour or one of its channels (R, G, B, alpha),
+  a colour optionally times a mesh colour attribute as well (glTF's `COLOR_0`);
+- `Attribute`: a constant colour times a mesh colour attribute (a Color Attribute node);
 - `Cut`: 1 where an image channel reaches a cut-off, else 0 (the alpha cut-out Blender's glTF
   importer builds: `1 − (alpha < c)`, or `alpha > c`, or `round(alpha)`);
 - `Unknown`: a node (or a combination) the rules do not reduce, with a reason for the warning.
@@ -11,7 +13,7 @@ A socket's value is one of
 The rules cover the nodes Blender's glTF importer and ordinary artists put between an Image
 Texture and a Principled BSDF: Mix (Multiply, Mix, Add; colour and float; and the legacy MixRGB),
 Separate/Combine Color (RGB mode; and the legacy Separate/Combine RGB), Math (multiply, add,
-subtract, greater/less than, round), RGB and Value nodes, and reroutes.
+subtract, greater/less than, round), Color Attribute, RGB and Value nodes, and reroutes.
 """
 from dataclasses import dataclass
 from typing import Any, Optional, Tuple, Union
@@ -20,6 +22,7 @@ IMAGE = "ShaderNodeTexImage"
 UV_MAP = "ShaderNodeUVMap"
 TEX_COORD = "ShaderNodeTexCoord"
 REROUTE = "NodeReroute"
+COLOR_ATTRIBUTE = "ShaderNodeVertexColor"
 
 #: Channel indices of a `Texel`: None is the colour, 0–2 red–blue, 3 the alpha.
 ALPHA = 3
@@ -28,11 +31,20 @@ CHANNEL_NAMES = ("red", "green", "blue", "alpha")
 
 @dataclass(frozen=True)
 class Texel:
-    """`factor × image` (colour: `channel` None, factor an RGB tuple) or `factor × channel`."""
+    """`factor × image` (colour: `channel` None, factor an RGB tuple) or `factor × channel`; a
+    colour times the colour attribute `tint` too, when it is set ('' = the render-active one)."""
     image: Any
     uv: str
     channel: Optional[int]
     factor: Union[float, Tuple[float, float, float]]
+    tint: Optional[str] = None
+
+
+@dataclass(frozen=True)
+class Attribute:
+    """`factor ×` the mesh's colour attribute `name` ('' = its render-active one), linear RGB."""
+    name: str
+    factor: Tuple[float, float, float] = (1.0, 1.0, 1.0)
 
 
 @dataclass(frozen=True)
@@ -51,7 +63,7 @@ class Unknown:
     reason: str
 
 
-Value = Union[float, Tuple[float, float, float], Texel, Cut, Unknown]
+Value = Union[float, Tuple[float, float, float], Texel, Attribute, Cut, Unknown]
 
 _MAX_DEPTH = 32
 
@@ -118,16 +130,29 @@ def _scale(v: Value, k) -> Value:
     if isinstance(v, Texel):
         if v.channel is None:
             f, kk = _rgb(v.factor), _rgb(k)
-            return Texel(v.image, v.uv, None, (f[0] * kk[0], f[1] * kk[1], f[2] * kk[2]))
+            return Texel(v.image, v.uv, None, (f[0] * kk[0], f[1] * kk[1], f[2] * kk[2]), v.tint)
         if isinstance(k, tuple):
             if k[0] == k[1] == k[2]:
                 k = k[0]
             else:
                 return Unknown("a texture channel times a colour")
         return Texel(v.image, v.uv, v.channel, v.factor * k)
+    if isinstance(v, Attribute):
+        f, kk = v.factor, _rgb(k)
+        return Attribute(v.name, (f[0] * kk[0], f[1] * kk[1], f[2] * kk[2]))
     if isinstance(v, Cut) and not isinstance(k, tuple) and k == 1.0:
         return v
     return Unknown("a cut-out scaled")
+
+
+def _product(a: Value, b: Value) -> Optional[Value]:
+    """`a × b` of an image's colour and a colour attribute (either order), else None."""
+    if isinstance(a, Attribute):
+        a, b = b, a
+    if isinstance(a, Texel) and a.channel is None and a.tint is None and isinstance(b, Attribute):
+        f, g = _rgb(a.factor), b.factor
+        return Texel(a.image, a.uv, None, (f[0] * g[0], f[1] * g[1], f[2] * g[2]), b.name)
+    return None
 
 
 def _uv_of_image(node) -> Tuple[str, Optional[str]]:
@@ -169,6 +194,10 @@ def _output(out, depth) -> Value:
         return Texel(node.image, uv, None, (1.0, 1.0, 1.0))
     if t in ("ShaderNodeRGB", "ShaderNodeValue"):
         return _plain(node.outputs[0])
+    if t == COLOR_ATTRIBUTE:
+        if out.identifier != "Color":
+            return Unknown(f"the Color Attribute '{node.name}''s alpha")
+        return Attribute(getattr(node, "layer_name", "") or "")
     if t in ("ShaderNodeMix", "ShaderNodeMixRGB"):
         return _mix(node, depth)
     if t in ("ShaderNodeSeparateColor", "ShaderNodeSeparateRGB"):
@@ -178,8 +207,10 @@ def _output(out, depth) -> Value:
         v = evaluate(node.inputs[0], depth)
         if _is_const(v):
             return _rgb(v)[k]
-        if isinstance(v, Texel) and v.channel is None:
+        if isinstance(v, Texel) and v.channel is None and v.tint is None:
             return Texel(v.image, v.uv, k, _rgb(v.factor)[k])
+        if isinstance(v, (Texel, Attribute)):
+            return Unknown(f"Separate Color '{node.name}' of a colour attribute")
         return v if isinstance(v, Unknown) else Unknown(f"Separate Color '{node.name}' of a single channel")
     if t in ("ShaderNodeCombineColor", "ShaderNodeCombineRGB"):
         if getattr(node, "mode", "RGB") != "RGB":
@@ -230,6 +261,9 @@ def _mix(node, depth) -> Value:
             return _clamped(_scale(a, k), clamp)
         if _is_const(a) and f == 1.0:
             return _clamped(_scale(b, a), clamp)
+        product = _product(a, b) if f == 1.0 and not clamp else None
+        if product is not None:
+            return product
         return Unknown(f"the Mix '{node.name}' multiplies two textures")
     if blend == "ADD":
         if _is_const(a) and _is_const(b):

@@ -12,7 +12,7 @@ from dataclasses import dataclass, field
 from typing import Any, List, Optional, Tuple
 
 from . import node_values
-from .node_values import Cut, Texel, Unknown
+from .node_values import Attribute, Cut, Texel, Unknown
 
 PRINCIPLED = "ShaderNodeBsdfPrincipled"
 DIFFUSE = "ShaderNodeBsdfDiffuse"
@@ -41,6 +41,9 @@ class Surface:
     texture: Any = None
     #: The UV layer of that texture: '' = the mesh's render-active UV map.
     texture_uv: str = ""
+    #: A colour attribute multiplying the base colour (and texture), per vertex: its name, ''
+    #: for the mesh's render-active one; None when there is none.
+    color_attribute: Optional[str] = None
     metallic: float = 0.0
     roughness: float = 0.5
     transmission: float = 0.0
@@ -134,6 +137,9 @@ def _read_base_color(socket, surface: Surface) -> None:
         surface.base_color = (v, v, v)
     elif isinstance(v, Texel) and v.channel is None:
         surface.texture, surface.texture_uv, surface.base_color = v.image, v.uv, tuple(v.factor)
+        surface.color_attribute = v.tint
+    elif isinstance(v, Attribute):
+        surface.base_color, surface.color_attribute = tuple(v.factor), v.name
     else:
         why = v.reason if isinstance(v, Unknown) else "one channel of a texture"
         _fallback(surface, "Base Color", why, _fmt(surface.base_color))
@@ -147,7 +153,8 @@ def _read_scalar(socket, surface: Surface, name: str) -> Tuple[float, Optional[T
         return v, None
     if isinstance(v, Texel) and v.channel is not None:
         return float(v.factor), (v.image, v.channel)
-    why = v.reason if isinstance(v, Unknown) else ("a colour texture" if isinstance(v, Texel) else "a cut-out")
+    why = v.reason if isinstance(v, Unknown) else ("a colour texture" if isinstance(v, Texel) else
+                                                   "a colour attribute" if isinstance(v, Attribute) else "a cut-out")
     _fallback(surface, name, why, f"{plain:.3g}")
     return plain, None
 
@@ -175,7 +182,8 @@ def _read_alpha(socket, surface: Surface) -> None:
         else:
             surface.alpha_mode, surface.alpha = "BLEND", min(max(float(v.factor), 0.0), 1.0)
         return
-    why = v.reason if isinstance(v, Unknown) else ("an inverted cut-out" if isinstance(v, Cut) else "a colour texture")
+    why = v.reason if isinstance(v, Unknown) else ("an inverted cut-out" if isinstance(v, Cut) else
+                                                   "a colour attribute" if isinstance(v, Attribute) else "a colour texture")
     surface.warnings.append(
         f"material '{surface.name}': Alpha comes from {why}, which is not understood; the surface is opaque"
         + (f" (its plain Alpha {plain:.3g} is not used)" if plain < 1.0 else ""))

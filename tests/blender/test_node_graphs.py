@@ -35,9 +35,12 @@ def _material(name, img):
     return m, nt, tex, nt.nodes["Principled BSDF"]
 
 
-def _cycles_emit(mat, socket_name):
-    """Cycles' value of the Principled input `socket_name` over a plane, (RES, RES), top-down."""
+def _cycles_emit(mat, socket_name, setup=None):
+    """Cycles' value of the Principled input `socket_name` over a plane, (RES, RES), top-down;
+    `setup(ob)` prepares the plane first (e.g. adds a colour attribute)."""
     ob = h.plane("Probe", size=2.0, material=mat)
+    if setup is not None:
+        setup(ob)
     nt = mat.node_tree
     p = nt.nodes["Principled BSDF"]
     src = p.inputs[socket_name].links[0].from_socket
@@ -215,3 +218,96 @@ def test_a_graph_it_cannot_reduce_says_what_it_used(mod, image):
     s = _surface(mod, mat)
     assert s.texture is None
     assert len(s.warnings) == 1 and "Base Color comes from" in s.warnings[0] and "Noise Texture" in s.warnings[0]
+
+
+def _affine_colour(u, v):
+    """A colour affine in the plane's UVs: interpolated over either triangulation of the quad,
+    it is this function at every point."""
+    return np.stack([0.2 + 0.3 * u, 0.5 + 0.4 * v, 0.9 - 0.5 * u], axis=-1).astype(np.float32)
+
+
+def _add_colour_attribute(ob, name="Col", domain="CORNER"):
+    me = ob.data
+    attr = me.color_attributes.new(name, "FLOAT_COLOR", domain)
+    uv = np.empty(len(me.loops) * 2, np.float32)
+    me.uv_layers["UVMap"].uv.foreach_get("vector", uv)
+    rgb = _affine_colour(uv[0::2], uv[1::2])
+    if domain == "POINT":
+        corner_vertex = np.array([l.vertex_index for l in me.loops])
+        per_vertex = np.zeros((len(me.vertices), 3), np.float32)
+        per_vertex[corner_vertex] = rgb
+        rgb = per_vertex
+    attr.data.foreach_set("color", np.concatenate([rgb, np.ones((len(rgb), 1), np.float32)], axis=1).ravel())
+    me.color_attributes.render_color_index = me.color_attributes.find(name)
+    return attr
+
+
+def _texel_centres():
+    """(u, v) of the bake's texel centres, (RES, RES) each, top-down."""
+    c = (np.arange(RES) + 0.5) / RES
+    return np.meshgrid(c, c[::-1])
+
+
+@pytest.mark.parametrize("layer", ["Col", ""])
+def test_an_image_times_a_colour_attribute(mod, image, layer):
+    """glTF's baseColorTexture × COLOR_0 as Blender's importer wires it: Mix Multiply of the
+    image and a Color Attribute node (by name, or the render-active attribute)."""
+    img, px = image
+    mat, nt, tex, p = _material(f"TexTimesAttr{layer}", img)
+    attr = nt.nodes.new("ShaderNodeVertexColor")
+    attr.layer_name = layer
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+    mix.inputs["Factor"].default_value = 1.0
+    ins = {i.identifier: i for i in mix.inputs}
+    nt.links.new(tex.outputs["Color"], ins["A_Color"])
+    nt.links.new(attr.outputs["Color"], ins["B_Color"])
+    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), p.inputs["Base Color"])
+    s = _surface(mod, mat)
+    assert s.texture == img and s.color_attribute == layer and not s.warnings
+    _, cycles = _cycles_emit(mat, "Base Color", _add_colour_attribute)
+    u, v = _texel_centres()
+    ours = _nearest(px)[..., :3] * np.array(s.base_color, np.float32) * _affine_colour(u, v)
+    assert np.abs(ours - cycles).max() < 1e-4
+
+
+def test_a_colour_attribute_times_a_colour_and_what_the_mesh_is_given(mod, image):
+    """A Color Attribute times an RGB (Mix Multiply): the base colour is the RGB and the mesh
+    carries the attribute per vertex; faces of another material get white."""
+    img, _ = image
+    mat = h.principled("AttrTimesRgb")
+    nt = mat.node_tree
+    p = nt.nodes["Principled BSDF"]
+    attr = nt.nodes.new("ShaderNodeVertexColor")
+    attr.layer_name = "Col"
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
+    mix.inputs["Factor"].default_value = 1.0
+    ins = {i.identifier: i for i in mix.inputs}
+    nt.links.new(attr.outputs["Color"], ins["A_Color"])
+    ins["B_Color"].default_value = (0.5, 0.8, 0.25, 1.0)
+    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), p.inputs["Base Color"])
+    s = _surface(mod, mat)
+    assert s.texture is None and s.color_attribute == "Col" and not s.warnings
+    assert s.base_color == pytest.approx((0.5, 0.8, 0.25))
+    _, cycles = _cycles_emit(mat, "Base Color", lambda ob: _add_colour_attribute(ob, domain="POINT"))
+    u, v = _texel_centres()
+    assert np.abs(np.array(s.base_color, np.float32) * _affine_colour(u, v) - cycles).max() < 1e-4
+
+    # What the engine is given: a box whose top carries the attribute's material, its sides another.
+    ob = h.box("Tinted", material=h.principled("Plain", (0.3, 0.3, 0.3)))
+    ob.data.materials.append(mat)
+    ob.data.polygons[1].material_index = 1  # the top, z = 1
+    col = ob.data.color_attributes.new("Col", "FLOAT_COLOR", "POINT")
+    col.data.foreach_set("color", np.tile([0.25, 0.5, 1.0, 1.0], len(ob.data.vertices)).astype(np.float32))
+    bpy.context.view_layer.update()
+    ex = mod.extract.extract(bpy.context)
+    m = ex.mesh("Tinted")
+    assert m.colors is not None and m.colors.shape == (len(m.positions), 3)
+    surfaces = [ex.materials[i].surface.name for i in m.material_indices]
+    for t, tri in enumerate(m.indices.reshape(-1, 3)):
+        want = (0.25, 0.5, 1.0) if surfaces[t] == "AttrTimesRgb" else (1.0, 1.0, 1.0)
+        assert m.colors[tri] == pytest.approx(np.tile(want, (3, 1))), (t, surfaces[t])
+    assert surfaces.count("AttrTimesRgb") == 2
+    # And the scene builds with them.
+    ex.scene()
