@@ -17,6 +17,7 @@ use crate::gather::photon_density::indirect_density;
 use crate::gather::schedule::{indirect_cached, indirect_every_texel};
 use crate::lightmap::maps::MapPlan;
 use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
+use crate::lights::environment::WorldPart;
 use crate::lights::LightSet;
 use crate::photon::estimate::{irradiance, Estimate, KindMask};
 use crate::photon::trace::{trace_photons, PhotonMaps, TraceParams};
@@ -255,7 +256,7 @@ fn texel_stage(scene: &Scene, rs: &RenderScene, plan: &MapPlan, settings: &BakeS
 /// Direct irradiance per texel (its sample points share the strata).
 fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, settings: &BakeSettings, progress: &Progress) -> Result<Vec<Vec3>> {
     let gather = settings.indirect == IndirectMethod::FinalGather;
-    let scope = DirectScope { mesh_lights: settings.sample_emitters || !gather, world: !gather || lights.world_is_image() };
+    let scope = DirectScope { mesh_lights: settings.sample_emitters || !gather, world: if gather { WorldPart::Bright } else { WorldPart::Whole } };
     let texels: Vec<(usize, usize)> = layout
         .objects
         .iter()

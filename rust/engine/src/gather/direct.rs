@@ -3,7 +3,8 @@
 
 use crate::lightmap::SamplePoint;
 use crate::lights::mesh_importance::{self, MAX_IMPORTANCE_TRIANGLES};
-use crate::lights::{EmitterKind, LightSet};
+use crate::lights::environment::WorldPart;
+use crate::lights::{EmitterKind, LightSample, LightSet};
 use crate::render_scene::RenderScene;
 use crate::sampling::{strata_dims, stratified, Rng};
 use glam::Vec3;
@@ -12,7 +13,7 @@ use glam::Vec3;
 #[derive(Clone, Copy, Debug)]
 pub struct DirectScope {
     pub mesh_lights: bool,
-    pub world: bool,
+    pub world: WorldPart,
 }
 
 /// Mean irradiance (W/m²) from the lights over the sample points of one texel, with about
@@ -27,11 +28,17 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
     let mut order: Vec<u32> = Vec::new();
     let mut cdf: Vec<f32> = Vec::new();
     for e in &lights.emitters {
-        match e.kind {
+        // The world's bright part alone is sampled by its own brightness, not as the emitter.
+        let bright_world = match &e.kind {
             EmitterKind::Mesh { .. } if !scope.mesh_lights => continue,
-            EmitterKind::World { .. } if !scope.world => continue,
-            _ => {}
-        }
+            EmitterKind::World { env } => match scope.world {
+                WorldPart::Off => continue,
+                WorldPart::Bright if !env.has_bright_part() => continue,
+                WorldPart::Bright => Some(env),
+                WorldPart::Whole => None,
+            },
+            _ => None,
+        };
         let n = if e.is_delta() { k } else { samples.max(k).div_ceil(k) * k };
         let (nx, ny) = strata_dims(n);
         order.clear();
@@ -44,7 +51,10 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
         // visible fraction of the light.
         let exact: Option<Vec3> = points
             .iter()
-            .map(|s| e.unoccluded_irradiance(rs, s.p, s.ns))
+            .map(|s| match bright_world {
+                Some(env) => Some(env.direct_irradiance(WorldPart::Bright, s.ns)),
+                None => e.unoccluded_irradiance(rs, s.p, s.ns),
+            })
             .try_fold(Vec3::ZERO, |acc, x| x.map(|v| acc + v))
             .map(|sum| sum / points.len() as f32);
         // A mesh light too large for the exact irradiance picks its triangles by what each
@@ -63,7 +73,11 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
         for (j, &stratum) in order.iter().enumerate() {
             let s = &points[j % points.len()];
             let u = stratified(stratum, nx, ny, rng.next_2d());
-            let sample = if by_importance { e.sample_mesh_by(rs, s.p, s.ns, u, &cdf) } else { e.sample(rs, s.p, s.ns, u) };
+            let sample = match bright_world {
+                Some(env) => env.direct_sample(WorldPart::Bright, s.ns, u).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
+                None if by_importance => e.sample_mesh_by(rs, s.p, s.ns, u, &cdf),
+                None => e.sample(rs, s.p, s.ns, u),
+            };
             let Some(ls) = sample else { continue };
             let w = (ls.irradiance.x + ls.irradiance.y + ls.irradiance.z) as f64;
             total_weight += w;

@@ -23,8 +23,8 @@ use std::f32::consts::{PI, TAU};
 pub struct GatherContext<'a> {
     pub rs: &'a RenderScene,
     pub irradiance: &'a IrradianceMap,
-    /// The environment, seen by rays that escape; `None` when it is dark. An image world is
-    /// sampled by the direct stage, so a ray escaping straight from the texel adds nothing.
+    /// The environment, seen by rays that escape; `None` when it is dark. The direct stage
+    /// samples an image's bright part, so a ray escaping straight from the texel sees the rest.
     pub world: Option<&'a Environment>,
     /// Emission of surfaces hit first is counted (emissive meshes left to the gather).
     pub emission: bool,
@@ -79,7 +79,9 @@ fn incoming(ctx: &GatherContext, ray: &Ray, rng: &mut Rng, heap: &mut NearestHea
         let specular_chain = depth > 0;
         let Some(hit) = ctx.rs.trace(&ray) else {
             if let Some(env) = ctx.world {
-                if (!specular_chain && env.is_uniform()) || (specular_chain && ctx.through_specular) {
+                if !specular_chain {
+                    radiance += weight * env.gathered_radiance(ray.dir);
+                } else if ctx.through_specular {
                     radiance += weight * env.radiance(ray.dir);
                 }
             }

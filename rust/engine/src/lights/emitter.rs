@@ -3,9 +3,10 @@
 //! unoccluded irradiance.
 
 use super::spherical::{polygon_irradiance, spherical_triangle_sample};
+use super::environment::WorldPart;
 use crate::geometry::Frame;
 use crate::render_scene::RenderScene;
-use crate::sampling::{concentric_disk, cosine_hemisphere, sample_prefix_sum, uniform_cone, uniform_cone_pdf, uniform_triangle};
+use crate::sampling::{concentric_disk, sample_prefix_sum, uniform_cone, uniform_cone_pdf, uniform_triangle};
 use glam::{Vec2, Vec3};
 use std::f32::consts::PI;
 
@@ -107,7 +108,7 @@ impl Emitter {
     pub fn unoccluded_irradiance(&self, rs: &RenderScene, p: Vec3, n: Vec3) -> Option<Vec3> {
         match &self.kind {
             // An image world's, from its table: the samples then measure only what is hidden.
-            EmitterKind::World { env } if !env.is_uniform() => Some(env.irradiance(n)),
+            EmitterKind::World { env } if !env.is_uniform() => Some(env.direct_irradiance(WorldPart::Whole, n)),
             EmitterKind::Area { center, axis_x, axis_y, normal, half, round, radiance, .. } => {
                 // One-sided: nothing reaches a point behind the emitting face.
                 if (p - *center).dot(*normal) <= 0.0 {
@@ -194,25 +195,9 @@ impl Emitter {
                 let p_tri = rs.tris[tris[k] as usize].area / area;
                 sample_mesh_triangle(rs, p, n, tris[k], p_tri, *area, Vec2::new(rem, u.y))
             }
-            EmitterKind::World { env } if env.is_uniform() => {
-                // Cosine-weighted: L cos θ / (cos θ / π) = π L.
-                let wi = Frame::from_normal(n).to_world(cosine_hemisphere(u));
-                Some(LightSample { wi, target: None, target_surface: None, irradiance: env.radiance(wi) * PI })
-            }
             EmitterKind::World { env } => {
-                // Half the strata by the image's brightness (a sun in it), half by the cosine (the
-                // broad sky), each weighted by the pair's mixture pdf: L cos θ / (½ pdf_image +
-                // ½ cos θ/π). Directions below the surface add nothing.
-                let (wi, radiance) = if u.x < 0.5 {
-                    let wi = Frame::from_normal(n).to_world(cosine_hemisphere(Vec2::new(u.x * 2.0, u.y)));
-                    (wi, env.radiance(wi))
-                } else {
-                    let s = env.sample(Vec2::new(u.x * 2.0 - 1.0, u.y))?;
-                    (s.wi, s.radiance)
-                };
-                let cos = wi.dot(n);
-                let pdf = 0.5 * env.pdf(wi) + 0.5 * cos.max(0.0) / PI;
-                (cos > 0.0 && pdf > 0.0).then(|| LightSample { wi, target: None, target_surface: None, irradiance: radiance * (cos / pdf) })
+                let (wi, irradiance) = env.direct_sample(WorldPart::Whole, n, u)?;
+                Some(LightSample { wi, target: None, target_surface: None, irradiance })
             }
         }
     }

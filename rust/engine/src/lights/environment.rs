@@ -1,6 +1,11 @@
 //! The world's light: a uniform radiance, or an equirectangular image of radiance (an HDR
 //! environment, as Blender's Environment Texture maps it) times a colour, with the directions
 //! importance-sampled by the image's brightness over solid angle.
+//!
+//! An image is split in two for the bake: its *bright part*, the pixels far brighter than the
+//! image's mean (a sun), which direct light samples with shadow rays, and the rest (the broad
+//! sky), which final gathers see as they see a uniform world. The two parts add up to the
+//! image, so the split decides only which stage's noise each part gets.
 
 use crate::sampling::{sample_prefix_sum, uniform_sphere};
 use crate::scene::{bilinear_taps, EnvironmentImage, World};
@@ -12,8 +17,27 @@ use std::f32::consts::PI;
 pub struct Environment {
     color: Vec3,
     map: Option<EnvironmentMap>,
+    /// The image's bright part alone (the rest black), when it has one.
+    bright: Option<EnvironmentMap>,
     /// Directions are in glTF's frame (see [`World::y_up`]).
     y_up: bool,
+}
+
+/// A pixel belongs to an image's bright part when its luminance exceeds this many times the
+/// image's mean over the sphere. A gather's cosine rays see a region that much brighter than
+/// the average sky too rarely for its light to average out (a sun's disc), while shadow rays
+/// aimed at it find it every time; dimmer regions cover enough of the sky for the gather.
+pub const BRIGHT_PART_FACTOR: f32 = 10.0;
+
+/// Which of the world's light the direct stage samples.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum WorldPart {
+    /// None of it: the gather sees all of it.
+    Off,
+    /// The bright part of an image; the gather sees the rest (see [`Environment::gathered_radiance`]).
+    Bright,
+    /// All of it (no gather runs).
+    Whole,
 }
 
 /// An equirectangular image and its sampling distribution: rows by their summed weight, then
@@ -68,13 +92,76 @@ impl Environment {
     pub fn new(world: &World) -> Environment {
         let y_up = world.y_up;
         match &world.image {
-            None => Environment { color: world.color, map: None, y_up },
+            None => Environment { color: world.color, map: None, bright: None, y_up },
             Some(img) => match EnvironmentMap::new(img.clone()) {
-                Some(map) => Environment { color: world.color, map: Some(map), y_up },
+                Some(map) => {
+                    let bright = bright_part(img).and_then(|part| EnvironmentMap::new(std::sync::Arc::new(part)));
+                    Environment { color: world.color, map: Some(map), bright, y_up }
+                }
                 // An image black everywhere: no light.
-                None => Environment { color: Vec3::ZERO, map: None, y_up },
+                None => Environment { color: Vec3::ZERO, map: None, bright: None, y_up },
             },
         }
+    }
+
+    /// Whether the image has a bright part (see [`BRIGHT_PART_FACTOR`]).
+    pub fn has_bright_part(&self) -> bool {
+        self.bright.is_some()
+    }
+
+    /// What a gather ray escaping straight from the texel sees when the direct stage samples
+    /// the bright part: the radiance less the bright part's.
+    pub fn gathered_radiance(&self, dir: Vec3) -> Vec3 {
+        match &self.bright {
+            None => self.radiance(dir),
+            Some(b) => {
+                let uv = equirectangular(self.to_blender(dir));
+                let full = self.map.as_ref().map_or(Vec3::ZERO, |m| m.lookup(uv));
+                self.color * (full - b.lookup(uv)).max(Vec3::ZERO)
+            }
+        }
+    }
+
+    /// The unoccluded irradiance from `part` on a surface of normal `n`, W/m².
+    pub fn direct_irradiance(&self, part: WorldPart, n: Vec3) -> Vec3 {
+        match (part, &self.bright) {
+            (WorldPart::Off, _) | (WorldPart::Bright, None) => Vec3::ZERO,
+            (WorldPart::Bright, Some(b)) => self.color * b.irradiance.lookup(self.to_blender(n)),
+            (WorldPart::Whole, _) => self.irradiance(n),
+        }
+    }
+
+    /// A direct-light sample of `part` at a surface of normal `n` from `u ∈ [0,1)²`: the
+    /// direction and its irradiance estimate `L cos θ / pdf` (W/m²); `None` below the surface
+    /// or where the part is black.
+    ///
+    /// The bright part is drawn by its own brightness. The whole image is drawn half by its
+    /// brightness (a sun in it), half by the cosine (the broad sky), weighted by the pair's
+    /// mixture pdf. A uniform world is drawn by the cosine.
+    pub fn direct_sample(&self, part: WorldPart, n: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
+        let (wi, radiance, pdf) = match (part, &self.bright, &self.map) {
+            (WorldPart::Off, _, _) | (WorldPart::Bright, None, _) => return None,
+            (WorldPart::Bright, Some(b), _) => {
+                let (uv, pdf) = b.sample(u)?;
+                (self.from_blender(equirectangular_direction(uv)), self.color * b.lookup(uv), pdf)
+            }
+            (WorldPart::Whole, _, None) => {
+                let wi = crate::geometry::Frame::from_normal(n).to_world(crate::sampling::cosine_hemisphere(u));
+                let cos = wi.dot(n);
+                (wi, self.color, cos / PI)
+            }
+            (WorldPart::Whole, _, Some(_)) => {
+                let wi = if u.x < 0.5 {
+                    crate::geometry::Frame::from_normal(n).to_world(crate::sampling::cosine_hemisphere(Vec2::new(u.x * 2.0, u.y)))
+                } else {
+                    self.sample(Vec2::new(u.x * 2.0 - 1.0, u.y))?.wi
+                };
+                let cos = wi.dot(n);
+                (wi, self.radiance(wi), 0.5 * self.pdf(wi) + 0.5 * cos.max(0.0) / PI)
+            }
+        };
+        let cos = wi.dot(n);
+        (cos > 0.0 && pdf > 0.0).then(|| (wi, radiance * (cos / pdf)))
     }
 
     /// A scene direction in Blender's frame (Z up).
@@ -145,6 +232,26 @@ impl Environment {
             Some(m) => self.color * m.integral(),
         }
     }
+}
+
+/// The pixels of `image` brighter than [`BRIGHT_PART_FACTOR`] times its mean luminance over
+/// the sphere, the others black; `None` when no pixel is.
+fn bright_part(image: &EnvironmentImage) -> Option<EnvironmentImage> {
+    let (w, h) = (image.width as usize, image.height as usize);
+    if w == 0 || h == 0 || image.texels.len() != w * h {
+        return None;
+    }
+    // Mean over the sphere: each row weighted by its solid angle.
+    let elevation = |k: usize| (0.5 - k as f32 / h as f32) * PI;
+    let mut sum = 0.0f64;
+    for r in 0..h {
+        let omega = 2.0 * PI / w as f32 * (elevation(r).sin() - elevation(r + 1).sin());
+        let row: f32 = image.texels[r * w..(r + 1) * w].iter().map(|&c| luminance(c).max(0.0)).sum();
+        sum += (row * omega) as f64;
+    }
+    let threshold = BRIGHT_PART_FACTOR * (sum / (4.0 * std::f64::consts::PI)) as f32;
+    let texels: Vec<Vec3> = image.texels.iter().map(|&c| if luminance(c) > threshold { c } else { Vec3::ZERO }).collect();
+    texels.iter().any(|c| *c != Vec3::ZERO).then_some(EnvironmentImage { width: image.width, height: image.height, texels })
 }
 
 impl EnvironmentMap {
@@ -285,7 +392,10 @@ impl IrradianceTable {
                 let mean = sum / ((r1 - r0) * (c1 - c0)) as f32;
                 let omega = 2.0 * PI * (c1 - c0) as f32 / w as f32 * band;
                 let uv = Vec2::new((c0 + c1) as f32 * 0.5 / w as f32, 1.0 - (r0 + r1) as f32 * 0.5 / h as f32);
-                blocks.push((equirectangular_direction(uv), mean * omega));
+                // Black blocks add nothing (most of a bright part's image).
+                if sum != Vec3::ZERO {
+                    blocks.push((equirectangular_direction(uv), mean * omega));
+                }
             }
         }
         let values = (0..IRRADIANCE_SIDE * IRRADIANCE_SIDE)
@@ -402,6 +512,46 @@ mod tests {
             assert!(((got - e) / e.max(Vec3::splat(0.05))).abs().max_element() < 0.02, "n {n}: table {got}, integral {e}");
         }
         assert!(Environment::new(&World::uniform(Vec3::splat(0.5))).irradiance(Vec3::Z).abs_diff_eq(Vec3::splat(0.5 * PI), 1e-6));
+    }
+
+    #[test]
+    fn the_bright_part_and_the_gathered_rest_add_up_to_the_sky() {
+        // A sky gradient with a small sun: the sun is the bright part, the gradient is not.
+        let sun = Vec3::new(0.5, -0.4, 0.6).normalize();
+        let w = world(128, 64, |d| Vec3::new(0.2, 0.3, 0.5) * (0.5 + 0.5 * d.z.max(0.0)) + Vec3::splat(800.0) * (d.dot(sun) > 0.9992) as u8 as f32);
+        let env = Environment::new(&w);
+        assert!(env.has_bright_part());
+        assert!(env.gathered_radiance(sun).max_element() < 1.0, "the sun is not gathered: {}", env.gathered_radiance(sun));
+        let sky = Vec3::new(-0.3, 0.5, 0.4).normalize();
+        assert!((env.gathered_radiance(sky) - env.radiance(sky)).length() < 1e-6, "the sky is gathered whole");
+        let mut rng = Rng::new(13, 13);
+        for n in [Vec3::Z, sun, Vec3::new(-0.7, 0.2, 0.3).normalize(), Vec3::NEG_Z] {
+            // What the gather's cosine rays collect from the rest, π × mean radiance …
+            let count = 200_000;
+            let frame = crate::geometry::Frame::from_normal(n);
+            let mut rest = Vec3::ZERO;
+            for _ in 0..count {
+                rest += env.gathered_radiance(frame.to_world(crate::sampling::cosine_hemisphere(rng.next_2d())));
+            }
+            rest *= PI / count as f32;
+            // … and what the direct stage's samples of the bright part estimate, which must be
+            // its table's irradiance.
+            let mut bright = Vec3::ZERO;
+            for _ in 0..count {
+                if let Some((wi, e)) = env.direct_sample(WorldPart::Bright, n, rng.next_2d()) {
+                    assert!(wi.dot(n) > 0.0);
+                    bright += e;
+                }
+            }
+            bright /= count as f32;
+            let table = env.direct_irradiance(WorldPart::Bright, n);
+            assert!(((bright - table) / table.max(Vec3::splat(0.05))).abs().max_element() < 0.02, "n {n}: bright samples {bright}, table {table}");
+            let whole = env.direct_irradiance(WorldPart::Whole, n);
+            assert!(((rest + table - whole) / whole.max(Vec3::splat(0.05))).abs().max_element() < 0.02, "n {n}: rest {rest} + bright {table} against {whole}");
+        }
+        // A sky with no region ten times brighter than its mean has no bright part.
+        assert!(!Environment::new(&world(64, 32, |d| Vec3::splat(0.5 + 0.4 * d.z))).has_bright_part());
+        assert!(!Environment::new(&World::uniform(Vec3::ONE)).has_bright_part());
     }
 
     #[test]

@@ -27,12 +27,6 @@ impl LightSet {
         })
     }
 
-    /// Whether the world is an image: its light, concentrated where a gather's rays would
-    /// rarely look (a sun in the sky), is then sampled by direct light, not found by gathers.
-    pub fn world_is_image(&self) -> bool {
-        self.environment().is_some_and(|env| !env.is_uniform())
-    }
-
     /// Collects the analytic lights, one mesh light per object with emissive triangles, and
     /// the world. Lights of zero power are left out (they light nothing).
     pub fn build(scene: &Scene, rs: &RenderScene) -> LightSet {
