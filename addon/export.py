@@ -52,6 +52,15 @@ EXPORT_OPTIONS = dict(
 MODES = {"LIGHTMAP": "lightmap", "UNLIT": "unlit"}
 #: Above this texture error an unlit export warns: it is then mostly clipping, not quantisation.
 UNLIT_CLIP_WARNING = 0.05
+#: Lightmap texture encodings (`photonbake.gltf_add_lightmaps`' `encoding`).
+ENCODINGS = {"AUTO": "auto", "SRGB": "srgb", "RGBM": "rgbm"}
+ENCODING_ITEMS = [
+    ("AUTO", "Auto", "sRGB where 8 bits hold a lightmap within 1 %, RGBM where they do not"),
+    ("SRGB", "sRGB", "Plain 8-bit sRGB times the intensity: every MOZ_lightmap loader reads it; a texture with "
+     "a wide range loses its dark texels"),
+    ("RGBM", "RGBM", "A per-texel multiplier in alpha (named in MOZ_lightmap.extras.encoding); loaders must "
+     "multiply by alpha, as the photonbake viewer does"),
+]
 MODE_ITEMS = [
     ("LIGHTMAP", "Lightmap (MOZ_lightmap)", "The original materials, each with its lightmap through the "
      "MOZ_lightmap extension (three.js, Hubs); engines that ignore it show the unlit-by-bake materials"),
@@ -216,12 +225,14 @@ def run_blender_exporter(filepath: str):
         raise RuntimeError(f"Blender's glTF exporter did not finish ({', '.join(sorted(result))})")
 
 
-def export_gltf(context, filepath: str, mode: str = "LIGHTMAP", keep_lights: bool = False) -> ExportInfo:
+def export_gltf(context, filepath: str, mode: str = "LIGHTMAP", keep_lights: bool = False,
+                encoding: str = "AUTO") -> ExportInfo:
     """Exports the scene of `context` as a baked .glb at `filepath` and returns an `ExportInfo`.
 
     `mode`: LIGHTMAP (MOZ_lightmap on the original materials) or UNLIT (KHR_materials_unlit,
-    albedo × lighting). The scene's point, spot and sun lights are left out (their light is in
-    the lightmaps) unless `keep_lights`. Raises `ValueError` when nothing is baked or the input is unusable,
+    albedo × lighting). `encoding` (LIGHTMAP): AUTO, SRGB or RGBM (see `ENCODING_ITEMS`). The
+    scene's point, spot and sun lights are left out (their light is in the lightmaps) unless
+    `keep_lights`. Raises `ValueError` when nothing is baked or the input is unusable,
     `RuntimeError` when Blender's exporter fails and `OSError` when the file cannot be written;
     then `filepath` is unchanged. The .blend is never changed.
     """
@@ -229,6 +240,8 @@ def export_gltf(context, filepath: str, mode: str = "LIGHTMAP", keep_lights: boo
     key = mode.upper()
     if key not in MODES:
         raise ValueError(f"mode must be one of {', '.join(MODES)}, got '{mode}'")
+    if encoding.upper() not in ENCODINGS:
+        raise ValueError(f"encoding must be one of {', '.join(ENCODINGS)}, got '{encoding}'")
     filepath = os.path.abspath(bpy.path.abspath(filepath))
     folder = os.path.dirname(filepath)
     if not os.path.isdir(folder):
@@ -304,7 +317,8 @@ def export_gltf(context, filepath: str, mode: str = "LIGHTMAP", keep_lights: boo
         try:
             used = {k: v for k, v in images.items() if k in lightmaps.values()}
             report = photonbake.gltf_add_lightmaps(plain, filepath, lightmaps, mode=MODES[key], texcoords=texcoords,
-                                                   images=used, keep_lights=keep_lights)
+                                                   images=used, keep_lights=keep_lights,
+                                                   encoding=ENCODINGS[encoding.upper()])
         except OSError as e:
             raise OSError(f"cannot write '{filepath}': {e}") from e
     finally:
@@ -341,6 +355,8 @@ class PHOTONBAKE_OT_export_gltf(bpy.types.Operator, ExportHelper):
     keep_lights: BoolProperty(name="Keep Lights", description="Keep the point, spot and sun lights in the file "
                               "(for dynamic objects); their light is already in the lightmaps, so an engine that "
                               "imports them lights the baked surfaces twice", default=False)
+    encoding: EnumProperty(name="Encoding", description="How lightmap textures hold their values in 8 bits",
+                           items=ENCODING_ITEMS, default="AUTO")
 
     @classmethod
     def poll(cls, context):
@@ -352,7 +368,7 @@ class PHOTONBAKE_OT_export_gltf(bpy.types.Operator, ExportHelper):
             self.report({"ERROR"}, "no file path given")
             return {"CANCELLED"}
         try:
-            info = export_gltf(context, self.filepath, self.mode, self.keep_lights)
+            info = export_gltf(context, self.filepath, self.mode, self.keep_lights, self.encoding)
         except (ValueError, OSError, RuntimeError) as e:
             self.report({"ERROR"}, f"Baked glTF export failed: {e}")
             return {"CANCELLED"}
@@ -360,7 +376,7 @@ class PHOTONBAKE_OT_export_gltf(bpy.types.Operator, ExportHelper):
             print(f"photonbake: warning: {w}")
             self.report({"WARNING"}, w)
         for t in info.report.get("textures", []):
-            print(f"photonbake: {t['object']}: intensity {t['intensity']:.4g}, "
+            print(f"photonbake: {t['object']}: {t['encoding']}, intensity {t['intensity']:.4g}, "
                   f"quantisation error {t['quantization_rel_rmse'] * 100:.3f} %")
         self.report({"INFO"}, summary(info))
         print(f"photonbake: {summary(info)}")

@@ -59,3 +59,42 @@ def test_exported_gltf_keeps_the_input_and_adds_moz_lightmap(cli, tmp_path):
     report = json.loads((tmp_path / "out" / "report.json").read_text())
     for t in report["gltf"]["textures"]:
         assert t["quantization_rel_rmse"] <= 0.01, t
+
+
+def test_rgbm_lightmaps_decode_to_the_baked_values(cli, compare, tmp_path):
+    """`--gltf-encoding rgbm`: RGBA PNGs named RGBM in MOZ_lightmap.extras, and RGB · A ·
+    intensity (all /255) is the EXR's value within RGBM's precision."""
+    import io
+    import numpy as np
+    from PIL import Image
+    glb = tmp_path / "baked.glb"
+    bake_cli(cli, REFERENCE / "cornell_mesh" / "cornell_mesh.glb", tmp_path / "out", "draft", "--gltf", str(glb),
+             "--gltf-encoding", "rgbm")
+    doc = read_glb_json(glb)
+    data = Path(glb).read_bytes()
+    n = struct.unpack("<I", data[12:16])[0]
+    binary = data[20 + n + 8:]
+    report = json.loads((tmp_path / "out" / "report.json").read_text())
+    assert report["gltf"]["encoding"] == "rgbm"
+    assert all(t["encoding"] == "RGBM" for t in report["gltf"]["textures"])
+    checked = set()
+    for m in doc["materials"]:
+        ext = m.get("extensions", {}).get("MOZ_lightmap")
+        if ext is None or ext["index"] in checked:
+            continue
+        checked.add(ext["index"])
+        assert ext["extras"] == {"encoding": "RGBM"}
+        view = doc["bufferViews"][doc["images"][doc["textures"][ext["index"]]["source"]]["bufferView"]]
+        png = binary[view.get("byteOffset", 0):view.get("byteOffset", 0) + view["byteLength"]]
+        px = np.asarray(Image.open(io.BytesIO(png)), np.float64)
+        assert px.shape[2] == 4
+        decoded = px[..., :3] / 255 * (px[..., 3:] / 255) * ext["intensity"]
+        name = doc["images"][doc["textures"][ext["index"]]["source"]]["name"].removesuffix("_lightmap")
+        exr = compare.read_exr(str(tmp_path / "out" / f"{name}.lightmap.exr"))
+        caustics = tmp_path / "out" / f"{name}.caustics.exr"
+        if caustics.exists():
+            exr = exr + compare.read_exr(str(caustics))
+        lit = exr.max(axis=2) > 1e-3 * exr.max()
+        rel = np.abs(decoded[lit] - exr[lit]).max(axis=1) / exr[lit].max(axis=1)
+        assert rel.max() < 0.01, (name, rel.max())
+    assert len(checked) >= 3

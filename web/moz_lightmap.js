@@ -5,7 +5,10 @@
 //
 // The lightmap is an 8-bit sRGB PNG. Its decoded (linear) value times
 // `intensity` is V = E / pi: the outgoing radiance of a white Lambertian
-// surface under the baked irradiance E. The colour to display is
+// surface under the baked irradiance E. With `extras: { encoding: 'RGBM' }`
+// the PNG is RGBM instead: linear RGB times alpha times `intensity` is V
+// (the texture is read as linear, and the light-map shader code multiplies
+// by the filtered alpha). The colour to display is
 //
 //   albedo * V,   albedo = baseColorFactor * baseColorTexture (linear)
 //
@@ -49,7 +52,7 @@
 //   // after loading: gltf.userData.MOZ_lightmap = { count, total, materials: [...] }
 //   //                material.userData.MOZ_lightmap = { index, texCoord, intensity }
 
-import { MeshLambertMaterial, SRGBColorSpace } from 'three';
+import { LinearSRGBColorSpace, MeshLambertMaterial, ShaderChunk, SRGBColorSpace } from 'three';
 
 export const MOZ_LIGHTMAP = 'MOZ_lightmap';
 
@@ -87,12 +90,19 @@ export class MozLightmapExtension {
 
 		const intensity = ext.intensity ?? 1.0;
 		const texCoord = ext.texCoord ?? 0;
-		this.found.set( materialIndex, { index: ext.index, texCoord, intensity } );
+		const encoding = ext.extras?.encoding ?? 'sRGB';
+		if ( encoding !== 'sRGB' && encoding !== 'RGBM' ) {
+
+			console.warn( `MOZ_lightmap on material ${ materialIndex }: unknown encoding '${ encoding }'; read as sRGB` );
+
+		}
+		this.found.set( materialIndex, { index: ext.index, texCoord, intensity, encoding } );
 
 		materialParams.lightMapIntensity = intensity * Math.PI; // texel = E / pi, three.js wants E
 		// assignTexture clones the texture and sets .channel = texCoord when > 0
 		// (channel 1 reads geometry attribute uv1, i.e. TEXCOORD_1).
-		return this.parser.assignTexture( materialParams, 'lightMap', { index: ext.index, texCoord }, SRGBColorSpace );
+		const space = encoding === 'RGBM' ? LinearSRGBColorSpace : SRGBColorSpace;
+		return this.parser.assignTexture( materialParams, 'lightMap', { index: ext.index, texCoord }, space );
 
 	}
 
@@ -114,6 +124,7 @@ export class MozLightmapExtension {
 				if ( this.shading !== 'lambert' || material.isMeshLambertMaterial ) {
 
 					material.userData[ MOZ_LIGHTMAP ] = ext;
+					if ( ext.encoding === 'RGBM' ) decodeRgbm( material );
 					return material;
 
 				}
@@ -129,6 +140,7 @@ export class MozLightmapExtension {
 
 					}
 					lambert.userData = { ...material.userData, [ MOZ_LIGHTMAP ]: ext, convertedFrom: material.type };
+					if ( ext.encoding === 'RGBM' ) decodeRgbm( lambert );
 					this.parser.associations.set( lambert, ref );
 					converted.set( material, lambert );
 					material.dispose();
@@ -149,5 +161,29 @@ export class MozLightmapExtension {
 		return null;
 
 	}
+
+}
+
+// The light-map lookup of three.js's shaders (lights_fragment_maps for Lambert,
+// Phong and Standard; meshbasic's own main) with the texel's RGB multiplied by
+// its alpha: RGBM's decode.
+const LIGHTMAP_TERM = 'lightMapTexel.rgb * lightMapIntensity';
+const RGBM_TERM = 'lightMapTexel.rgb * lightMapTexel.a * lightMapIntensity';
+
+function decodeRgbm( material ) {
+
+	material.onBeforeCompile = ( shader ) => {
+
+		const chunk = ShaderChunk.lights_fragment_maps.replaceAll( LIGHTMAP_TERM, RGBM_TERM );
+		const source = shader.fragmentShader.replace( '#include <lights_fragment_maps>', chunk ).replaceAll( LIGHTMAP_TERM, RGBM_TERM );
+		if ( ! source.includes( RGBM_TERM ) ) {
+
+			console.error( `MOZ_lightmap: cannot decode RGBM for a ${ material.type } (three.js's light-map code changed)` );
+
+		}
+		shader.fragmentShader = source;
+
+	};
+	material.customProgramCacheKey = () => 'MOZ_lightmap_RGBM';
 
 }

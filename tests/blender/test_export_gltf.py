@@ -412,3 +412,23 @@ def test_the_caustic_map_is_added_to_the_lightmap(mod, tmp_path):
     info = mod.export.export_gltf(bpy.context, out)
     assert info.objects == ["Cube"]
     assert any("Floor" in w and "caustic map" in w for w in info.warnings)
+
+
+@pytest.mark.parametrize("encoding", ["SRGB", "RGBM"])
+def test_the_encoding_is_the_one_asked_for_and_named_in_the_file(cornell, mod, tmp_path, encoding):
+    out = str(tmp_path / f"{encoding}.glb")
+    assert bpy.ops.photonbake.export_gltf(filepath=out, encoding=encoding) == {"FINISHED"}
+    gl = gltf_probe.load_glb(out)
+    want = "sRGB" if encoding == "SRGB" else "RGBM"
+    for name in OBJECTS:
+        for m in _material_of(gl, name):
+            ext = m["extensions"]["MOZ_lightmap"]
+            assert ext.get("extras", {}).get("encoding", "sRGB") == want, (name, ext)
+            if want == "RGBM":  # the multiplier in alpha varies over the map
+                alpha = gl.image_rgba(gl.json["textures"][ext["index"]]["source"])[..., 3]
+                assert alpha.min() < alpha.max(), name
+    info = mod.export.export_gltf(bpy.context, str(tmp_path / "f.glb"), encoding=encoding)
+    assert {t["encoding"] for t in info.report["textures"]} == {want}
+    assert max(t["quantization_rel_rmse"] for t in info.report["textures"]) < 0.01
+    with pytest.raises(ValueError, match="encoding"):
+        mod.export.export_gltf(bpy.context, str(tmp_path / "g.glb"), encoding="HDR")

@@ -11,6 +11,7 @@ RGB colour the viewer must display there::
     base = baseColorFactor * srgb_to_linear(baseColorTexture @ its texCoord)
            (* COLOR_0 if the primitive has vertex colours, as three.js does)
     V    = srgb_to_linear(MOZ_lightmap texture @ its texCoord) * intensity
+           (RGBM, MOZ_lightmap.extras.encoding: linear texture.rgb * texture.a * intensity)
     rgb  = base.rgb * V
 
 Textures are sampled bilinearly in *linear* space (the GPU decodes sRGB
@@ -574,7 +575,12 @@ def expected_color(glb, node_name: str, point, max_distance: float = 1e-3) -> di
     if ext is None:
         raise ValueError(f"material {hit.material} ({mat.get('name')}) has no MOZ_lightmap")
     lm_uv = hit.attributes[f"TEXCOORD_{ext.get('texCoord', 0)}"]
-    lm = gl.texture_sample(ext["index"], lm_uv, srgb=True)[:3]
+    if ext.get("extras", {}).get("encoding") == "RGBM":
+        # The GPU filters the linear RGBA, then the shader multiplies RGB by A.
+        rgba = gl.texture_sample(ext["index"], lm_uv, srgb=False)
+        lm = rgba[:3] * rgba[3]
+    else:
+        lm = gl.texture_sample(ext["index"], lm_uv, srgb=True)[:3]
     intensity = float(ext.get("intensity", 1.0))
     v = lm * intensity
     return {

@@ -58,6 +58,8 @@ QUADS = [
         "grad": (0.30, 0.40, 0.20, 0.50, 0.45, 0.30),
         "uv1_rect": (0.35, 0.05, 0.95, 0.55),
         "textured": False,
+        # Its lightmap is RGBM (MOZ_lightmap.extras.encoding): linear RGB times alpha.
+        "rgbm": True,
     },
     {
         "name": "LeftWall",
@@ -87,6 +89,22 @@ def lightmap_png(grad) -> bytes:
     b = b0 + b1 * (0.5 + 0.5 * np.sin(4.0 * x - 3.0 * y + 0.5))
     img = np.stack([r, g, b], axis=-1)
     return encode_png(np.round(np.clip(img, 0, 1) * 255).astype(np.uint8))
+
+
+def lightmap_rgbm_png(grad) -> bytes:
+    """The same gradient read as linear values, RGBM-encoded as photonbake writes it: M = the
+    texel's largest channel rounded up to a code (alpha), RGB = value / M (linear)."""
+    r0, r1, g0, g1, b0, b1 = grad
+    n = LIGHTMAP_SIZE
+    x = (np.arange(n) + 0.5)[None, :] / n
+    y = (np.arange(n) + 0.5)[:, None] / n
+    # A wider range than sRGB holds well: the gradient squared and cubed.
+    c = np.stack([(r0 + r1 * x + 0 * y) ** 3, (g0 + g1 * y + 0 * x) ** 2,
+                  (b0 + b1 * (0.5 + 0.5 * np.sin(4.0 * x - 3.0 * y + 0.5))) ** 3], axis=-1)
+    c = np.clip(c, 0, 1)
+    m = np.clip(np.ceil(c.max(axis=-1, keepdims=True) * 255), 1, 255)
+    rgb = np.clip(np.round(c * 255 * 255 / m), 0, 255)
+    return encode_png(np.concatenate([rgb, m], axis=-1).astype(np.uint8))
 
 
 def base_texture_png() -> bytes:
@@ -175,7 +193,11 @@ def build(path: str) -> dict:
         }
         ind = w.accessor(idx, "SCALAR", 34963)
 
-        lm_tex = add_texture(lightmap_png(q["grad"]), 0, f"{q['name']}_lightmap")
+        rgbm = q.get("rgbm", False)
+        lm_tex = add_texture((lightmap_rgbm_png if rgbm else lightmap_png)(q["grad"]), 0, f"{q['name']}_lightmap")
+        lightmap = {"index": lm_tex, "texCoord": 1, "intensity": q["intensity"]}
+        if rgbm:
+            lightmap["extras"] = {"encoding": "RGBM"}
         pbr = {"baseColorFactor": q["base"], "metallicFactor": 0.0, "roughnessFactor": 1.0}
         if q["textured"]:
             pbr["baseColorTexture"] = {"index": add_texture(base_texture_png(), 1, f"{q['name']}_base"),
@@ -183,7 +205,7 @@ def build(path: str) -> dict:
         gl["materials"].append({
             "name": f"{q['name']}_mat",
             "pbrMetallicRoughness": pbr,
-            "extensions": {"MOZ_lightmap": {"index": lm_tex, "texCoord": 1, "intensity": q["intensity"]}},
+            "extensions": {"MOZ_lightmap": lightmap},
         })
         gl["meshes"].append({"name": q["name"], "primitives": [
             {"attributes": attrs, "indices": ind, "material": len(gl["materials"]) - 1, "mode": 4}]})

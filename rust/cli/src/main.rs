@@ -12,6 +12,7 @@ use photonbake::progress::{Progress, ProgressSink};
 use photonbake::scene::gltf_import;
 use photonbake::settings::schema::Value;
 use photonbake::{BakeSettings, Error};
+use photonbake::output::lightmap_encoding::LightmapEncoding;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use glam::Vec3;
@@ -66,6 +67,11 @@ struct BakeArgs {
     /// the lightmaps; an engine importing them would count it twice).
     #[arg(long)]
     gltf_keep_lights: bool,
+    /// How --gltf lightmap textures hold their values: auto (sRGB where 8 bits hold a texture
+    /// within 1 %, RGBM where not), srgb (every MOZ_lightmap loader reads it) or rgbm (alpha
+    /// carries a per-texel multiplier; named in MOZ_lightmap.extras.encoding).
+    #[arg(long, default_value = "auto", value_parser = LightmapEncoding::NAMES)]
+    gltf_encoding: String,
     /// Pick the cheapest settings the trade data says reach this relative error (e.g. 0.03);
     /// --set overrides still apply on top.
     #[arg(long, value_name = "E")]
@@ -312,7 +318,11 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
     let mut written = photonbake::output::write_outputs(&args.out, &mut result, settings.exr_float)?;
     if let Some(out) = &args.gltf {
         use photonbake::output::gltf_export::{export_bytes, export_file, ExportOptions, GltfMode};
-        let mode = ExportOptions { mode: GltfMode::parse(&args.gltf_mode).unwrap_or(GltfMode::Lightmap), keep_lights: args.gltf_keep_lights };
+        let mode = ExportOptions {
+            mode: GltfMode::parse(&args.gltf_mode).unwrap_or(GltfMode::Lightmap),
+            keep_lights: args.gltf_keep_lights,
+            encoding: LightmapEncoding::parse(&args.gltf_encoding).unwrap_or_default(),
+        };
         let exported = match scene_bytes {
             Some(b) => {
                 let (glb, report) = export_bytes(b, None, &scene_path.display().to_string(), &scene, &result, mode)?;
@@ -323,11 +333,11 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         };
         for t in &exported.textures {
             if !quiet {
-                println!("  {}: lightmap texture intensity {:.4}, 8-bit quantisation error {:.3} % (relative RMSE)", t.object, t.intensity, 100.0 * t.quantization_rel_rmse);
+                println!("  {}: lightmap texture ({}) intensity {:.4}, 8-bit quantisation error {:.3} % (relative RMSE)", t.object, t.encoding, t.intensity, 100.0 * t.quantization_rel_rmse);
             }
         }
         result.report.add_warnings(exported.warnings.iter().cloned(), false);
-        let gltf_report = serde_json::json!({ "file": out.display().to_string(), "mode": args.gltf_mode, "textures": exported.textures, "lights_dropped": exported.lights_dropped });
+        let gltf_report = serde_json::json!({ "file": out.display().to_string(), "mode": args.gltf_mode, "encoding": args.gltf_encoding, "textures": exported.textures, "lights_dropped": exported.lights_dropped });
         // Rewrite report.json with the export's figures.
         let mut report_json = serde_json::to_value(&result.report).map_err(|e| Error::Scene(e.to_string()))?;
         report_json["gltf"] = gltf_report;
@@ -384,6 +394,7 @@ fn main() {
                 gltf: Some("out/scene.glb".into()),
                 gltf_mode: "lightmap".into(),
                 gltf_keep_lights: false,
+                gltf_encoding: "auto".into(),
                 target_error: None,
                 trade_data: None,
                 memory_limit: None,

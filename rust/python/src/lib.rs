@@ -482,11 +482,12 @@ fn read_exr<'py>(py: Python<'py>, path: std::path::PathBuf) -> PyResult<Bound<'p
 /// gives, per node, which TEXCOORD_n holds its lightmap UVs (default 1). With `images`
 /// (`name → (N, N, 3)`, e.g. atlas pages), a node's entry in `lightmaps` may instead name one
 /// of them: nodes naming the same image share its texture. The file's punctual lights are
-/// dropped (their light is in the lightmaps) unless `keep_lights`. Writes `output` as .glb (through a
-/// temporary file) and returns the report (per texture: intensity and the 8-bit quantisation
-/// error).
+/// dropped (their light is in the lightmaps) unless `keep_lights`. `encoding` is how lightmap
+/// textures hold their values: "auto" (sRGB where 8 bits hold a texture within 1 %, RGBM
+/// where not), "srgb" or "rgbm". Writes `output` as .glb (through a temporary file) and returns
+/// the report (per texture: intensity, encoding and the 8-bit quantisation error).
 #[pyfunction]
-#[pyo3(signature = (input, output, lightmaps, mode="lightmap", texcoords=None, images=None, keep_lights=false))]
+#[pyo3(signature = (input, output, lightmaps, mode="lightmap", texcoords=None, images=None, keep_lights=false, encoding="auto"))]
 fn gltf_add_lightmaps(
     py: Python<'_>,
     input: std::path::PathBuf,
@@ -496,10 +497,13 @@ fn gltf_add_lightmaps(
     texcoords: Option<&Bound<'_, PyDict>>,
     images: Option<&Bound<'_, PyDict>>,
     keep_lights: bool,
+    encoding: &str,
 ) -> PyResult<Py<PyAny>> {
     use photonbake::output::gltf_export::{attach, ExportOptions, GltfMode, LightmapTexture, LightmapUvs, NodeLightmap};
     let mode = GltfMode::parse(mode).ok_or_else(|| PyValueError::new_err(format!("mode must be 'lightmap' or 'unlit', got '{mode}'")))?;
-    let options = ExportOptions { mode, keep_lights };
+    let encoding = photonbake::output::lightmap_encoding::LightmapEncoding::parse(encoding)
+        .ok_or_else(|| PyValueError::new_err(format!("encoding must be 'auto', 'srgb' or 'rgbm', got '{encoding}'")))?;
+    let options = ExportOptions { mode, keep_lights, encoding };
     let bytes = std::fs::read(&input).map_err(|e| pyo3::exceptions::PyOSError::new_err(format!("{}: {e}", input.display())))?;
     let src = input.display().to_string();
     let file = py.detach(|| photonbake::scene::gltf_file::open(&bytes, input.parent(), &src)).map_err(to_py)?;

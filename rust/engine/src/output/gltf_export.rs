@@ -10,14 +10,15 @@
 //! JSON, edited losslessly, and one buffer.
 //!
 //! Encoding: glTF images are 8-bit, so each lightmap (caustics summed in) is divided by its own
-//! largest channel value, stored as sRGB PNG, and that value becomes `intensity`: nothing clips,
-//! and sRGB spends the 8 bits where the eye needs them. `--gltf-mode unlit` instead writes
+//! largest channel value, which becomes `intensity`, and stored as PNG, sRGB or RGBM (see
+//! [`super::lightmap_encoding`]). `--gltf-mode unlit` instead writes
 //! `KHR_materials_unlit` with a base colour texture (on `TEXCOORD_1`) of albedo × lightmap, for
 //! engines that ignore `MOZ_lightmap` (values above 1 clip there: unlit colour is display colour).
 
 use crate::bake::BakeOutput;
 use crate::error::{Error, Result};
 use crate::scene::gltf_file::{self, GltfFile};
+use super::lightmap_encoding::{encode_lightmap, encode_srgb, EncodedLightmap, LightmapEncoding};
 use crate::scene::{Mesh, MeshSource, Scene};
 use glam::{Vec2, Vec3};
 use serde_json::{json, Map, Value};
@@ -43,11 +44,14 @@ impl GltfMode {
     }
 }
 
-/// Per exported texture: its object, the intensity scale and the 8-bit quantisation error.
+/// Per exported texture: its object, the intensity scale, the encoding and the 8-bit
+/// quantisation error.
 #[derive(Clone, Debug, serde::Serialize)]
 pub struct ExportedTexture {
     pub object: String,
     pub intensity: f32,
+    /// `"sRGB"` or `"RGBM"`.
+    pub encoding: &'static str,
     /// Relative RMSE of the decoded texture against the EXR values, over lit texels.
     pub quantization_rel_rmse: f64,
 }
@@ -67,11 +71,13 @@ pub struct ExportOptions {
     /// Keep the file's punctual lights (for dynamic objects an engine lights itself). Off by
     /// default: an engine that imports them would light the lightmapped materials twice.
     pub keep_lights: bool,
+    /// How `MOZ_lightmap` textures hold their values (unlit textures are display colour: sRGB).
+    pub encoding: LightmapEncoding,
 }
 
 impl Default for ExportOptions {
     fn default() -> Self {
-        ExportOptions { mode: GltfMode::Lightmap, keep_lights: false }
+        ExportOptions { mode: GltfMode::Lightmap, keep_lights: false, encoding: LightmapEncoding::Auto }
     }
 }
 
@@ -152,32 +158,17 @@ fn add_extension_used(doc: &mut Value, name: &str) {
     }
 }
 
-fn png_bytes(width: u32, height: u32, rgb: &[u8], src: &str) -> Result<Vec<u8>> {
+fn png_bytes(width: u32, height: u32, texels: &EncodedLightmap, src: &str) -> Result<Vec<u8>> {
     let mut out = Vec::new();
-    let img = image::RgbImage::from_raw(width, height, rgb.to_vec()).ok_or_else(|| err(src, "lightmap image size mismatch"))?;
-    img.write_to(&mut std::io::Cursor::new(&mut out), image::ImageFormat::Png).map_err(|e| err(src, format!("PNG encoding: {e}")))?;
+    let mismatch = || err(src, "lightmap image size mismatch");
+    let cursor = &mut std::io::Cursor::new(&mut out);
+    let written = if texels.channels == 4 {
+        image::RgbaImage::from_raw(width, height, texels.bytes.clone()).ok_or_else(mismatch)?.write_to(cursor, image::ImageFormat::Png)
+    } else {
+        image::RgbImage::from_raw(width, height, texels.bytes.clone()).ok_or_else(mismatch)?.write_to(cursor, image::ImageFormat::Png)
+    };
+    written.map_err(|e| err(src, format!("PNG encoding: {e}")))?;
     Ok(out)
-}
-
-/// 8-bit sRGB of `values / scale`, and the relative RMSE of the round trip over texels > 0.
-fn encode(values: &[Vec3], scale: f32) -> (Vec<u8>, f64) {
-    let lut = crate::srgb::decode_table();
-    let mut rgb = Vec::with_capacity(values.len() * 3);
-    let (mut se, mut sum, mut n) = (0.0f64, 0.0f64, 0usize);
-    for v in values {
-        let q = (*v / scale).to_array().map(|c| crate::srgb::nearest_code(c.clamp(0.0, 1.0)));
-        rgb.extend_from_slice(&q);
-        if v.max_element() > 0.0 {
-            for c in 0..3 {
-                let back = lut[q[c] as usize] * scale;
-                se += ((back - v[c]) as f64).powi(2);
-                sum += v[c] as f64;
-            }
-            n += 3;
-        }
-    }
-    let rel = if n > 0 && sum > 0.0 { (se / n as f64).sqrt() / (sum / n as f64) } else { 0.0 };
-    (rgb, rel)
 }
 
 /// Writes the baked glTF for the scene imported from `input`.
@@ -308,13 +299,8 @@ pub fn attach(file: &GltfFile, textures: &[LightmapTexture], items: &[NodeLightm
     add_extension_used(&mut doc, if mode == GltfMode::Lightmap { "MOZ_lightmap" } else { "KHR_materials_unlit" });
     let mut written = Vec::with_capacity(textures.len());
     for (k, t) in textures.iter().enumerate() {
-        let (rgb, intensity, quant) = match mode {
-            GltfMode::Lightmap => {
-                let peak = t.values.iter().map(|v| v.max_element()).fold(0.0f32, f32::max);
-                let scale = if peak > 0.0 && peak.is_finite() { peak } else { 1.0 };
-                let (rgb, rel) = encode(&t.values, scale);
-                (rgb, scale, rel)
-            }
+        let encoded = match mode {
+            GltfMode::Lightmap => encode_lightmap(&t.values, options.encoding),
             GltfMode::Unlit => {
                 let mut tris = Vec::new();
                 for (item, source_mesh, _) in nodes.iter().filter(|n| n.0.texture == k) {
@@ -322,16 +308,24 @@ pub fn attach(file: &GltfFile, textures: &[LightmapTexture], items: &[NodeLightm
                 }
                 let albedo = albedo_in_lightmap_space(file, &tris, t.resolution);
                 let shaded: Vec<Vec3> = t.values.iter().zip(&albedo).map(|(v, a)| *v * *a).collect();
-                let (rgb, rel) = encode(&shaded, 1.0);
-                (rgb, 1.0, rel)
+                encode_srgb(&shaded, 1.0)
             }
         };
-        let png = png_bytes(t.resolution, t.resolution, &rgb, src)?;
+        let png = png_bytes(t.resolution, t.resolution, &encoded, src)?;
         let view = bin.view(&mut doc, &png, None, None);
         let image = push(&mut doc, "images", json!({ "name": format!("{}_lightmap", t.name), "bufferView": view, "mimeType": "image/png" }));
         let texture = push(&mut doc, "textures", json!({ "name": format!("{}_lightmap", t.name), "sampler": sampler, "source": image }));
-        report.textures.push(ExportedTexture { object: t.name.clone(), intensity, quantization_rel_rmse: quant });
-        written.push((texture, intensity));
+        report.textures.push(ExportedTexture { object: t.name.clone(), intensity: encoded.intensity, encoding: encoded.encoding, quantization_rel_rmse: encoded.rel_rmse });
+        written.push((texture, encoded.intensity, encoded.encoding));
+    }
+    let rgbm: Vec<&str> = report.textures.iter().filter(|t| t.encoding == "RGBM").map(|t| t.object.as_str()).collect();
+    if options.encoding == LightmapEncoding::Auto && !rgbm.is_empty() {
+        report.warnings.push(format!(
+            "{} lightmap texture(s) ({}) span more than 8-bit sRGB holds within {:.0} %: written as RGBM (MOZ_lightmap.extras.encoding), which a loader must decode (docs/gltf.md); the srgb encoding writes them plain",
+            rgbm.len(),
+            if rgbm.len() > 4 { format!("{}, …", rgbm[..4].join(", ")) } else { rgbm.join(", ") },
+            100.0 * super::lightmap_encoding::AUTO_MAX_QUANTIZATION
+        ));
     }
     // Materials of their own, carrying their texture; meshes of their own where shared.
     for (item, source_mesh, mesh_json) in nodes {
@@ -341,8 +335,8 @@ pub fn attach(file: &GltfFile, textures: &[LightmapTexture], items: &[NodeLightm
             mesh_users[source_mesh] -= 1;
             doc["nodes"][item.node]["mesh"] = json!(mesh_index);
         }
-        let (texture, intensity) = written[item.texture];
-        let lightmap = Lightmapped { mode, texture, texcoord: item.uvs.texcoord(), intensity };
+        let (texture, intensity, encoding) = written[item.texture];
+        let lightmap = Lightmapped { mode, texture, texcoord: item.uvs.texcoord(), intensity, encoding };
         let prims = own_materials(&mut doc, &mut material_users, &mesh_json, &lightmap, &item.name);
         doc["meshes"][mesh_index]["primitives"] = Value::Array(prims);
     }
@@ -429,6 +423,8 @@ struct Lightmapped {
     texture: usize,
     texcoord: u32,
     intensity: f32,
+    /// `"sRGB"` or `"RGBM"`; RGBM is named in the extension's `extras`.
+    encoding: &'static str,
 }
 
 impl Lightmapped {
@@ -439,6 +435,9 @@ impl Lightmapped {
             GltfMode::Lightmap => {
                 let ext = mat.as_object_mut().unwrap().entry("extensions").or_insert_with(|| json!({}));
                 ext["MOZ_lightmap"] = json!({ "index": self.texture, "texCoord": self.texcoord, "intensity": self.intensity });
+                if self.encoding != "sRGB" {
+                    ext["MOZ_lightmap"]["extras"] = json!({ "encoding": self.encoding });
+                }
             }
             GltfMode::Unlit => {
                 // Unlit replaces the shading model: the other material extensions (specular,
@@ -690,17 +689,4 @@ fn reindexed_primitives(file: &GltfFile, doc: &mut Value, bin: &mut Bin, mesh: &
         out.push(prim);
     }
     Ok(out)
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn encoding_round_trips_within_a_percent() {
-        let vals: Vec<Vec3> = (0..1000).map(|i| Vec3::new(i as f32 * 0.01, 0.5, 3.0)).collect();
-        let (rgb, rel) = encode(&vals, 10.0);
-        assert_eq!(rgb.len(), 3000);
-        assert!(rel < 0.01, "{rel}");
-    }
 }

@@ -4,6 +4,7 @@
 
 pub mod exr_file;
 pub mod gltf_export;
+pub mod lightmap_encoding;
 pub mod names;
 pub mod preview;
 
