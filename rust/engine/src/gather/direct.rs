@@ -27,16 +27,27 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
     let mut total = Vec3::ZERO;
     let mut order: Vec<u32> = Vec::new();
     let mut cdf: Vec<f32> = Vec::new();
-    for e in &lights.emitters {
-        // The world's bright part alone is sampled by its own brightness, not as the emitter.
-        let bright_world = match &e.kind {
-            EmitterKind::Mesh { .. } if !scope.mesh_lights => continue,
+    // Each emitter once; an image world split in its bright part and the rest, each sampled
+    // by what suits it (by its brightness; by the cosine), when direct light covers both.
+    let sources = lights.emitters.iter().flat_map(|e| {
+        let parts: &[WorldPart] = match &e.kind {
+            EmitterKind::Mesh { .. } if !scope.mesh_lights => &[],
             EmitterKind::World { env } => match scope.world {
-                WorldPart::Off => continue,
-                WorldPart::Bright if !env.has_bright_part() => continue,
-                WorldPart::Bright => Some(env),
-                WorldPart::Whole => None,
+                WorldPart::Off => &[],
+                WorldPart::Bright | WorldPart::Rest if !env.has_bright_part() => &[],
+                WorldPart::Whole if env.has_bright_part() => &[WorldPart::Bright, WorldPart::Rest],
+                WorldPart::Whole => &[WorldPart::Whole],
+                WorldPart::Bright => &[WorldPart::Bright],
+                WorldPart::Rest => &[WorldPart::Rest],
             },
+            _ => &[WorldPart::Whole],
+        };
+        parts.iter().map(move |&part| (e, part))
+    });
+    for (e, part) in sources {
+        // A part of the world is sampled by the environment; the rest as the emitter.
+        let world_part = match &e.kind {
+            EmitterKind::World { env } if part != WorldPart::Whole => Some((env, part)),
             _ => None,
         };
         let n = if e.is_delta() { k } else { samples.max(k).div_ceil(k) * k };
@@ -51,8 +62,8 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
         // visible fraction of the light.
         let exact: Option<Vec3> = points
             .iter()
-            .map(|s| match bright_world {
-                Some(env) => Some(env.direct_irradiance(WorldPart::Bright, s.ns)),
+            .map(|s| match world_part {
+                Some((env, part)) => Some(env.direct_irradiance(part, s.ns)),
                 None => e.unoccluded_irradiance(rs, s.p, s.ns),
             })
             .try_fold(Vec3::ZERO, |acc, x| x.map(|v| acc + v))
@@ -73,8 +84,8 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
         for (j, &stratum) in order.iter().enumerate() {
             let s = &points[j % points.len()];
             let u = stratified(stratum, nx, ny, rng.next_2d());
-            let sample = match bright_world {
-                Some(env) => env.direct_sample(WorldPart::Bright, s.ns, u).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
+            let sample = match world_part {
+                Some((env, part)) => env.direct_sample(part, s.ns, u).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
                 None if by_importance => e.sample_mesh_by(rs, s.p, s.ns, u, &cdf),
                 None => e.sample(rs, s.p, s.ns, u),
             };

@@ -36,6 +36,9 @@ pub enum WorldPart {
     Off,
     /// The bright part of an image; the gather sees the rest (see [`Environment::gathered_radiance`]).
     Bright,
+    /// All but the bright part (the broad sky), by the cosine: with `Bright`, the whole world
+    /// when no gather runs.
+    Rest,
     /// All of it (no gather runs).
     Whole,
 }
@@ -127,6 +130,8 @@ impl Environment {
         match (part, &self.bright) {
             (WorldPart::Off, _) | (WorldPart::Bright, None) => Vec3::ZERO,
             (WorldPart::Bright, Some(b)) => self.color * b.irradiance.lookup(self.to_blender(n)),
+            (WorldPart::Rest, None) => self.irradiance(n),
+            (WorldPart::Rest, Some(b)) => (self.irradiance(n) - self.color * b.irradiance.lookup(self.to_blender(n))).max(Vec3::ZERO),
             (WorldPart::Whole, _) => self.irradiance(n),
         }
     }
@@ -135,7 +140,7 @@ impl Environment {
     /// direction and its irradiance estimate `L cos θ / pdf` (W/m²); `None` below the surface
     /// or where the part is black.
     ///
-    /// The bright part is drawn by its own brightness. The whole image is drawn half by its
+    /// The bright part is drawn by its own brightness, the rest by the cosine. The whole image is drawn half by its
     /// brightness (a sun in it), half by the cosine (the broad sky), weighted by the pair's
     /// mixture pdf. A uniform world is drawn by the cosine.
     pub fn direct_sample(&self, part: WorldPart, n: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
@@ -144,6 +149,10 @@ impl Environment {
             (WorldPart::Bright, Some(b), _) => {
                 let (uv, pdf) = b.sample(u)?;
                 (self.from_blender(equirectangular_direction(uv)), self.color * b.lookup(uv), pdf)
+            }
+            (WorldPart::Rest, _, _) => {
+                let wi = crate::geometry::Frame::from_normal(n).to_world(crate::sampling::cosine_hemisphere(u));
+                (wi, self.gathered_radiance(wi), wi.dot(n) / PI)
             }
             (WorldPart::Whole, _, None) => {
                 let wi = crate::geometry::Frame::from_normal(n).to_world(crate::sampling::cosine_hemisphere(u));
@@ -548,6 +557,16 @@ mod tests {
             assert!(((bright - table) / table.max(Vec3::splat(0.05))).abs().max_element() < 0.02, "n {n}: bright samples {bright}, table {table}");
             let whole = env.direct_irradiance(WorldPart::Whole, n);
             assert!(((rest + table - whole) / whole.max(Vec3::splat(0.05))).abs().max_element() < 0.02, "n {n}: rest {rest} + bright {table} against {whole}");
+            // Without a gather direct light takes the rest too, by the cosine: its samples'
+            // mean is the rest's exact irradiance, and the two parts' tables make the whole.
+            let mut sampled = Vec3::ZERO;
+            for _ in 0..count {
+                sampled += env.direct_sample(WorldPart::Rest, n, rng.next_2d()).map_or(Vec3::ZERO, |(_, e)| e);
+            }
+            sampled /= count as f32;
+            let rest_table = env.direct_irradiance(WorldPart::Rest, n);
+            assert!(((sampled - rest_table) / rest_table.max(Vec3::splat(0.05))).abs().max_element() < 0.02, "n {n}: rest samples {sampled}, table {rest_table}");
+            assert!((rest_table + table - whole).abs().max_element() <= 1e-4 * whole.max_element().max(1.0));
         }
         // A sky with no region ten times brighter than its mean has no bright part.
         assert!(!Environment::new(&world(64, 32, |d| Vec3::splat(0.5 + 0.4 * d.z))).has_bright_part());
