@@ -39,6 +39,15 @@ fn plural(subject: &str) -> String {
     }
 }
 
+/// The first few of `names` (a warning's list of objects), with "…" when there are more.
+pub fn name_list(names: &[&str]) -> String {
+    let mut listed: Vec<&str> = names.iter().take(NAMES_LISTED).copied().collect();
+    if names.len() > NAMES_LISTED {
+        listed.push("…");
+    }
+    listed.join(", ")
+}
+
 /// Folds every group of more than [`FOLD_ABOVE`] alike warnings (same subject, same message
 /// but for its numbers) into its first one, followed by how many more objects it concerns and
 /// their names; other warnings are kept as they are. Order: by each group's first warning.
@@ -61,12 +70,9 @@ pub fn fold(warnings: Vec<String>) -> Vec<String> {
             continue;
         }
         let others = &alike[1..];
-        let mut names: Vec<&str> = others.iter().take(NAMES_LISTED).map(|&j| parsed[j].as_ref().map_or("", |p| p.name)).collect();
-        if others.len() > NAMES_LISTED {
-            names.push("…");
-        }
+        let names: Vec<&str> = others.iter().map(|&j| parsed[j].as_ref().map_or("", |p| p.name)).collect();
         let subject = parsed[i].as_ref().map_or("", |p| p.subject);
-        out.push(format!("{} (and {} more {} alike: {})", warnings[i], others.len(), plural(subject), names.join(", ")));
+        out.push(format!("{} (and {} more {} alike: {})", warnings[i], others.len(), plural(subject), name_list(&names)));
     }
     out
 }

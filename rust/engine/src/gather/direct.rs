@@ -32,14 +32,7 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
     let sources = lights.emitters.iter().flat_map(|e| {
         let parts: &[WorldPart] = match &e.kind {
             EmitterKind::Mesh { .. } if !scope.mesh_lights => &[],
-            EmitterKind::World { env } => match scope.world {
-                WorldPart::Off => &[],
-                WorldPart::Bright | WorldPart::Rest if !env.has_bright_part() => &[],
-                WorldPart::Whole if env.has_bright_part() => &[WorldPart::Bright, WorldPart::Rest],
-                WorldPart::Whole => &[WorldPart::Whole],
-                WorldPart::Bright => &[WorldPart::Bright],
-                WorldPart::Rest => &[WorldPart::Rest],
-            },
+            EmitterKind::World { env } => env.direct_parts(scope.world),
             _ => &[WorldPart::Whole],
         };
         parts.iter().map(move |&part| (e, part))

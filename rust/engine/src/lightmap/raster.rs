@@ -344,20 +344,22 @@ impl ObjectTriangles<'_> {
     /// up to the texel's usual count of the points they find stand in; a texel with no surface
     /// anywhere keeps its points, which read 0.
     fn keep_surface_points(&self, x: usize, y: usize, candidates: &[u32], s: usize, samples: &mut Vec<SamplePoint>, first: usize) {
-        if samples[first..].iter().all(|p| !p.sealed) {
+        let points = &samples[first..];
+        if points.iter().all(|p| !p.sealed) {
             return;
         }
-        let count = samples.len() - first;
-        keep_present_points(samples, first);
-        if samples.len() > first {
+        if points.iter().any(|p| !p.sealed) {
+            keep_present_points(samples, first);
             return;
         }
+        let count = points.len();
         let item = ((self.first_prim as u64) << 40) ^ ((y as u64) << 20) ^ x as u64;
         let mut jitter = Rng::for_item(0, DOMAIN_COVERAGE_PROBE, item);
         for side in COVERAGE_PROBE_GRIDS.into_iter().filter(|g| *g > s) {
             let (grid, _, _) = self.texel_grid(x, y, candidates, side, Some(&mut jitter));
             let present: Vec<(u32, Vec3)> = grid.into_iter().filter(|&(t, b)| !self.rs.absent(self.prim(t), self.inside(t, b))).collect();
             if !present.is_empty() {
+                samples.truncate(first);
                 let step = present.len().div_ceil(count.max(1));
                 for (t, b) in present.into_iter().step_by(step) {
                     self.place(t, b, samples);
@@ -366,9 +368,6 @@ impl ObjectTriangles<'_> {
             }
         }
         // Nothing there: the texel's points stay, marked absent.
-        for (t, b) in self.texel_grid(x, y, candidates, s, None).0 {
-            self.place(t, b, samples);
-        }
     }
 
     /// Appends the sample points of texel `(x, y)` given the triangles that overlap it.

@@ -90,6 +90,11 @@ fn luminance(c: Vec3) -> f32 {
     0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
+/// A direction about `n` drawn by the cosine from `u`.
+fn cosine_about(n: Vec3, u: Vec2) -> Vec3 {
+    crate::geometry::Frame::from_normal(n).to_world(crate::sampling::cosine_hemisphere(u))
+}
+
 impl Environment {
     /// The environment of `world`: its colour alone, or times its image.
     pub fn new(world: &World) -> Environment {
@@ -98,7 +103,7 @@ impl Environment {
             None => Environment { color: world.color, map: None, bright: None, y_up },
             Some(img) => match EnvironmentMap::new(img.clone()) {
                 Some(map) => {
-                    let bright = bright_part(img).and_then(|part| EnvironmentMap::new(std::sync::Arc::new(part)));
+                    let bright = bright_part(&map).and_then(|part| EnvironmentMap::new(std::sync::Arc::new(part)));
                     Environment { color: world.color, map: Some(map), bright, y_up }
                 }
                 // An image black everywhere: no light.
@@ -110,6 +115,18 @@ impl Environment {
     /// Whether the image has a bright part (see [`BRIGHT_PART_FACTOR`]).
     pub fn has_bright_part(&self) -> bool {
         self.bright.is_some()
+    }
+
+    /// The parts the direct stage samples, each its own way, when it covers `part` of this
+    /// world: the whole of an image with a bright part is its bright part and the rest.
+    pub fn direct_parts(&self, part: WorldPart) -> &'static [WorldPart] {
+        match (part, self.has_bright_part()) {
+            (WorldPart::Off, _) | (WorldPart::Bright | WorldPart::Rest, false) => &[],
+            (WorldPart::Whole, true) => &[WorldPart::Bright, WorldPart::Rest],
+            (WorldPart::Whole, false) => &[WorldPart::Whole],
+            (WorldPart::Bright, true) => &[WorldPart::Bright],
+            (WorldPart::Rest, true) => &[WorldPart::Rest],
+        }
     }
 
     /// What a gather ray escaping straight from the texel sees when the direct stage samples
@@ -140,9 +157,9 @@ impl Environment {
     /// direction and its irradiance estimate `L cos θ / pdf` (W/m²); `None` below the surface
     /// or where the part is black.
     ///
-    /// The bright part is drawn by its own brightness, the rest by the cosine. The whole image is drawn half by its
-    /// brightness (a sun in it), half by the cosine (the broad sky), weighted by the pair's
-    /// mixture pdf. A uniform world is drawn by the cosine.
+    /// The bright part is drawn by its own brightness, the rest by the cosine. The whole image
+    /// is drawn half by its brightness (a sun in it), half by the cosine (the broad sky),
+    /// weighted by the pair's mixture pdf. A uniform world is drawn by the cosine.
     pub fn direct_sample(&self, part: WorldPart, n: Vec3, u: Vec2) -> Option<(Vec3, Vec3)> {
         let (wi, radiance, pdf) = match (part, &self.bright, &self.map) {
             (WorldPart::Off, _, _) | (WorldPart::Bright, None, _) => return None,
@@ -151,17 +168,16 @@ impl Environment {
                 (self.from_blender(equirectangular_direction(uv)), self.color * b.lookup(uv), pdf)
             }
             (WorldPart::Rest, _, _) => {
-                let wi = crate::geometry::Frame::from_normal(n).to_world(crate::sampling::cosine_hemisphere(u));
+                let wi = cosine_about(n, u);
                 (wi, self.gathered_radiance(wi), wi.dot(n) / PI)
             }
             (WorldPart::Whole, _, None) => {
-                let wi = crate::geometry::Frame::from_normal(n).to_world(crate::sampling::cosine_hemisphere(u));
-                let cos = wi.dot(n);
-                (wi, self.color, cos / PI)
+                let wi = cosine_about(n, u);
+                (wi, self.color, wi.dot(n) / PI)
             }
             (WorldPart::Whole, _, Some(_)) => {
                 let wi = if u.x < 0.5 {
-                    crate::geometry::Frame::from_normal(n).to_world(crate::sampling::cosine_hemisphere(Vec2::new(u.x * 2.0, u.y)))
+                    cosine_about(n, Vec2::new(u.x * 2.0, u.y))
                 } else {
                     self.sample(Vec2::new(u.x * 2.0 - 1.0, u.y))?.wi
                 };
@@ -243,22 +259,11 @@ impl Environment {
     }
 }
 
-/// The pixels of `image` brighter than [`BRIGHT_PART_FACTOR`] times its mean luminance over
-/// the sphere, the others black; `None` when no pixel is.
-fn bright_part(image: &EnvironmentImage) -> Option<EnvironmentImage> {
-    let (w, h) = (image.width as usize, image.height as usize);
-    if w == 0 || h == 0 || image.texels.len() != w * h {
-        return None;
-    }
-    // Mean over the sphere: each row weighted by its solid angle.
-    let elevation = |k: usize| (0.5 - k as f32 / h as f32) * PI;
-    let mut sum = 0.0f64;
-    for r in 0..h {
-        let omega = 2.0 * PI / w as f32 * (elevation(r).sin() - elevation(r + 1).sin());
-        let row: f32 = image.texels[r * w..(r + 1) * w].iter().map(|&c| luminance(c).max(0.0)).sum();
-        sum += (row * omega) as f64;
-    }
-    let threshold = BRIGHT_PART_FACTOR * (sum / (4.0 * std::f64::consts::PI)) as f32;
+/// The pixels of `map`'s image brighter than [`BRIGHT_PART_FACTOR`] times its mean luminance
+/// over the sphere, the others black; `None` when no pixel is.
+fn bright_part(map: &EnvironmentMap) -> Option<EnvironmentImage> {
+    let threshold = BRIGHT_PART_FACTOR * luminance(map.integral()) / (4.0 * PI);
+    let image = &map.image;
     let texels: Vec<Vec3> = image.texels.iter().map(|&c| if luminance(c) > threshold { c } else { Vec3::ZERO }).collect();
     texels.iter().any(|c| *c != Vec3::ZERO).then_some(EnvironmentImage { width: image.width, height: image.height, texels })
 }

@@ -159,15 +159,13 @@ fn add_extension_used(doc: &mut Value, name: &str) {
 }
 
 fn png_bytes(width: u32, height: u32, texels: &EncodedLightmap, src: &str) -> Result<Vec<u8>> {
+    use image::ImageEncoder;
+    if texels.bytes.len() != width as usize * height as usize * texels.channels as usize {
+        return Err(err(src, "lightmap image size mismatch"));
+    }
+    let colour = if texels.channels == 4 { image::ExtendedColorType::Rgba8 } else { image::ExtendedColorType::Rgb8 };
     let mut out = Vec::new();
-    let mismatch = || err(src, "lightmap image size mismatch");
-    let cursor = &mut std::io::Cursor::new(&mut out);
-    let written = if texels.channels == 4 {
-        image::RgbaImage::from_raw(width, height, texels.bytes.clone()).ok_or_else(mismatch)?.write_to(cursor, image::ImageFormat::Png)
-    } else {
-        image::RgbImage::from_raw(width, height, texels.bytes.clone()).ok_or_else(mismatch)?.write_to(cursor, image::ImageFormat::Png)
-    };
-    written.map_err(|e| err(src, format!("PNG encoding: {e}")))?;
+    image::codecs::png::PngEncoder::new(&mut out).write_image(&texels.bytes, width, height, colour).map_err(|e| err(src, format!("PNG encoding: {e}")))?;
     Ok(out)
 }
 
@@ -323,7 +321,7 @@ pub fn attach(file: &GltfFile, textures: &[LightmapTexture], items: &[NodeLightm
         report.warnings.push(format!(
             "{} lightmap texture(s) ({}) span more than 8-bit sRGB holds within {:.0} %: written as RGBM (MOZ_lightmap.extras.encoding), which a loader must decode (docs/gltf.md); the srgb encoding writes them plain",
             rgbm.len(),
-            if rgbm.len() > 4 { format!("{}, …", rgbm[..4].join(", ")) } else { rgbm.join(", ") },
+            crate::warnings::name_list(&rgbm),
             100.0 * super::lightmap_encoding::AUTO_MAX_QUANTIZATION
         ));
     }
