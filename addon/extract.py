@@ -241,7 +241,7 @@ def _uv_of(me, name) -> Optional[np.ndarray]:
     return _foreach(layer.uv, "vector", np.float32, 2, len(me.loops))
 
 
-def _corner_colors(ex: Extraction, me, name, table, tri, tri_mat) -> Optional[np.ndarray]:
+def _corner_colors(ex: Extraction, me, name, table, tri, tri_mat, corner_vertex) -> Optional[np.ndarray]:
     """Linear RGB per face corner (L, 3) of the colour attribute the object's materials multiply
     their base colour by, white on the faces of materials that do not; None when none does."""
     wanted = [ex.materials[k].surface.color_attribute for k in table]
@@ -265,7 +265,7 @@ def _corner_colors(ex: Extraction, me, name, table, tri, tri_mat) -> Optional[np
     rgba = _foreach(layer.data, "color", np.float32, 4, count)  # linear for byte and float colours
     rgb = rgba[:, :3]
     if layer.domain == "POINT":
-        rgb = rgb[_foreach(me.loops, "vertex_index", np.int32, 1)]
+        rgb = rgb[corner_vertex]
     rgb = np.ascontiguousarray(rgb, np.float32)
     uses = np.asarray([w is not None for w in wanted])[np.clip(tri_mat, 0, len(table) - 1)]
     rgb[tri[~uses].ravel()] = 1.0
@@ -362,7 +362,7 @@ def _add_geometry(c: _Context, me, name, original, matrix_world, slots, blocker)
         else:
             c.claimed_meshes[data.as_pointer()] = name
 
-    colors = _corner_colors(ex, me, name, table, tri, tri_mat)
+    colors = _corner_colors(ex, me, name, table, tri, tri_mat, corner_vertex)
     flip = convert.mirrors(mw)
     tri = convert.wind(tri, flip)
     rep, vertex_of_corner = convert.split_corners(corner_vertex, normals, uv, lightmap_uv, colors)

@@ -113,6 +113,12 @@ def _rgb(v) -> Tuple[float, float, float]:
     return v if isinstance(v, tuple) else (v, v, v)
 
 
+def _mul(a, b) -> Tuple[float, float, float]:
+    """The channel-wise product of two colours (a float is grey)."""
+    a, b = _rgb(a), _rgb(b)
+    return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
+
+
 def scalar(v) -> float:
     # A colour read as a float is its luminance (Rec. 709 weights): Cycles' implicit conversion.
     if isinstance(v, tuple):
@@ -124,13 +130,11 @@ def _scale(v: Value, k) -> Value:
     """`v × k` for a constant `k` (float or RGB)."""
     if _is_const(v):
         if isinstance(v, tuple) or isinstance(k, tuple):
-            a, b = _rgb(v), _rgb(k)
-            return (a[0] * b[0], a[1] * b[1], a[2] * b[2])
+            return _mul(v, k)
         return v * k
     if isinstance(v, Texel):
         if v.channel is None:
-            f, kk = _rgb(v.factor), _rgb(k)
-            return Texel(v.image, v.uv, None, (f[0] * kk[0], f[1] * kk[1], f[2] * kk[2]), v.tint)
+            return Texel(v.image, v.uv, None, _mul(v.factor, k), v.tint)
         if isinstance(k, tuple):
             if k[0] == k[1] == k[2]:
                 k = k[0]
@@ -138,8 +142,7 @@ def _scale(v: Value, k) -> Value:
                 return Unknown("a texture channel times a colour")
         return Texel(v.image, v.uv, v.channel, v.factor * k)
     if isinstance(v, Attribute):
-        f, kk = v.factor, _rgb(k)
-        return Attribute(v.name, (f[0] * kk[0], f[1] * kk[1], f[2] * kk[2]))
+        return Attribute(v.name, _mul(v.factor, k))
     if isinstance(v, Cut) and not isinstance(k, tuple) and k == 1.0:
         return v
     return Unknown("a cut-out scaled")
@@ -150,8 +153,7 @@ def _product(a: Value, b: Value) -> Optional[Value]:
     if isinstance(a, Attribute):
         a, b = b, a
     if isinstance(a, Texel) and a.channel is None and a.tint is None and isinstance(b, Attribute):
-        f, g = _rgb(a.factor), b.factor
-        return Texel(a.image, a.uv, None, (f[0] * g[0], f[1] * g[1], f[2] * g[2]), b.name)
+        return Texel(a.image, a.uv, None, _mul(a.factor, b.factor), b.name)
     return None
 
 

@@ -24,6 +24,22 @@ def principled(name, color=(0.8, 0.8, 0.8), **inputs):
     return m
 
 
+def colour_mix(nt, blend, factor, a, b, into):
+    """A colour Mix node (`blend`, `factor`) of `a` and `b` (output sockets, or RGB tuples as
+    the inputs' values) linked into the input `into`."""
+    mix = nt.nodes.new("ShaderNodeMix")
+    mix.data_type, mix.blend_type = "RGBA", blend
+    mix.inputs["Factor"].default_value = factor
+    ins = {i.identifier: i for i in mix.inputs}
+    for side, value in (("A_Color", a), ("B_Color", b)):
+        if isinstance(value, tuple):
+            ins[side].default_value = (*value, 1.0)
+        elif value is not None:
+            nt.links.new(value, ins[side])
+    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), into)
+    return mix
+
+
 def _grid_uv(face_count, margin=2.0 / 64):
     """One square chart per face on a grid: a valid lightmap layout for quads."""
     n = math.ceil(math.sqrt(face_count))

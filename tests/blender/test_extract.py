@@ -258,13 +258,7 @@ def test_world_environment_texture_is_an_image_of_radiance_top_down(mod):
     img.pixels.foreach_set(px.ravel())
     env = nt.nodes.new("ShaderNodeTexEnvironment")
     env.image = img
-    mix = nt.nodes.new("ShaderNodeMix")
-    mix.data_type, mix.blend_type = "RGBA", "MULTIPLY"
-    mix.inputs["Factor"].default_value = 1.0
-    ins = {i.identifier: i for i in mix.inputs}
-    ins["B_Color"].default_value = (0.5, 1.0, 1.0, 1.0)
-    nt.links.new(env.outputs["Color"], ins["A_Color"])
-    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), bg.inputs["Color"])
+    h.colour_mix(nt, "MULTIPLY", 1.0, env.outputs["Color"], (0.5, 1.0, 1.0), bg.inputs["Color"])
     h.plane()
     ex = _extract(mod)
     assert not ex.warnings

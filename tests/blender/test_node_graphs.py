@@ -35,22 +35,6 @@ def _material(name, img):
     return m, nt, tex, nt.nodes["Principled BSDF"]
 
 
-def _colour_mix(nt, blend, factor, a, b, into):
-    """A colour Mix node (`blend`, `factor`) of `a` and `b` (output sockets, or RGB tuples as
-    the inputs' values) linked into the input `into`."""
-    mix = nt.nodes.new("ShaderNodeMix")
-    mix.data_type, mix.blend_type = "RGBA", blend
-    mix.inputs["Factor"].default_value = factor
-    ins = {i.identifier: i for i in mix.inputs}
-    for side, value in (("A_Color", a), ("B_Color", b)):
-        if isinstance(value, tuple):
-            ins[side].default_value = (*value, 1.0)
-        elif value is not None:
-            nt.links.new(value, ins[side])
-    nt.links.new(next(o for o in mix.outputs if o.identifier == "Result_Color"), into)
-    return mix
-
-
 def _cycles_emit(mat, socket_name, setup=None):
     """Cycles' value of the Principled input `socket_name` over a plane, (RES, RES), top-down;
     `setup(ob)` prepares the plane first (e.g. adds a colour attribute)."""
@@ -103,7 +87,7 @@ def _surface(mod, mat):
 def test_base_color_as_an_image_multiplied_by_a_colour(mod, image):
     img, px = image
     mat, nt, tex, p = _material("MulColour", img)
-    _colour_mix(nt, "MULTIPLY", 0.75, tex.outputs["Color"], (0.5, 0.25, 1.0), p.inputs["Base Color"])
+    h.colour_mix(nt, "MULTIPLY", 0.75, tex.outputs["Color"], (0.5, 0.25, 1.0), p.inputs["Base Color"])
     s = _surface(mod, mat)
     assert s.texture == img and not s.warnings
     _, cycles = _cycles_emit(mat, "Base Color")
@@ -117,7 +101,7 @@ def test_a_mix_at_either_end_is_that_side(mod, image, factor):
     mat, nt, tex, p = _material(f"MixEnd{factor}", img)
     rgb = nt.nodes.new("ShaderNodeRGB")
     rgb.outputs[0].default_value = (0.2, 0.4, 0.6, 1.0)
-    _colour_mix(nt, "MIX", factor, rgb.outputs[0], tex.outputs["Color"], p.inputs["Base Color"])
+    h.colour_mix(nt, "MIX", factor, rgb.outputs[0], tex.outputs["Color"], p.inputs["Base Color"])
     s = _surface(mod, mat)
     assert not s.warnings
     _, cycles = _cycles_emit(mat, "Base Color")
@@ -213,7 +197,7 @@ def test_a_graph_it_cannot_reduce_says_what_it_used(mod, image):
     img, _ = image
     mat, nt, tex, p = _material("Noisy", img)
     noise = nt.nodes.new("ShaderNodeTexNoise")
-    _colour_mix(nt, "MULTIPLY", 0.5, tex.outputs["Color"], noise.outputs["Color"], p.inputs["Base Color"])
+    h.colour_mix(nt, "MULTIPLY", 0.5, tex.outputs["Color"], noise.outputs["Color"], p.inputs["Base Color"])
     s = _surface(mod, mat)
     assert s.texture is None
     assert len(s.warnings) == 1 and "Base Color comes from" in s.warnings[0] and "Noise Texture" in s.warnings[0]
@@ -255,7 +239,7 @@ def test_an_image_times_a_colour_attribute(mod, image, layer):
     mat, nt, tex, p = _material(f"TexTimesAttr{layer}", img)
     attr = nt.nodes.new("ShaderNodeVertexColor")
     attr.layer_name = layer
-    _colour_mix(nt, "MULTIPLY", 1.0, tex.outputs["Color"], attr.outputs["Color"], p.inputs["Base Color"])
+    h.colour_mix(nt, "MULTIPLY", 1.0, tex.outputs["Color"], attr.outputs["Color"], p.inputs["Base Color"])
     s = _surface(mod, mat)
     assert s.texture == img and s.color_attribute == layer and not s.warnings
     _, cycles = _cycles_emit(mat, "Base Color", _add_colour_attribute)
@@ -273,7 +257,7 @@ def test_a_colour_attribute_times_a_colour_and_what_the_mesh_is_given(mod, image
     p = nt.nodes["Principled BSDF"]
     attr = nt.nodes.new("ShaderNodeVertexColor")
     attr.layer_name = "Col"
-    _colour_mix(nt, "MULTIPLY", 1.0, attr.outputs["Color"], (0.5, 0.8, 0.25), p.inputs["Base Color"])
+    h.colour_mix(nt, "MULTIPLY", 1.0, attr.outputs["Color"], (0.5, 0.8, 0.25), p.inputs["Base Color"])
     s = _surface(mod, mat)
     assert s.texture is None and s.color_attribute == "Col" and not s.warnings
     assert s.base_color == pytest.approx((0.5, 0.8, 0.25))
