@@ -6,7 +6,7 @@
 mod emitters;
 pub mod report;
 
-pub use report::{indexmap_like, AtlasReport, CacheReport, MemoryReport, ObjectReport, PageReport, PhotonReport, Report};
+pub use report::{indexmap_like, AtlasReport, CacheReport, MemoryReport, ObjectReport, PageReport, PhotonReport, Report, SeamReport};
 
 use crate::error::Result;
 use crate::gather::cache::CacheParams;
@@ -16,6 +16,7 @@ use crate::gather::irradiance_points::IrradianceMap;
 use crate::gather::photon_density::indirect_density;
 use crate::gather::schedule::{indirect_cached, indirect_every_texel};
 use crate::lightmap::maps::MapPlan;
+use crate::lightmap::seams::{self, Seam, TexelKind};
 use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
 use crate::lights::environment::WorldPart;
 use crate::lights::LightSet;
@@ -181,7 +182,7 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     let caustic = caustic_stage(&maps, &estimates, &layout, progress)?;
     timer.lap(&mut report, "caustics");
     let texel_values = TexelValues { direct: &direct, indirect: &indirect, caustic: caustic.as_deref() };
-    let (images, objects) = image_stage(scene, &plan, &layout, &texel_values, settings.dilation, &mut report)?;
+    let (images, objects) = image_stage(scene, &plan, &layout, &texel_values, ImageOptions { dilation: settings.dilation, stitch_seams: settings.stitch_seams }, &mut report)?;
     timer.lap(&mut report, "images");
     report.memory.peak_rss_bytes = crate::memory::peak_rss_bytes();
     let all = std::mem::take(&mut report.warnings);
@@ -327,24 +328,31 @@ struct TexelValues<'a> {
 /// The images: each texel the mean of its sample points, E/π, every object's texels written
 /// into its image (its own, or its atlas page), then dilation into the gutter; and the objects
 /// with where their texels went, with their entries of the report.
-fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &TexelValues, dilation: u32, report: &mut Report) -> Result<(Vec<LightmapImage>, Vec<BakedObject>)> {
-    let mut images: Vec<(LightmapImage, Vec<bool>, Option<Vec<Vec3>>)> = plan
+fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &TexelValues, options: ImageOptions, report: &mut Report) -> Result<(Vec<LightmapImage>, Vec<BakedObject>)> {
+    let mut images: Vec<(LightmapImage, Vec<TexelKind>, Option<Vec<Vec3>>)> = plan
         .images
         .iter()
         .map(|spec| {
             let n = spec.resolution as usize;
             let image = LightmapImage { name: spec.name.clone(), resolution: spec.resolution, lightmap: vec![Vec3::ZERO; n * n], caustics: None, texels: 0, page: spec.page };
-            (image, vec![false; n * n], values.caustic.map(|_| vec![Vec3::ZERO; n * n]))
+            (image, vec![TexelKind::Gutter; n * n], values.caustic.map(|_| vec![Vec3::ZERO; n * n]))
         })
         .collect();
     let mut objects = Vec::with_capacity(layout.objects.len());
     let mut texel_index = 0usize;
     for (obj, planned) in layout.objects.iter().zip(&plan.objects) {
-        let (image, filled, caus) = &mut images[obj.image as usize];
+        let (image, kinds, caus) = &mut images[obj.image as usize];
         let n = obj.resolution as usize;
         for t in &obj.texels {
             let i = t.y as usize * n + t.x as usize;
             let range = t.first as usize..(t.first + t.count) as usize;
+            kinds[i] = if layout.samples[range.clone()].iter().all(|s| s.sealed) {
+                TexelKind::Sealed
+            } else if t.covered {
+                TexelKind::Covered
+            } else {
+                TexelKind::Partial
+            };
             let k = t.count.max(1) as f32;
             let sum: Vec3 = range.clone().map(|j| values.indirect[j]).sum();
             image.lightmap[i] = (values.direct[texel_index] + sum / k) / PI;
@@ -352,7 +360,6 @@ fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &
             if let (Some(c), Some(cs)) = (caus.as_mut(), values.caustic) {
                 c[i] = range.map(|j| cs[j]).sum::<Vec3>() / (k * PI);
             }
-            filled[i] = true;
         }
         image.texels += obj.texels.len();
         let m = &scene.meshes[obj.object as usize];
@@ -373,20 +380,28 @@ fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &
                 uv_offset: planned.atlas.map(|a| a.offset.to_array()),
                 file: None,
                 caustics_file: None,
+                seams: SeamReport::default(),
             },
         );
     }
-    let mut out = Vec::with_capacity(images.len());
-    for (mut image, mut filled, caus) in images {
-        let n = image.resolution as usize;
-        let mut cfilled = filled.clone();
-        dilate(&mut image.lightmap, &mut filled, n, dilation);
-        if let Some(mut c) = caus {
-            dilate(&mut c, &mut cfilled, n, dilation);
-            image.caustics = Some(c).filter(|c| c.iter().any(|v| v.max_element() > 0.0));
-        }
+    let seams: Vec<Vec<Seam>> = layout.objects.iter().map(|o| seams::find(&scene.meshes[o.object as usize], o.resolution)).collect();
+    let finished: Vec<(LightmapImage, Vec<(usize, SeamReport)>)> = images
+        .into_par_iter()
+        .enumerate()
+        .map(|(k, (image, kinds, caus))| {
+            let on_page: Vec<(usize, &[Seam])> = layout.objects.iter().enumerate().filter(|(_, o)| o.image as usize == k).map(|(i, _)| (i, seams[i].as_slice())).collect();
+            finish_image(image, &kinds, caus, &on_page, options)
+        })
+        .collect();
+    let mut out = Vec::with_capacity(finished.len());
+    for (image, seam_reports) in finished {
         if image.lightmap.iter().any(|v| !v.is_finite()) {
             return Err(crate::Error::Scene(format!("lightmap '{}': the bake produced non-finite texels (image {})", image.name, out.len())));
+        }
+        for (i, r) in seam_reports {
+            if let Some(o) = report.objects.get_mut(&layout.objects[i].name) {
+                o.seams = r;
+            }
         }
         out.push(image);
     }
@@ -405,6 +420,43 @@ fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &
         report.atlas = Some(AtlasReport { size, pages });
     }
     Ok((out, objects))
+}
+
+/// What the image stage does to a filled image.
+#[derive(Clone, Copy)]
+struct ImageOptions {
+    /// Gutter texels around each chart.
+    dilation: u32,
+    stitch_seams: bool,
+}
+
+/// One image's gutter and seams: dilation, then (when asked) stitching of its objects' seams
+/// (`on_page`: object index and seams), with each object's seam step before and after.
+fn finish_image(mut image: LightmapImage, kinds: &[TexelKind], caustics: Option<Vec<Vec3>>, on_page: &[(usize, &[Seam])], options: ImageOptions) -> (LightmapImage, Vec<(usize, SeamReport)>) {
+    let n = image.resolution as usize;
+    let baked: Vec<bool> = kinds.iter().map(|k| *k != TexelKind::Gutter).collect();
+    dilate(&mut image.lightmap, &mut baked.clone(), n, options.dilation);
+    let before: Vec<f64> = on_page.iter().map(|(_, s)| seams::discontinuity(&image.lightmap, n, kinds, s)).collect();
+    let all: Vec<Seam> = on_page.iter().flat_map(|(_, s)| s.iter().copied()).collect();
+    if options.stitch_seams {
+        seams::stitch(&mut image.lightmap, n, kinds, &all);
+    }
+    if let Some(mut c) = caustics {
+        dilate(&mut c, &mut baked.clone(), n, options.dilation);
+        if options.stitch_seams {
+            seams::stitch(&mut c, n, kinds, &all);
+        }
+        image.caustics = Some(c).filter(|c| c.iter().any(|v| v.max_element() > 0.0));
+    }
+    let reports = on_page
+        .iter()
+        .zip(before)
+        .map(|((i, s), before)| {
+            let after = seams::discontinuity(&image.lightmap, n, kinds, s);
+            (*i, SeamReport { seams: s.len(), discontinuity_before: before, discontinuity_after: after })
+        })
+        .collect();
+    (image, reports)
 }
 
 /// Chunk of sample points between progress reports.

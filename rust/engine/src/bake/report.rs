@@ -39,6 +39,18 @@ pub struct ObjectReport {
     /// Output file name (set by the writer).
     pub file: Option<String>,
     pub caustics_file: Option<String>,
+    /// Its smooth seams and the step across them.
+    pub seams: SeamReport,
+}
+
+/// An object's smooth seams (mesh edges its lightmap cuts into two charts) and the step across
+/// them: the mean difference of the two sides' bilinear lookups relative to their mean
+/// (`lightmap::seams::discontinuity`), before and after stitching (equal when not stitched).
+#[derive(Clone, Debug, Default, Serialize)]
+pub struct SeamReport {
+    pub seams: usize,
+    pub discontinuity_before: f64,
+    pub discontinuity_after: f64,
 }
 
 /// What `report.json` holds.

@@ -1,8 +1,8 @@
 //! Lightmaps from planning to sample points: which image every object's texels go to and how
 //! big it is ([`maps`], with [`unwrap`] and [`charts`] for meshes without lightmap UVs,
 //! [`layout`] and [`pack`] for sizes and placement), texels to surface sample points
-//! ([`raster`]), the leak guard that moves sample points out of nearby geometry ([`leak`]), and
-//! dilation into the gutter ([`dilate`]).
+//! ([`raster`]), the leak guard that moves sample points out of nearby geometry ([`leak`]),
+//! dilation into the gutter ([`dilate`]) and seam stitching ([`seams`]).
 
 pub mod charts;
 pub mod dilate;
@@ -12,6 +12,7 @@ pub mod leak;
 pub mod maps;
 pub mod pack;
 pub mod raster;
+pub mod seams;
 pub mod unwrap;
 mod xatlas_ffi;
 

@@ -186,6 +186,11 @@ parameters! {
     /// Texels of gutter filled around each chart.
     dilation: u32 = [4, 4, 4, 4],
         Meta::new(Kind::Count { min: 0, max: 64 }, "Dilation", Group::Texels).unit("texels");
+    /// Make the texels on both sides of every smooth seam (a mesh edge cut into two charts)
+    /// agree, so that bilinear lookups meet without a step; texels away from seams keep their
+    /// values.
+    stitch_seams: bool = [true, true, true, true],
+        Meta::new(Kind::Bool, "Stitch Seams", Group::Output);
     /// Write 32-bit float EXRs instead of half floats.
     exr_float: bool = [false, false, false, false],
         Meta::new(Kind::Bool, "32-bit EXR", Group::Output);

@@ -1,0 +1,305 @@
+//! Seams: mesh edges that the lightmap cuts into two charts. Both sides show the same surface,
+//! but each is sampled by its own texels, so a renderer's bilinear lookups meet at a visible
+//! step. [`find`] lists them, [`discontinuity`] measures the step and [`stitch`] closes it by
+//! least squares over the texels that the lookups along the seams read (the approach of
+//! Bakery's seam fixer): every other texel keeps its value.
+//!
+//! Only smooth seams are stitched: where the shading normals of the two sides differ (a box's
+//! edge, a hard-shaded crease) the light is different on each side, and a step is right.
+
+use crate::scene::Mesh;
+use glam::{Vec2, Vec3};
+
+/// A seam: one mesh edge as it lies in each of its two charts, in texel space (the image's
+/// side times UV), `a[k]` and `b[k]` being the same end of the edge.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Seam {
+    pub a: [Vec2; 2],
+    pub b: [Vec2; 2],
+}
+
+/// Two texel-space UVs closer than this (texels) are one point: the edge is not cut there.
+const SAME_UV_TEXELS: f32 = 1e-3;
+/// Shading normals this close (cosine) on both sides make an edge smooth.
+const SMOOTH_COS: f32 = 0.999;
+/// Lookups per texel of seam length, on each side.
+const SAMPLES_PER_TEXEL: f32 = 2.0;
+/// Most lookups along one seam.
+const MAX_SAMPLES_PER_SEAM: usize = 4096;
+
+/// The smooth seams of `mesh` in its `n × n` image: edges shared by exactly two triangles
+/// whose ends have different lightmap UVs on the two sides, and the same shading normals (the
+/// geometric ones for a flat-shaded mesh). In triangle order.
+pub fn find(mesh: &Mesh, n: u32) -> Vec<Seam> {
+    let Some(uv) = mesh.lightmap_uvs.as_ref() else { return Vec::new() };
+    let key = |v: u32| mesh.positions[v as usize].to_array().map(f32::to_bits);
+    // Every triangle edge, keyed by its two end positions (lower first).
+    let mut edges: Vec<([[u32; 3]; 2], u32, u8)> = Vec::with_capacity(mesh.indices.len() * 3);
+    for (t, tri) in mesh.indices.iter().enumerate() {
+        for k in 0..3u8 {
+            let (p, q) = (key(tri[k as usize]), key(tri[(k as usize + 1) % 3]));
+            if p != q {
+                edges.push(([p.min(q), p.max(q)], t as u32, k));
+            }
+        }
+    }
+    edges.sort_unstable();
+    let scale = n as f32;
+    let mut seams = Vec::new();
+    for group in edges.chunk_by(|x, y| x.0 == y.0) {
+        let [(lo, t0, k0), (_, t1, k1)] = group else { continue };
+        // Each side's corners, ordered from the lower end to the higher.
+        let ends = |t: u32, k: u8| {
+            let tri = mesh.indices[t as usize];
+            let (i, j) = (tri[k as usize], tri[(k as usize + 1) % 3]);
+            if key(i) == lo[0] { [i, j] } else { [j, i] }
+        };
+        let (e0, e1) = (ends(*t0, *k0), ends(*t1, *k1));
+        let a = e0.map(|v| uv[v as usize] * scale);
+        let b = e1.map(|v| uv[v as usize] * scale);
+        if a[0].distance(b[0]) < SAME_UV_TEXELS && a[1].distance(b[1]) < SAME_UV_TEXELS {
+            continue;
+        }
+        let smooth = match &mesh.normals {
+            Some(ns) => (0..2).all(|k| ns[e0[k] as usize].dot(ns[e1[k] as usize]) >= SMOOTH_COS),
+            None => geometric_normal(mesh, *t0).dot(geometric_normal(mesh, *t1)) >= SMOOTH_COS,
+        };
+        if smooth && a.iter().chain(&b).all(|p| p.is_finite()) {
+            seams.push(Seam { a, b });
+        }
+    }
+    seams
+}
+
+fn geometric_normal(mesh: &Mesh, t: u32) -> Vec3 {
+    let [a, b, c] = mesh.indices[t as usize].map(|v| mesh.positions[v as usize]);
+    (b - a).cross(c - a).normalize_or_zero()
+}
+
+/// The matching points of a seam: `(on side a, on side b)`, half a texel apart along the
+/// longer side.
+fn sample_points(s: &Seam) -> impl Iterator<Item = (Vec2, Vec2)> + '_ {
+    let len = s.a[0].distance(s.a[1]).max(s.b[0].distance(s.b[1]));
+    let m = ((len * SAMPLES_PER_TEXEL).ceil() as usize).clamp(1, MAX_SAMPLES_PER_SEAM);
+    (0..m).map(move |i| {
+        let t = (i as f32 + 0.5) / m as f32;
+        (s.a[0].lerp(s.a[1], t), s.b[0].lerp(s.b[1], t))
+    })
+}
+
+/// The texels (indices into the `n × n` image) and weights of a bilinear lookup at texel-space
+/// point `q`, clamped to the image's edge as a GPU sampler clamps.
+fn bilinear(q: Vec2, n: usize) -> [(usize, f32); 4] {
+    let f = q - Vec2::splat(0.5);
+    let (x0, y0) = (f.x.floor(), f.y.floor());
+    let (wx, wy) = (f.x - x0, f.y - y0);
+    let clamp = |v: f32| (v.max(0.0) as usize).min(n - 1);
+    let (xa, xb, ya, yb) = (clamp(x0), clamp(x0 + 1.0), clamp(y0), clamp(y0 + 1.0));
+    [(ya * n + xa, (1.0 - wx) * (1.0 - wy)), (ya * n + xb, wx * (1.0 - wy)), (yb * n + xa, (1.0 - wx) * wy), (yb * n + xb, wx * wy)]
+}
+
+fn lookup(image: &[Vec3], n: usize, q: Vec2) -> Vec3 {
+    bilinear(q, n).iter().map(|&(i, w)| image[i] * w).sum()
+}
+
+/// The bilinear footprints of the matching points of `seams` in an `n`-wide image, without
+/// those that read a sealed texel.
+fn footprints<'a>(seams: &'a [Seam], n: usize, kinds: &'a [TexelKind]) -> impl Iterator<Item = (Vec2, Vec2, [(usize, f32); 4], [(usize, f32); 4])> + 'a {
+    let clear = |f: &[(usize, f32); 4]| f.iter().all(|&(i, w)| w == 0.0 || kinds[i] != TexelKind::Sealed);
+    seams.iter().flat_map(move |s| sample_points(s)).filter_map(move |(pa, pb)| {
+        let (wa, wb) = (bilinear(pa, n), bilinear(pb, n));
+        (clear(&wa) && clear(&wb)).then_some((pa, pb, wa, wb))
+    })
+}
+
+/// The step across `seams` in `image` (`n` wide, texels of `kinds`): the mean over matching
+/// points of the difference of the two sides' bilinear lookups, relative to the mean of the
+/// lookups (both as the mean of R, G and B). Points that read a sealed texel do not count.
+/// 0 without seams or light.
+pub fn discontinuity(image: &[Vec3], n: usize, kinds: &[TexelKind], seams: &[Seam]) -> f64 {
+    let (mut diff, mut level) = (0.0f64, 0.0f64);
+    for (pa, pb, _, _) in footprints(seams, n, kinds) {
+        let (la, lb) = (lookup(image, n, pa), lookup(image, n, pb));
+        diff += ((la - lb).abs().element_sum() / 3.0) as f64;
+        level += ((la + lb).element_sum() / 6.0) as f64;
+    }
+    if level > 0.0 { diff / level } else { 0.0 }
+}
+
+/// What a texel of an image holds before stitching.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum TexelKind {
+    /// No sample points: dilation filled it, or nothing did.
+    Gutter,
+    /// Sample points on the part of it that a triangle covers, its centre uncovered.
+    Partial,
+    /// A triangle covers its centre: the texel a renderer's bake (Cycles') measures too.
+    Covered,
+    /// Every sample point is sealed (inside other geometry, or cut away by alpha): its 0 is
+    /// not light that a step could be made of, so no seam lookup that reads it counts.
+    Sealed,
+}
+
+impl TexelKind {
+    /// How hard the texel holds on to its baked value against the seams pulling it: a gutter
+    /// texel has no value of its own, a measured one moves only as far as closing the step
+    /// needs (relative to a lookup's weights, which sum to 1).
+    fn hold(self) -> f32 {
+        match self {
+            TexelKind::Gutter => 1e-3,
+            TexelKind::Partial => 0.1,
+            // Held ten times harder than a partial texel: on Suzanne (room_points, production)
+            // 0.1 closed the step to 0.39 % but moved the net error against Cycles from 1.85 %
+            // to 1.93 %; 1 closes it to 0.61 % at 1.86 %, and 10 to 0.75 % at 1.85 %.
+            TexelKind::Covered | TexelKind::Sealed => 1.0,
+        }
+    }
+}
+
+/// Conjugate-gradient iterations, at most, and the residual (relative) at which they stop.
+const MAX_ITERATIONS: usize = 400;
+const TOLERANCE: f32 = 1e-6;
+
+/// Closes the step across `seams` in `image` (`n` wide): the texels that the lookups along
+/// the seams read take the values that minimise the squared difference of the two sides'
+/// lookups plus, per texel, its squared change times its hold ([`TexelKind::hold`], from
+/// `kinds`). Every other texel keeps its value. Deterministic: one sequential solve.
+pub fn stitch(image: &mut [Vec3], n: usize, kinds: &[TexelKind], seams: &[Seam]) {
+    // One row per matching point: side a's weights minus side b's, on the free texels.
+    let mut free: Vec<usize> = Vec::new();
+    let mut rows: Vec<[(usize, f32); 8]> = Vec::new();
+    for (_, _, wa, wb) in footprints(seams, n, kinds) {
+        let mut row = [(0usize, 0.0f32); 8];
+        for k in 0..4 {
+            row[k] = wa[k];
+            row[k + 4] = (wb[k].0, -wb[k].1);
+        }
+        free.extend(row.iter().map(|e| e.0));
+        rows.push(row);
+    }
+    if rows.is_empty() {
+        return;
+    }
+    free.sort_unstable();
+    free.dedup();
+    let var = |texel: usize| free.binary_search(&texel).unwrap();
+    let rows: Vec<[(usize, f32); 8]> = rows.iter().map(|r| r.map(|(t, w)| (var(t), w))).collect();
+    let hold: Vec<f32> = free.iter().map(|&t| kinds[t].hold()).collect();
+    let baked_values: Vec<Vec3> = free.iter().map(|&t| image[t]).collect();
+    let x = solve(&rows, &hold, &baked_values);
+    for (k, &t) in free.iter().enumerate() {
+        image[t] = x[k];
+    }
+}
+
+/// Solves (RᵀR + H) x = H x₀ by conjugate gradients from x₀, for R, G and B at once (three
+/// independent solves in step), where R has `rows` and H = diag(`hold`).
+fn solve(rows: &[[(usize, f32); 8]], hold: &[f32], x0: &[Vec3]) -> Vec<Vec3> {
+    let apply = |x: &[Vec3]| -> Vec<Vec3> {
+        let mut out: Vec<Vec3> = x.iter().zip(hold).map(|(v, h)| *v * *h).collect();
+        for row in rows {
+            let r: Vec3 = row.iter().map(|&(i, w)| x[i] * w).sum();
+            for &(i, w) in row {
+                out[i] += r * w;
+            }
+        }
+        out
+    };
+    let dot = |a: &[Vec3], b: &[Vec3]| -> Vec3 { a.iter().zip(b).map(|(p, q)| *p * *q).sum() };
+    let mut x = x0.to_vec();
+    // b = H x₀, so the residual at x₀ is b − (RᵀR + H) x₀ = −RᵀR x₀.
+    let b: Vec<Vec3> = x0.iter().zip(hold).map(|(v, h)| *v * *h).collect();
+    let ax = apply(&x);
+    let mut r: Vec<Vec3> = b.iter().zip(&ax).map(|(p, q)| *p - *q).collect();
+    let mut p = r.clone();
+    let mut rr = dot(&r, &r);
+    let stop = dot(&b, &b) * TOLERANCE * TOLERANCE;
+    for _ in 0..MAX_ITERATIONS {
+        if rr.cmple(stop).all() {
+            break;
+        }
+        let ap = apply(&p);
+        let pap = dot(&p, &ap);
+        // A channel that has converged (or is all zero) stops moving.
+        let alpha = Vec3::select(pap.cmpgt(Vec3::ZERO) & rr.cmpgt(stop), rr / pap, Vec3::ZERO);
+        for i in 0..x.len() {
+            x[i] += p[i] * alpha;
+            r[i] -= ap[i] * alpha;
+        }
+        let next = dot(&r, &r);
+        let beta = Vec3::select(rr.cmpgt(Vec3::ZERO), next / rr, Vec3::ZERO);
+        for i in 0..p.len() {
+            p[i] = r[i] + p[i] * beta;
+        }
+        rr = next;
+    }
+    x
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A strip of two quads whose middle edge lies in two charts: the left quad maps to texels
+    /// x ∈ [1, 5], the right one to x ∈ [9, 13], both y ∈ [1, 5] of a 16 × 16 image.
+    fn split_strip() -> Mesh {
+        let p = |x: f32, y: f32| Vec3::new(x, y, 0.0);
+        let positions = vec![p(0.0, 0.0), p(1.0, 0.0), p(1.0, 1.0), p(0.0, 1.0), p(1.0, 0.0), p(2.0, 0.0), p(2.0, 1.0), p(1.0, 1.0)];
+        let t = |x: f32, y: f32| Vec2::new(x, y) / 16.0;
+        let lightmap_uvs = vec![t(1.0, 1.0), t(5.0, 1.0), t(5.0, 5.0), t(1.0, 5.0), t(9.0, 1.0), t(13.0, 1.0), t(13.0, 5.0), t(9.0, 5.0)];
+        Mesh {
+            name: "strip".into(),
+            positions,
+            normals: Some(vec![Vec3::Z; 8]),
+            lightmap_uvs: Some(lightmap_uvs),
+            indices: vec![[0, 1, 2], [0, 2, 3], [4, 5, 6], [4, 6, 7]],
+            material_indices: vec![0; 4],
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_split_edge_is_the_one_seam_with_its_ends_matched() {
+        let seams = find(&split_strip(), 16);
+        assert_eq!(seams.len(), 1);
+        let s = seams[0];
+        // The edge from (1, 0) to (1, 1): x = 5 on the left chart, x = 9 on the right.
+        let ends: Vec<(Vec2, Vec2)> = (0..2).map(|k| (s.a[k], s.b[k])).collect();
+        for (a, b) in ends {
+            assert_eq!(a.y, b.y);
+            assert_eq!([a.x.min(b.x), a.x.max(b.x)], [5.0, 9.0]);
+        }
+    }
+
+    #[test]
+    fn a_hard_edge_is_not_a_seam() {
+        let mut m = split_strip();
+        m.normals = Some([Vec3::Z; 4].into_iter().chain([Vec3::X; 4]).collect());
+        assert!(find(&m, 16).is_empty());
+    }
+
+    #[test]
+    fn stitching_closes_the_step_and_leaves_the_interior() {
+        let n = 16;
+        let seams = find(&split_strip(), n as u32);
+        // Left chart 1.0, right chart 3.0, everything dilated over the whole image.
+        let mut image: Vec<Vec3> = (0..n * n).map(|i| Vec3::splat(if i % n < 8 { 1.0 } else { 3.0 })).collect();
+        let kinds: Vec<TexelKind> = (0..n * n)
+            .map(|i| (1..5).contains(&(i / n)) && ((1..5).contains(&(i % n)) || (9..13).contains(&(i % n))))
+            .map(|baked| if baked { TexelKind::Covered } else { TexelKind::Gutter })
+            .collect();
+        let before = discontinuity(&image, n, &kinds, &seams);
+        assert!((before - 1.0).abs() < 1e-6, "{before}");
+        let original = image.clone();
+        stitch(&mut image, n, &kinds, &seams);
+        let after = discontinuity(&image, n, &kinds, &seams);
+        assert!(after < 0.01, "{before} -> {after}");
+        // Texels two or more columns away from either side of the seam do not move.
+        for i in 0..n * n {
+            let x = i % n;
+            if !(3..=6).contains(&x) && !(8..=10).contains(&x) {
+                assert_eq!(image[i], original[i], "texel {i}");
+            }
+        }
+    }
+}
