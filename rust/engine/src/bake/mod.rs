@@ -10,12 +10,13 @@ pub use report::{indexmap_like, AtlasReport, CacheReport, MemoryReport, ObjectRe
 
 use crate::error::Result;
 use crate::gather::cache::CacheParams;
-use crate::gather::direct::{direct_irradiance, DirectScope};
+use crate::gather::direct::{direct_irradiance, DirectScope, DirectShare};
 use crate::gather::final_gather::{GatherContext, GatherParams};
 use crate::gather::irradiance_points::IrradianceMap;
 use crate::gather::photon_density::indirect_density;
 use crate::gather::schedule::{indirect_cached, indirect_every_texel};
 use crate::lightmap::maps::MapPlan;
+use crate::lightmap::denoise::{denoise_indirect, DenoiseParams};
 use crate::lightmap::seams::{self, Seam, TexelKind};
 use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
 use crate::lights::environment::WorldPart;
@@ -97,6 +98,7 @@ impl Timer {
 }
 
 const DOMAIN_DIRECT: u64 = 0xD1EC;
+const DOMAIN_DIRECT_BROAD_SKY: u64 = 0xD1ED;
 
 /// Bakes `scene` with `settings`. The scene is validated (and repaired) first.
 pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> Result<BakeOutput> {
@@ -164,9 +166,13 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     timer.lap(&mut report, "photons");
     let layout = texel_stage(scene, &rs, &plan, settings, progress, &mut report)?;
     timer.lap(&mut report, "texels");
-    let direct = direct_stage(&rs, &lights, &layout, settings, progress)?;
+    // With the denoiser, the broad sky is computed apart, to be filtered with the indirect light.
+    let denoise = settings.denoise && settings.indirect == IndirectMethod::PhotonDensity;
+    let share = if denoise { DirectShare::WithoutBroadSky } else { DirectShare::All };
+    let direct = direct_stage(&rs, &lights, &layout, settings, share, progress)?;
+    let broad_sky = denoise.then(|| direct_stage(&rs, &lights, &layout, settings, DirectShare::BroadSky, progress)).transpose()?;
     timer.lap(&mut report, "direct");
-    let indirect = match settings.indirect {
+    let mut indirect = match settings.indirect {
         IndirectMethod::PhotonDensity => {
             indirect_density(&maps.global, &layout, &estimates.indirect, &SurfaceBoundary { rs: &rs, edges: true }, progress)?.0
         }
@@ -179,6 +185,10 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
         }
     };
     timer.lap(&mut report, "indirect");
+    if let Some(sky) = &broad_sky {
+        denoise_stage(scene, &rs, &layout, sky, &mut indirect, settings);
+        timer.lap(&mut report, "denoise");
+    }
     let caustic = caustic_stage(&maps, &estimates, &layout, progress)?;
     timer.lap(&mut report, "caustics");
     let texel_values = TexelValues { direct: &direct, indirect: &indirect, caustic: caustic.as_deref() };
@@ -254,18 +264,21 @@ fn texel_stage(scene: &Scene, rs: &RenderScene, plan: &MapPlan, settings: &BakeS
     Ok(layout)
 }
 
-/// Direct irradiance per texel (its sample points share the strata).
-fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, settings: &BakeSettings, progress: &Progress) -> Result<Vec<Vec3>> {
+/// Direct irradiance per texel (its sample points share the strata), of `share` of the
+/// sources.
+fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, settings: &BakeSettings, share: DirectShare, progress: &Progress) -> Result<Vec<Vec3>> {
     let gather = settings.indirect == IndirectMethod::FinalGather;
-    let scope = DirectScope { mesh_lights: settings.sample_emitters || !gather, world: if gather { WorldPart::Bright } else { WorldPart::Whole } };
+    let world = if gather { WorldPart::Bright } else { WorldPart::Whole };
+    let scope = DirectScope { mesh_lights: settings.sample_emitters || !gather, world, share };
     let texels: Vec<(usize, usize)> = layout
         .objects
         .iter()
         .flat_map(|o| o.texels.iter().map(|t| (t.first as usize, t.count as usize)))
         .collect();
+    let domain = if share == DirectShare::BroadSky { DOMAIN_DIRECT_BROAD_SKY } else { DOMAIN_DIRECT };
     for_items(texels.len(), progress, "direct", |i| {
         let (first, count) = texels[i];
-        let mut rng = Rng::for_item(settings.seed, DOMAIN_DIRECT, i as u64);
+        let mut rng = Rng::for_item(settings.seed, domain, i as u64);
         let points = &layout.samples[first..first + count];
         let open: Vec<_> = points.iter().filter(|s| !s.sealed).copied().collect();
         if open.is_empty() {
@@ -274,6 +287,26 @@ fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, se
         // Sealed points are dark: the texel's mean counts them as zero.
         direct_irradiance(rs, lights, &open, settings.direct_samples, scope, &mut rng) * (open.len() as f32 / points.len() as f32)
     })
+}
+
+/// With the denoiser: the broad sky's direct light joins the indirect light that is filtered
+/// (each texel's share spread over its open points, so that its mean is unchanged), and the
+/// sum is filtered over each smooth piece of surface.
+fn denoise_stage(scene: &Scene, rs: &RenderScene, layout: &LightmapLayout, broad_sky: &[Vec3], indirect: &mut [Vec3], settings: &BakeSettings) {
+    let texels = layout.objects.iter().flat_map(|o| o.texels.iter());
+    for (t, sky) in texels.zip(broad_sky) {
+        let range = t.first as usize..(t.first + t.count) as usize;
+        let open = layout.samples[range.clone()].iter().filter(|s| !s.sealed).count();
+        if open == 0 {
+            continue;
+        }
+        let per_point = *sky * (t.count as f32 / open as f32);
+        for i in range.filter(|&i| !layout.samples[i].sealed) {
+            indirect[i] += per_point;
+        }
+    }
+    let params = DenoiseParams::for_photon_density(settings.photons, settings.num_nearest, rs.surface_area, settings.stitch_seams);
+    denoise_indirect(scene, rs, layout, indirect, &params);
 }
 
 /// Indirect irradiance per sample point by final gathers, interpolated by the irradiance cache

@@ -14,6 +14,28 @@ use glam::Vec3;
 pub struct DirectScope {
     pub mesh_lights: bool,
     pub world: WorldPart,
+    pub share: DirectShare,
+}
+
+/// Which of the covered sources one call takes. The broad sky (the world less its bright
+/// part) varies slowly over a surface, like indirect light, and the denoiser may filter it
+/// with that; every other source casts shadows that must stay sharp.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DirectShare {
+    All,
+    WithoutBroadSky,
+    BroadSky,
+}
+
+impl DirectShare {
+    fn takes(self, world: bool, part: WorldPart) -> bool {
+        let broad_sky = world && part != WorldPart::Bright;
+        match self {
+            DirectShare::All => true,
+            DirectShare::WithoutBroadSky => !broad_sky,
+            DirectShare::BroadSky => broad_sky,
+        }
+    }
 }
 
 /// Mean irradiance (W/m²) from the lights over the sample points of one texel, with about
@@ -35,7 +57,8 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
             EmitterKind::World { env } => env.direct_parts(scope.world),
             _ => &[WorldPart::Whole],
         };
-        parts.iter().map(move |&part| (e, part))
+        let world = matches!(e.kind, EmitterKind::World { .. });
+        parts.iter().filter(move |&&part| scope.share.takes(world, part)).map(move |&part| (e, part))
     });
     for (e, part) in sources {
         // A part of the world is sampled by the environment; the rest as the emitter.

@@ -5,6 +5,7 @@
 //! dilation into the gutter ([`dilate`]) and seam stitching ([`seams`]).
 
 pub mod charts;
+pub mod denoise;
 pub mod dilate;
 pub mod drop;
 pub mod layout;

@@ -27,13 +27,17 @@ const SAMPLES_PER_TEXEL: f32 = 2.0;
 /// Most lookups along one seam.
 const MAX_SAMPLES_PER_SEAM: usize = 4096;
 
-/// The smooth seams of `mesh` in its `n × n` image: edges shared by exactly two triangles
-/// whose ends have different lightmap UVs on the two sides, and the same shading normals (the
-/// geometric ones for a flat-shaded mesh). In triangle order.
-pub fn find(mesh: &Mesh, n: u32) -> Vec<Seam> {
-    let Some(uv) = mesh.lightmap_uvs.as_ref() else { return Vec::new() };
+/// A mesh edge shared by exactly two triangles: the triangles, and each one's vertices at the
+/// edge's two ends (the end with the lower position first).
+struct SharedEdge {
+    tris: [u32; 2],
+    ends: [[u32; 2]; 2],
+}
+
+/// Every edge of `mesh` that two triangles share, and only two (found by position, so the
+/// vertices xatlas split along its cuts still meet). In triangle order.
+fn shared_edges(mesh: &Mesh) -> Vec<SharedEdge> {
     let key = |v: u32| mesh.positions[v as usize].to_array().map(f32::to_bits);
-    // Every triangle edge, keyed by its two end positions (lower first).
     let mut edges: Vec<([[u32; 3]; 2], u32, u8)> = Vec::with_capacity(mesh.indices.len() * 3);
     for (t, tri) in mesh.indices.iter().enumerate() {
         for k in 0..3u8 {
@@ -44,31 +48,66 @@ pub fn find(mesh: &Mesh, n: u32) -> Vec<Seam> {
         }
     }
     edges.sort_unstable();
-    let scale = n as f32;
-    let mut seams = Vec::new();
+    let mut shared = Vec::new();
     for group in edges.chunk_by(|x, y| x.0 == y.0) {
         let [(lo, t0, k0), (_, t1, k1)] = group else { continue };
-        // Each side's corners, ordered from the lower end to the higher.
         let ends = |t: u32, k: u8| {
             let tri = mesh.indices[t as usize];
             let (i, j) = (tri[k as usize], tri[(k as usize + 1) % 3]);
             if key(i) == lo[0] { [i, j] } else { [j, i] }
         };
-        let (e0, e1) = (ends(*t0, *k0), ends(*t1, *k1));
-        let a = e0.map(|v| uv[v as usize] * scale);
-        let b = e1.map(|v| uv[v as usize] * scale);
-        if a[0].distance(b[0]) < SAME_UV_TEXELS && a[1].distance(b[1]) < SAME_UV_TEXELS {
-            continue;
+        shared.push(SharedEdge { tris: [*t0, *t1], ends: [ends(*t0, *k0), ends(*t1, *k1)] });
+    }
+    shared
+}
+
+/// Whether the surface is smooth across `e`: the same shading normals at both ends on both
+/// sides (the same geometric normal, for a flat-shaded mesh).
+fn is_smooth(mesh: &Mesh, e: &SharedEdge) -> bool {
+    match &mesh.normals {
+        Some(ns) => (0..2).all(|k| ns[e.ends[0][k] as usize].dot(ns[e.ends[1][k] as usize]) >= SMOOTH_COS),
+        None => geometric_normal(mesh, e.tris[0]).dot(geometric_normal(mesh, e.tris[1])) >= SMOOTH_COS,
+    }
+}
+
+/// The edge as a seam in an `n × n` image, when its two sides' lightmap UVs differ.
+fn as_seam(uv: &[Vec2], e: &SharedEdge, n: u32) -> Option<Seam> {
+    let [a, b] = e.ends.map(|side| side.map(|v| uv[v as usize] * n as f32));
+    let split = a[0].distance(b[0]) >= SAME_UV_TEXELS || a[1].distance(b[1]) >= SAME_UV_TEXELS;
+    (split && a.iter().chain(&b).all(|p| p.is_finite())).then_some(Seam { a, b })
+}
+
+/// The smooth seams of `mesh` in its `n × n` image: edges shared by exactly two triangles
+/// whose ends have different lightmap UVs on the two sides, and the same shading normals (the
+/// geometric ones for a flat-shaded mesh). In triangle order.
+pub fn find(mesh: &Mesh, n: u32) -> Vec<Seam> {
+    let Some(uv) = mesh.lightmap_uvs.as_ref() else { return Vec::new() };
+    shared_edges(mesh).iter().filter(|e| is_smooth(mesh, e)).filter_map(|e| as_seam(uv, e, n)).collect()
+}
+
+/// The smooth pieces of `mesh`'s surface, as a piece number per triangle: triangles that meet
+/// at a smooth edge inside one chart are one piece, and so are those across a smooth seam when
+/// `across_seams` (the seam is stitched, so its two sides agree). A hard edge always parts
+/// them. Numbers are the lowest triangle of the piece.
+/// (`n`: the side of its image, for what counts as the same UV.)
+pub fn smooth_pieces(mesh: &Mesh, n: u32, across_seams: bool) -> Vec<u32> {
+    let mut parent: Vec<u32> = (0..mesh.indices.len() as u32).collect();
+    fn root(parent: &mut [u32], mut t: u32) -> u32 {
+        while parent[t as usize] != t {
+            parent[t as usize] = parent[parent[t as usize] as usize];
+            t = parent[t as usize];
         }
-        let smooth = match &mesh.normals {
-            Some(ns) => (0..2).all(|k| ns[e0[k] as usize].dot(ns[e1[k] as usize]) >= SMOOTH_COS),
-            None => geometric_normal(mesh, *t0).dot(geometric_normal(mesh, *t1)) >= SMOOTH_COS,
-        };
-        if smooth && a.iter().chain(&b).all(|p| p.is_finite()) {
-            seams.push(Seam { a, b });
+        t
+    }
+    let uv = mesh.lightmap_uvs.as_deref().unwrap_or(&[]);
+    for e in shared_edges(mesh) {
+        let joined = is_smooth(mesh, &e) && (across_seams || uv.is_empty() || as_seam(uv, &e, n).is_none());
+        if joined {
+            let (a, b) = (root(&mut parent, e.tris[0]), root(&mut parent, e.tris[1]));
+            parent[a.max(b) as usize] = a.min(b);
         }
     }
-    seams
+    (0..parent.len() as u32).map(|t| root(&mut parent, t)).collect()
 }
 
 fn geometric_normal(mesh: &Mesh, t: u32) -> Vec3 {

@@ -104,6 +104,10 @@ fn final_gather(s: &BakeSettings) -> bool {
     s.indirect == IndirectMethod::FinalGather
 }
 
+fn photon_density(s: &BakeSettings) -> bool {
+    s.indirect == IndirectMethod::PhotonDensity
+}
+
 fn cached_gather(s: &BakeSettings) -> bool {
     final_gather(s) && s.irradiance_cache
 }
@@ -186,6 +190,12 @@ parameters! {
     /// Texels of gutter filled around each chart.
     dilation: u32 = [4, 4, 4, 4],
         Meta::new(Kind::Count { min: 0, max: 64 }, "Dilation", Group::Texels).unit("texels");
+    /// Filter the photon-density presets' indirect light and broad sky over each smooth piece
+    /// of surface (guided by the texels' positions and normals, a few density-estimate discs
+    /// wide), never across charts that do not meet there; the other direct light stays exact.
+    /// The final gather's indirect light, smooth already, is not filtered.
+    denoise: bool = [false, false, false, false],
+        Meta::new(Kind::Bool, "Denoise", Group::Output).used_when(photon_density);
     /// Make the texels on both sides of every smooth seam (a mesh edge cut into two charts)
     /// agree, so that bilinear lookups meet without a step; texels away from seams keep their
     /// values.
