@@ -48,6 +48,10 @@ struct BakeArgs {
     /// Pack every object's map into SIZE×SIZE atlas pages (--set atlas=SIZE).
     #[arg(long, value_name = "SIZE")]
     atlas: Option<u32>,
+    /// Filter the photon-density presets' indirect light over each smooth piece of surface
+    /// (--set denoise=true).
+    #[arg(long)]
+    denoise: bool,
     /// Override a parameter: --set photons=2000000 (repeatable; every key is listed below).
     #[arg(long = "set", value_name = "KEY=VALUE")]
     set: Vec<String>,
@@ -267,6 +271,10 @@ fn settings_from(args: &BakeArgs, quiet: bool) -> Result<(BakeSettings, Vec<Stri
         s.set("atlas", Value::Int(size as u64))?;
         keys.push("atlas".into());
     }
+    if args.denoise {
+        s.set("denoise", Value::Bool(true))?;
+        keys.push("denoise".into());
+    }
     if let Some(limit) = &args.memory_limit {
         s.set_text("memory_limit", limit).map_err(|e| Error::Settings(format!("--memory-limit: {e}")))?;
         keys.push("memory_limit".into());
@@ -388,6 +396,7 @@ fn main() {
                 resolution: None,
                 texel_density: None,
                 atlas: None,
+                denoise: false,
                 set: vec![],
                 threads: None,
                 seed: None,

@@ -8,17 +8,46 @@
 //! world, not in the image) on the same smooth piece of surface ([`seams::smooth_pieces`]):
 //! texels of charts that merely lie side by side in the image, or meet at a hard edge or at a
 //! seam left unstitched, never mix. The weights fall off with distance (a Gaussian), with the
-//! angle between the normals and with the distance off the texel's tangent plane. The albedo
+//! angle between the normals, with the distance off the texel's tangent plane and with the
+//! difference in *openness*: the share of short rays (as long as the filter's reach) that
+//! leave the texel without meeting geometry. Indirect light changes fast where geometry is
+//! near (a contact, a corner, under a ledge), and there the openness changes too, so the
+//! filter does not smear a contact's darkness into the open floor beside it. The albedo
 //! is no guide here: the texel value is irradiance (Cycles' Diffuse bake with Color off), in
 //! which the albedo's edges do not appear.
 
 use super::seams;
-use super::LightmapLayout;
+use super::{LightmapLayout, SamplePoint};
+use crate::geometry::{Frame, Ray};
 use crate::render_scene::RenderScene;
+use crate::sampling::{cosine_hemisphere, strata_dims, stratified, Rng};
 use crate::scene::Scene;
 use glam::{IVec3, Vec3};
 use rayon::prelude::*;
 use std::collections::HashMap;
+use std::hash::{BuildHasherDefault, Hasher};
+
+/// A hasher for grid cells (three `i32`s): one multiply-xor per word, where the default
+/// SipHash took a tenth of a denoised Sponza bake's time. No input is adversarial here.
+#[derive(Default)]
+struct CellHasher(u64);
+
+impl Hasher for CellHasher {
+    fn finish(&self) -> u64 {
+        self.0
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for b in bytes {
+            self.write_u64(*b as u64);
+        }
+    }
+    fn write_i32(&mut self, v: i32) {
+        self.write_u64(v as u32 as u64);
+    }
+    fn write_u64(&mut self, v: u64) {
+        self.0 = (self.0.rotate_left(23) ^ v).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+}
 
 /// What the filter weighs its neighbours by.
 #[derive(Clone, Copy, Debug, PartialEq)]
@@ -31,7 +60,14 @@ pub struct DenoiseParams {
     pub plane_share: f32,
     /// Whether smooth seams join pieces (they are stitched, so their sides agree).
     pub across_seams: bool,
+    /// Width of the weight across openness (a share of rays, 0–1).
+    pub openness_width: f32,
 }
+
+/// Rays per texel that measure its openness.
+const OPENNESS_RAYS: u32 = 16;
+/// Random stream of the openness rays (fixed: the guide does not depend on the seed).
+const DOMAIN_OPENNESS: u64 = 0x0BE7;
 
 /// Reach of the filter in mean-density disc radii. The blotches of a density estimate are
 /// about one disc across, so the filter's Gaussian (σ = half its reach) is one disc diameter
@@ -47,9 +83,13 @@ impl DenoiseParams {
     pub fn for_photon_density(photons: usize, num_nearest: usize, surface_area: f64, across_seams: bool) -> DenoiseParams {
         let density = photons.max(1) as f64 / surface_area.max(1e-12);
         let disc = (num_nearest as f64 / (std::f64::consts::PI * density)).sqrt() as f32;
-        DenoiseParams { radius: disc * REACH_IN_DISC_RADII, normal_power: 16, plane_share: 0.2, across_seams }
+        DenoiseParams { radius: disc * REACH_IN_DISC_RADII, normal_power: 16, plane_share: 0.2, across_seams, openness_width: OPENNESS_WIDTH }
     }
 }
+
+/// The openness weight's width: about two standard deviations of a 16-ray estimate of a
+/// half-open texel (√(½·½/16) = 0.125), so that the rays' own noise does not part texels.
+const OPENNESS_WIDTH: f32 = 0.25;
 
 /// One texel as the filter sees it.
 #[derive(Clone, Copy)]
@@ -57,6 +97,8 @@ struct Guide {
     p: Vec3,
     n: Vec3,
     piece: u32,
+    /// Share of its openness rays that meet nothing within the filter's reach.
+    openness: f32,
     /// Mean indirect irradiance over the texel's open (unsealed) points.
     value: Vec3,
 }
@@ -72,7 +114,7 @@ pub fn denoise_indirect(scene: &Scene, rs: &RenderScene, layout: &LightmapLayout
         let first_prim = rs.mesh_offsets[o.object as usize];
         let guides: Vec<Option<Guide>> = o
             .texels
-            .iter()
+            .par_iter()
             .map(|t| {
                 let range = t.first as usize..(t.first + t.count) as usize;
                 let open: Vec<usize> = range.filter(|&i| !layout.samples[i].sealed).collect();
@@ -83,11 +125,15 @@ pub fn denoise_indirect(scene: &Scene, rs: &RenderScene, layout: &LightmapLayout
                     p: open.iter().map(|&i| layout.samples[i].p).sum::<Vec3>() / k,
                     n: open.iter().map(|&i| layout.samples[i].ns).sum::<Vec3>().normalize_or(s.ns),
                     piece: pieces[(s.prim - first_prim) as usize],
+                    openness: openness(rs, s, params.radius, (first_prim as u64) << 32 | t.first as u64),
                     value: open.iter().map(|&i| indirect[i]).sum::<Vec3>() / k,
                 })
             })
             .collect();
-        let filtered = filter(&guides, params);
+        let mut widths: Vec<f32> = o.texels.iter().map(|t| layout.samples[t.first as usize].texel_world).collect();
+        widths.sort_unstable_by(f32::total_cmp);
+        let texel_world = widths.get(widths.len() / 2).copied().unwrap_or(0.0);
+        let filtered = filter(&guides, params, texel_world);
         for (t, v) in o.texels.iter().zip(filtered) {
             let Some(v) = v else { continue };
             for i in t.first as usize..(t.first + t.count) as usize {
@@ -99,32 +145,76 @@ pub fn denoise_indirect(scene: &Scene, rs: &RenderScene, layout: &LightmapLayout
     }
 }
 
-/// The filtered value of every guided texel of one object.
-fn filter(guides: &[Option<Guide>], params: &DenoiseParams) -> Vec<Option<Vec3>> {
+/// The share of [`OPENNESS_RAYS`] cosine-distributed rays from `s` that meet nothing within
+/// `reach`; `key` picks the texel's own fixed random stream.
+fn openness(rs: &RenderScene, s: &SamplePoint, reach: f32, key: u64) -> f32 {
+    if !(reach > 0.0 && reach.is_finite()) {
+        return 1.0;
+    }
+    let mut rng = Rng::for_item(0, DOMAIN_OPENNESS, key);
+    let frame = Frame::from_normal(s.ns);
+    let (nx, ny) = strata_dims(OPENNESS_RAYS);
+    let mut free = 0u32;
+    for i in 0..OPENNESS_RAYS {
+        let mut dir = frame.to_world(cosine_hemisphere(stratified(i, nx, ny, rng.next_2d())));
+        if dir.dot(s.ng) <= 0.0 {
+            // Below the geometric surface (a smooth normal leaning over): mirror it up.
+            dir -= 2.0 * dir.dot(s.ng) * s.ng;
+        }
+        let ray = RenderScene::spawn(s.p, s.ng, s.offset, dir);
+        if !rs.occluded(&Ray::segment(ray.origin, dir, reach)) {
+            free += 1;
+        }
+    }
+    free as f32 / OPENNESS_RAYS as f32
+}
+
+/// Most texels that support one texel's filtered value (see [`filter`]).
+const MAX_SUPPORTS: u32 = 256;
+/// Random stream that thins the supports.
+const DOMAIN_THINNING: u64 = 0x7417;
+
+/// The filtered value of every guided texel of one object, whose texels are `texel_world`
+/// metres wide.
+fn filter(guides: &[Option<Guide>], params: &DenoiseParams, texel_world: f32) -> Vec<Option<Vec3>> {
     let r = params.radius;
     if !(r > 0.0 && r.is_finite()) {
         return guides.iter().map(|g| g.map(|g| g.value)).collect();
     }
-    let cell = |p: Vec3| (p / r).floor().as_ivec3();
-    let mut grid: HashMap<IVec3, Vec<u32>> = HashMap::new();
+    // Cells half the reach wide: the 5³ around a texel hold its reach and less besides than
+    // 3³ cells of the reach would.
+    let cell = |p: Vec3| (p * (2.0 / r)).floor().as_ivec3();
+    // Where the reach spans more texels than MAX_SUPPORTS, a fixed thinned share of them
+    // stands for all: as many supports per blotch average the noise as well, at a bounded cost.
+    let in_reach = std::f32::consts::PI * (r / texel_world.max(1e-12)).powi(2);
+    let stride = (in_reach / MAX_SUPPORTS as f32).ceil().clamp(1.0, u32::MAX as f32) as u32;
+    let mut grid: HashMap<IVec3, Vec<u32>, BuildHasherDefault<CellHasher>> = HashMap::default();
     for (i, g) in guides.iter().enumerate() {
         if let Some(g) = g {
-            grid.entry(cell(g.p)).or_default().push(i as u32);
+            if stride == 1 || Rng::for_item(0, DOMAIN_THINNING, i as u64).next_u32() % stride == 0 {
+                grid.entry(cell(g.p)).or_default().push(i as u32);
+            }
         }
     }
     let inv_two_sigma2 = 1.0 / (2.0 * (0.5 * r) * (0.5 * r));
     let inv_two_plane2 = 1.0 / (2.0 * (params.plane_share * r).powi(2));
+    let inv_two_open2 = 1.0 / (2.0 * params.openness_width * params.openness_width);
     guides
         .par_iter()
-        .map(|g| {
+        .enumerate()
+        .map(|(i, g)| {
             let g = (*g)?;
             let c = cell(g.p);
-            let (mut sum, mut weight) = (Vec3::ZERO, 0.0f32);
-            for dz in -1..=1 {
-                for dy in -1..=1 {
-                    for dx in -1..=1 {
+            // The texel itself, supporting or not, at weight 1.
+            let (mut sum, mut weight) = (g.value, 1.0f32);
+            for dz in -2..=2 {
+                for dy in -2..=2 {
+                    for dx in -2..=2 {
                         let Some(list) = grid.get(&(c + IVec3::new(dx, dy, dz))) else { continue };
                         for &j in list {
+                            if j as usize == i {
+                                continue;
+                            }
                             let h = guides[j as usize].unwrap();
                             if h.piece != g.piece {
                                 continue;
@@ -135,15 +225,15 @@ fn filter(guides: &[Option<Guide>], params: &DenoiseParams) -> Vec<Option<Vec3>>
                             if d2 > r * r || cos <= 0.0 {
                                 continue;
                             }
-                            let off_plane = g.n.dot(d);
-                            let w = (-d2 * inv_two_sigma2 - off_plane * off_plane * inv_two_plane2).exp() * cos.powi(params.normal_power);
+                            let (off_plane, d_open) = (g.n.dot(d), h.openness - g.openness);
+                            let w = (-d2 * inv_two_sigma2 - off_plane * off_plane * inv_two_plane2 - d_open * d_open * inv_two_open2).exp() * cos.powi(params.normal_power);
                             sum += h.value * w;
                             weight += w;
                         }
                     }
                 }
             }
-            Some(if weight > 0.0 { sum / weight } else { g.value })
+            Some(sum / weight)
         })
         .collect()
 }
@@ -153,7 +243,7 @@ mod tests {
     use super::*;
 
     fn params(radius: f32) -> DenoiseParams {
-        DenoiseParams { radius, normal_power: 16, plane_share: 0.2, across_seams: true }
+        DenoiseParams { radius, normal_power: 16, plane_share: 0.2, across_seams: true, openness_width: OPENNESS_WIDTH }
     }
 
     #[test]
@@ -165,10 +255,10 @@ mod tests {
             .map(|i| {
                 let (x, y) = ((i % 8) as f32 * 0.1, (i / 8) as f32 * 0.1);
                 let piece = ((i % 8) + (i / 8)) as u32 % 2;
-                Some(Guide { p: Vec3::new(x, y, 0.0), n: Vec3::Z, piece, value: Vec3::splat(if piece == 0 { 1.0 } else { 100.0 }) })
+                Some(Guide { p: Vec3::new(x, y, 0.0), n: Vec3::Z, piece, openness: 1.0, value: Vec3::splat(if piece == 0 { 1.0 } else { 100.0 }) })
             })
             .collect();
-        let out = filter(&guides, &params(0.5));
+        let out = filter(&guides, &params(0.5), 0.1);
         for (g, v) in guides.iter().zip(&out) {
             let (got, want) = (v.unwrap().x, g.unwrap().value.x);
             assert!((got - want).abs() <= 1e-5 * want, "{got} != {want}");
@@ -181,10 +271,10 @@ mod tests {
         let guides: Vec<Option<Guide>> = (0..400)
             .map(|i| {
                 let (x, y) = ((i % 20) as f32 * 0.05, (i / 20) as f32 * 0.05);
-                Some(Guide { p: Vec3::new(x, y, 0.0), n: Vec3::Z, piece: 0, value: Vec3::splat(1.0 + (rng.next_f32() - 0.5)) })
+                Some(Guide { p: Vec3::new(x, y, 0.0), n: Vec3::Z, piece: 0, openness: 1.0, value: Vec3::splat(1.0 + (rng.next_f32() - 0.5)) })
             })
             .collect();
-        let out = filter(&guides, &params(0.3));
+        let out = filter(&guides, &params(0.3), 0.05);
         let spread = |v: &[f32]| {
             let m = v.iter().sum::<f32>() / v.len() as f32;
             (v.iter().map(|x| (x - m) * (x - m)).sum::<f32>() / v.len() as f32).sqrt()

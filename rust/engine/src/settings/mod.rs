@@ -195,12 +195,12 @@ parameters! {
     /// wide), never across charts that do not meet there; the other direct light stays exact.
     /// The final gather's indirect light, smooth already, is not filtered.
     denoise: bool = [false, false, false, false],
-        Meta::new(Kind::Bool, "Denoise", Group::Output).used_when(photon_density);
+        Meta::new(Kind::Bool, "Denoise", Group::Finishing).used_when(photon_density);
     /// Make the texels on both sides of every smooth seam (a mesh edge cut into two charts)
     /// agree, so that bilinear lookups meet without a step; texels away from seams keep their
     /// values.
     stitch_seams: bool = [true, true, true, true],
-        Meta::new(Kind::Bool, "Stitch Seams", Group::Output);
+        Meta::new(Kind::Bool, "Stitch Seams", Group::Finishing);
     /// Write 32-bit float EXRs instead of half floats.
     exr_float: bool = [false, false, false, false],
         Meta::new(Kind::Bool, "32-bit EXR", Group::Output);
@@ -305,20 +305,38 @@ impl BakeSettings {
     /// A warning for each of `keys` (the ones a user set) that these settings never read,
     /// e.g. `gather_rays` with photon-density indirect light.
     pub fn unused(&self, keys: &[impl AsRef<str>]) -> Vec<String> {
-        let mut seen = Vec::new();
+        // (why, keys): what makes each unused key idle, in the order first seen.
+        let mut idle: Vec<(String, Vec<&str>)> = Vec::new();
         for k in keys {
-            let k = k.as_ref();
-            if let Some(p) = parameter(k) {
-                if !(p.meta.used)(self) && !seen.contains(&p.key) {
-                    seen.push(p.key);
-                }
+            let Some(p) = parameter(k.as_ref()) else { continue };
+            if (p.meta.used)(self) || idle.iter().any(|(_, ks)| ks.contains(&p.key)) {
+                continue;
+            }
+            let why = self.why_idle(p);
+            match idle.iter_mut().find(|(w, _)| *w == why) {
+                Some((_, ks)) => ks.push(p.key),
+                None => idle.push((why, vec![p.key])),
             }
         }
-        if seen.is_empty() {
-            return Vec::new();
+        idle.into_iter()
+            .map(|(why, ks)| format!("setting{} {} ha{} no effect with {why}", if ks.len() > 1 { "s" } else { "" }, ks.join(", "), if ks.len() > 1 { "ve" } else { "s" }))
+            .collect()
+    }
+
+    /// What makes parameter `p` idle here: the indirect method, when the other one reads it,
+    /// or else the cache switched off.
+    fn why_idle(&self, p: &Parameter) -> String {
+        let mut other = self.clone();
+        other.indirect = match self.indirect {
+            IndirectMethod::PhotonDensity => IndirectMethod::FinalGather,
+            IndirectMethod::FinalGather => IndirectMethod::PhotonDensity,
+        };
+        other.irradiance_cache = true;
+        if (p.meta.used)(&other) || self.indirect == IndirectMethod::PhotonDensity {
+            format!("indirect={}", self.indirect.to_value())
+        } else {
+            "irradiance_cache=false".into()
         }
-        let why = if self.indirect == IndirectMethod::PhotonDensity { "indirect=photon_density" } else { "irradiance_cache=false" };
-        vec![format!("setting{} {} ha{} no effect with {why}", if seen.len() > 1 { "s" } else { "" }, seen.join(", "), if seen.len() > 1 { "ve" } else { "s" })]
     }
 
     /// The radii actually used: explicit ones, or from the scene. The global radius bounds a

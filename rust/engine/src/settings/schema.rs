@@ -159,6 +159,9 @@ pub enum Group {
     #[serde(rename = "Irradiance Cache")]
     IrradianceCache,
     Texels,
+    /// What is done to the baked maps (seams, denoising): the artist's choice, the same in
+    /// every preset (a preset change leaves it alone).
+    Finishing,
     Output,
     /// Belongs to the machine, not to the quality: every preset has the same value and a
     /// preset change leaves it alone.
@@ -169,7 +172,7 @@ impl Group {
     /// Whether the group's parameters are the scene's or the machine's rather than the
     /// quality's: every preset has the same value and a preset change leaves them alone.
     pub fn same_in_every_preset(&self) -> bool {
-        matches!(self, Group::Lightmaps | Group::Machine)
+        matches!(self, Group::Lightmaps | Group::Finishing | Group::Machine)
     }
 
     pub fn label(&self) -> &'static str {
@@ -180,6 +183,7 @@ impl Group {
             Group::Indirect => "Indirect",
             Group::IrradianceCache => "Irradiance Cache",
             Group::Texels => "Texels",
+            Group::Finishing => "Finishing",
             Group::Output => "Output",
             Group::Machine => "Machine",
         }
