@@ -133,3 +133,19 @@ def test_memory_limit_applies_to_every_preset_and_refuses_a_bake_that_would_not_
     with pytest.raises(MemoryError, match="memory limit"):
         mod.operators.bake_scene(bpy.context)
     assert len(bpy.data.images) == images
+
+
+def test_the_denoise_checkbox_survives_a_preset_change_and_reaches_the_engine(mod):
+    h.small_scene()
+    s = bpy.context.scene.photonbake
+    assert "denoise" in mod.params.SCENE_KEYS and "stitch_seams" in mod.params.SCENE_KEYS
+    assert (s.denoise, s.stitch_seams) == (False, True)
+    s.denoise = True
+    s.preset = "DRAFT"
+    assert s.denoise, "a preset change keeps the artist's denoise choice"
+    for o in bpy.data.objects:
+        if o.type == "MESH":
+            o.photonbake.resolution = 16
+    info = mod.operators.bake_scene(bpy.context)
+    assert info.report["settings"]["denoise"] is True
+    assert "denoise" in info.report["phases"]
