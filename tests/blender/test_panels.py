@@ -50,7 +50,7 @@ def test_render_panel_shows_parameters_only_for_custom(mod):
     assert panel.bl_context == "render"
     s = bpy.context.scene.photonbake
     layout = _draw(panel, bpy.context)
-    assert layout.props() == ["preset", "texel_density", "atlas", "memory_limit", "show_baked"]
+    assert layout.props() == ["preset", "texel_density", "atlas", "denoise", "stitch_seams", "memory_limit", "show_baked"]
     assert ("operator", ("photonbake.bake_lightmaps",), {"icon": "RENDER_STILL"}) in layout.log
     s.preset = "CUSTOM"
     layout = _draw(panel, bpy.context)
