@@ -167,7 +167,7 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     let layout = texel_stage(scene, &rs, &plan, settings, progress, &mut report)?;
     timer.lap(&mut report, "texels");
     // With the denoiser, the broad sky is computed apart, to be filtered with the indirect light.
-    let denoise = settings.denoise && settings.indirect == IndirectMethod::PhotonDensity;
+    let denoise = settings.denoises();
     let share = if denoise { DirectShare::WithoutBroadSky } else { DirectShare::All };
     let direct = direct_stage(&rs, &lights, &layout, settings, share, progress)?;
     let broad_sky = denoise.then(|| direct_stage(&rs, &lights, &layout, settings, DirectShare::BroadSky, progress)).transpose()?;
@@ -305,7 +305,7 @@ fn denoise_stage(scene: &Scene, rs: &RenderScene, layout: &LightmapLayout, broad
             indirect[i] += per_point;
         }
     }
-    let params = DenoiseParams::for_photon_density(settings.photons, settings.num_nearest, rs.surface_area, settings.stitch_seams);
+    let params = DenoiseParams::for_photon_density(settings.mean_density_radius(rs.surface_area), settings.stitch_seams);
     denoise_indirect(scene, rs, layout, indirect, &params);
 }
 

@@ -77,12 +77,10 @@ const DOMAIN_OPENNESS: u64 = 0x0BE7;
 pub const REACH_IN_DISC_RADII: f32 = 4.0;
 
 impl DenoiseParams {
-    /// The filter for density estimates that hold `num_nearest` of `photons` spread over
-    /// `surface_area` m²: it reaches [`REACH_IN_DISC_RADII`] times the radius of one estimate's
-    /// disc at the mean density.
-    pub fn for_photon_density(photons: usize, num_nearest: usize, surface_area: f64, across_seams: bool) -> DenoiseParams {
-        let density = photons.max(1) as f64 / surface_area.max(1e-12);
-        let disc = (num_nearest as f64 / (std::f64::consts::PI * density)).sqrt() as f32;
+    /// The filter for density estimates whose disc, at the mean photon density, has radius
+    /// `disc` (metres; `BakeSettings::mean_density_radius`): it reaches
+    /// [`REACH_IN_DISC_RADII`] times that.
+    pub fn for_photon_density(disc: f32, across_seams: bool) -> DenoiseParams {
         DenoiseParams { radius: disc * REACH_IN_DISC_RADII, normal_power: 16, plane_share: 0.2, across_seams, openness_width: OPENNESS_WIDTH }
     }
 }
@@ -136,9 +134,10 @@ pub fn denoise_indirect(scene: &Scene, rs: &RenderScene, layout: &LightmapLayout
         let filtered = filter(&guides, params, texel_world);
         for (t, v) in o.texels.iter().zip(filtered) {
             let Some(v) = v else { continue };
-            for i in t.first as usize..(t.first + t.count) as usize {
-                if !layout.samples[i].sealed {
-                    indirect[i] = v;
+            let range = t.first as usize..(t.first + t.count) as usize;
+            for (e, s) in indirect[range.clone()].iter_mut().zip(&layout.samples[range]) {
+                if !s.sealed {
+                    *e = v;
                 }
             }
         }
@@ -191,7 +190,7 @@ fn filter(guides: &[Option<Guide>], params: &DenoiseParams, texel_world: f32) ->
     let mut grid: HashMap<IVec3, Vec<u32>, BuildHasherDefault<CellHasher>> = HashMap::default();
     for (i, g) in guides.iter().enumerate() {
         if let Some(g) = g {
-            if stride == 1 || Rng::for_item(0, DOMAIN_THINNING, i as u64).next_u32() % stride == 0 {
+            if stride == 1 || Rng::for_item(0, DOMAIN_THINNING, i as u64).next_u32().is_multiple_of(stride) {
                 grid.entry(cell(g.p)).or_default().push(i as u32);
             }
         }

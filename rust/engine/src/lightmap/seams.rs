@@ -128,7 +128,7 @@ fn sample_points(s: &Seam) -> impl Iterator<Item = (Vec2, Vec2)> + '_ {
 
 /// The texels (indices into the `n × n` image) and weights of a bilinear lookup at texel-space
 /// point `q`, clamped to the image's edge as a GPU sampler clamps.
-fn bilinear(q: Vec2, n: usize) -> [(usize, f32); 4] {
+fn bilinear(q: Vec2, n: usize) -> Footprint {
     let f = q - Vec2::splat(0.5);
     let (x0, y0) = (f.x.floor(), f.y.floor());
     let (wx, wy) = (f.x - x0, f.y - y0);
@@ -141,13 +141,24 @@ fn lookup(image: &[Vec3], n: usize, q: Vec2) -> Vec3 {
     bilinear(q, n).iter().map(|&(i, w)| image[i] * w).sum()
 }
 
-/// The bilinear footprints of the matching points of `seams` in an `n`-wide image, without
-/// those that read a sealed texel.
-fn footprints<'a>(seams: &'a [Seam], n: usize, kinds: &'a [TexelKind]) -> impl Iterator<Item = (Vec2, Vec2, [(usize, f32); 4], [(usize, f32); 4])> + 'a {
-    let clear = |f: &[(usize, f32); 4]| f.iter().all(|&(i, w)| w == 0.0 || kinds[i] != TexelKind::Sealed);
-    seams.iter().flat_map(move |s| sample_points(s)).filter_map(move |(pa, pb)| {
-        let (wa, wb) = (bilinear(pa, n), bilinear(pb, n));
-        (clear(&wa) && clear(&wb)).then_some((pa, pb, wa, wb))
+/// A bilinear lookup's texels (indices into the image) and weights.
+type Footprint = [(usize, f32); 4];
+
+/// One matching point of a seam: where it lies on each side, and each side's lookup.
+struct Matched {
+    a: Vec2,
+    b: Vec2,
+    wa: Footprint,
+    wb: Footprint,
+}
+
+/// The matching points of `seams` in an `n`-wide image, without those whose lookup reads a
+/// sealed texel.
+fn matched_points<'a>(seams: &'a [Seam], n: usize, kinds: &'a [TexelKind]) -> impl Iterator<Item = Matched> + 'a {
+    let clear = |f: &Footprint| f.iter().all(|&(i, w)| w == 0.0 || kinds[i] != TexelKind::Sealed);
+    seams.iter().flat_map(sample_points).filter_map(move |(a, b)| {
+        let (wa, wb) = (bilinear(a, n), bilinear(b, n));
+        (clear(&wa) && clear(&wb)).then_some(Matched { a, b, wa, wb })
     })
 }
 
@@ -157,8 +168,8 @@ fn footprints<'a>(seams: &'a [Seam], n: usize, kinds: &'a [TexelKind]) -> impl I
 /// 0 without seams or light.
 pub fn discontinuity(image: &[Vec3], n: usize, kinds: &[TexelKind], seams: &[Seam]) -> f64 {
     let (mut diff, mut level) = (0.0f64, 0.0f64);
-    for (pa, pb, _, _) in footprints(seams, n, kinds) {
-        let (la, lb) = (lookup(image, n, pa), lookup(image, n, pb));
+    for m in matched_points(seams, n, kinds) {
+        let (la, lb) = (lookup(image, n, m.a), lookup(image, n, m.b));
         diff += ((la - lb).abs().element_sum() / 3.0) as f64;
         level += ((la + lb).element_sum() / 6.0) as f64;
     }
@@ -207,11 +218,11 @@ pub fn stitch(image: &mut [Vec3], n: usize, kinds: &[TexelKind], seams: &[Seam])
     // One row per matching point: side a's weights minus side b's, on the free texels.
     let mut free: Vec<usize> = Vec::new();
     let mut rows: Vec<[(usize, f32); 8]> = Vec::new();
-    for (_, _, wa, wb) in footprints(seams, n, kinds) {
+    for m in matched_points(seams, n, kinds) {
         let mut row = [(0usize, 0.0f32); 8];
         for k in 0..4 {
-            row[k] = wa[k];
-            row[k + 4] = (wb[k].0, -wb[k].1);
+            row[k] = m.wa[k];
+            row[k + 4] = (m.wb[k].0, -m.wb[k].1);
         }
         free.extend(row.iter().map(|e| e.0));
         rows.push(row);

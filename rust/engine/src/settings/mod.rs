@@ -339,16 +339,25 @@ impl BakeSettings {
         }
     }
 
+    /// Radius (metres) of the disc that holds `num_nearest` photons where `photons` are spread
+    /// evenly over `surface_area` m²: the scale of a density estimate.
+    pub fn mean_density_radius(&self, surface_area: f64) -> f32 {
+        let density = self.photons.max(1) as f64 / surface_area.max(1e-12);
+        (self.num_nearest as f64 / (std::f64::consts::PI * density)).sqrt() as f32
+    }
+
+    /// Whether the bake runs the denoiser: asked for, and with the photon-density indirect
+    /// light it filters.
+    pub fn denoises(&self) -> bool {
+        self.denoise && photon_density(self)
+    }
+
     /// The radii actually used: explicit ones, or from the scene. The global radius bounds a
     /// density estimate in dark places: 2.5× the radius that holds `num_nearest` photons at the
     /// scene's mean photon density, and at most 1/10 of the scene diagonal. The caustic radius
     /// is 1/50 of the diagonal (caustics are small and dense).
     pub fn resolve_radii(&self, surface_area: f64, diagonal: f32) -> (f32, f32) {
-        let global = self.max_dist.unwrap_or_else(|| {
-            let density = self.photons.max(1) as f64 / surface_area.max(1e-12);
-            let r = (self.num_nearest as f64 / (std::f64::consts::PI * density)).sqrt() as f32 * 2.5;
-            r.min(diagonal * 0.1).max(diagonal * 1e-4)
-        });
+        let global = self.max_dist.unwrap_or_else(|| (self.mean_density_radius(surface_area) * 2.5).min(diagonal * 0.1).max(diagonal * 1e-4));
         let caustic = self.caustic_max_dist.unwrap_or(diagonal * 0.02);
         (global, caustic)
     }
