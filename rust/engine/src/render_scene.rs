@@ -288,14 +288,15 @@ fn coverage_hash(prim: u32, u: f32, v: f32) -> f32 {
 /// A surface's boundary for density estimates, found by rays: a triangle that a tangent probe
 /// meets and that does not face like the surface (a wall standing on the floor), and with
 /// `edges`, also where the surface itself ends (a box's face at its edge), found by rays down
-/// onto it at a third, two thirds and all of the way.
+/// onto it: one all of the way, then a bisection where the surface is not there.
 pub struct SurfaceBoundary<'a> {
     pub rs: &'a RenderScene,
     pub edges: bool,
 }
 
-/// Points down onto the surface at which the probes look for its end.
-const EDGE_STEPS: usize = 3;
+/// Halvings of the interval in which a probe's bisection finds where its surface ends: to 1/64
+/// of the reach, which a density estimate's area, the star of these ends, then follows.
+const EDGE_BISECTIONS: usize = 5;
 
 impl crate::photon::estimate::Boundary for SurfaceBoundary<'_> {
     fn distance(&self, p: Vec3, n: Vec3, dir: Vec3, reach: f32) -> f32 {
@@ -313,24 +314,26 @@ impl crate::photon::estimate::Boundary for SurfaceBoundary<'_> {
         // The surface under the probe, looked for from as high above to as deep below as the
         // step is far (a curved surface rises or falls by s²/2R, less than s while s < 2R).
         // Where it is there at the far end it is taken to run all the way (one ray for most
-        // probes); else the steps before find where it ends.
+        // probes); else a bisection finds where it ends.
         let under = |s: f32| {
             let down = Ray::segment(origin + dir * s + n * s, -n, lift + 2.0 * s);
             self.rs.tree.intersect(&down).is_some_and(|h| tris[h.prim as usize].ng.dot(n).abs() >= agreement)
         };
         // (Just short of a wall, not along its foot.)
-        if under(wall * 0.98) {
+        let far = wall * 0.98;
+        if under(far) {
             return wall;
         }
-        let mut before = 0.0;
-        for i in 1..EDGE_STEPS {
-            let s = wall * i as f32 / EDGE_STEPS as f32;
-            if !under(s) {
-                return 0.5 * (before + s);
+        let (mut there, mut gone) = (0.0, far);
+        for _ in 0..EDGE_BISECTIONS {
+            let s = 0.5 * (there + gone);
+            if under(s) {
+                there = s;
+            } else {
+                gone = s;
             }
-            before = s;
         }
-        0.5 * (before + wall)
+        0.5 * (there + gone)
     }
 }
 
@@ -355,11 +358,11 @@ mod boundary_tests {
         let p = at(-0.1, 0.5);
         assert!((walls.distance(p, Vec3::Z, Vec3::X, 0.5) - 0.1).abs() < 0.01, "the wall 0.1 m away");
         assert_eq!(walls.distance(p, Vec3::Z, Vec3::Y, 0.3), 0.3, "open floor within reach");
-        // The floor's far edge (x = -1) is found only with `edges`, to a sixth of the reach.
+        // The floor's far edge (x = -1) is found only with `edges`, to 1/64 of the reach.
         let q = at(-0.8, 0.5);
         assert_eq!(walls.distance(q, Vec3::Z, Vec3::NEG_X, 0.6), 0.6);
         let got = edges.distance(q, Vec3::Z, Vec3::NEG_X, 0.6);
-        assert!((got - 0.2).abs() <= 0.1 + 1e-4, "edge 0.2 m away, found at {got}");
+        assert!((got - 0.2).abs() <= 0.6 / 64.0 + 1e-4, "edge 0.2 m away, found at {got}");
         assert_eq!(edges.distance(q, Vec3::Z, Vec3::Y, 0.3), 0.3);
 
         // Inside a sphere the surface curves up ahead and facing like the point: no boundary.
@@ -369,6 +372,48 @@ mod boundary_tests {
         for dir in [Vec3::X, Vec3::Y, Vec3::NEG_X] {
             let d = SurfaceBoundary { rs: &rs, edges: true }.distance(bottom, Vec3::Z, dir, 0.3);
             assert_eq!(d, 0.3, "inside the sphere along {dir}");
+        }
+    }
+
+    #[test]
+    fn a_small_face_reads_its_own_density_within_its_edges() {
+        use crate::photon::estimate::{irradiance, irradiance_within, Estimate, KindMask};
+        use crate::photon::{NearestHeap, PathKind, Photon, PhotonMap};
+        // The 0.25 m square end of a 1.6 m post, and photons of 1 W/m² on that end only, in a
+        // jittered grid: a disc of 60 photons is wider than the end, and reaches past its edges
+        // where there are none.
+        let (size, height) = (0.25f32, 1.6f32);
+        let post = crate::testing::closed_box(Vec3::ZERO, Vec3::new(size, size, height), 2);
+        let rs = RenderScene::build(&soup_scene("Post", &post, Default::default(), 8), &Default::default(), &mut vec![]);
+        let at = |x: f32, y: f32| Vec3::new(x, y, height) - rs.origin;
+        let mut rng = crate::sampling::Rng::new(5, 5);
+        let cells = 10;
+        let cell = size / cells as f32;
+        let mut photons = Vec::new();
+        for i in 0..cells {
+            for j in 0..cells {
+                let (x, y) = ((i as f32 + rng.next_f32()) * cell, (j as f32 + rng.next_f32()) * cell);
+                photons.push(Photon::new(at(x, y), Vec3::splat(cell * cell), Vec3::Z, PathKind::Indirect, 0));
+            }
+        }
+        let map = PhotonMap::build(photons);
+        let mut heap = NearestHeap::new();
+        let boundary = SurfaceBoundary { rs: &rs, edges: true };
+        // 60 photons of the 100, and more than there are (the disc is then the whole 0.3 m).
+        for k in [60, 150] {
+            let est = Estimate { k, max_dist: 0.3, kinds: KindMask::ALL, cone_filter: false };
+            let (mut bounded, mut unbounded, mut count) = (0.0, 0.0, 0);
+            for i in 0..10 {
+                for j in 0..10 {
+                    let p = at((i as f32 + 0.5) * size / 10.0, (j as f32 + 0.5) * size / 10.0);
+                    bounded += irradiance_within(&map, p, Vec3::Z, &est, &mut heap, &boundary).0.x;
+                    unbounded += irradiance(&map, p, Vec3::Z, &est, &mut heap).x;
+                    count += 1;
+                }
+            }
+            let (bounded, unbounded) = (bounded / count as f32, unbounded / count as f32);
+            assert!((bounded - 1.0).abs() < 0.05, "k = {k}: mean over the end within its edges {bounded}, want 1");
+            assert!(unbounded < 0.7, "k = {k}: over whole discs {unbounded}, which this test must tell apart");
         }
     }
 }

@@ -77,12 +77,16 @@ pub fn irradiance_and_radius(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, 
     irradiance_within(map, p, n, est, heap, &Unbounded)
 }
 
-/// [`irradiance_and_radius`] over the part of the disc on this side of the surface's
+/// [`irradiance_and_radius`] over the part of the disc that lies on the surface, within its
 /// `boundary`: near a wall standing on the floor the disc reaches past the wall, where the floor
-/// has no photons (or only those of the floor outside), and dividing by the whole disc's area
-/// darkens the floor along every wall. [`BOUNDARY_PROBES`] tangent directions, turned by an
-/// angle hashed from `p`, find the boundary; the disc becomes the star of their distances, its
-/// area their mean square (exact on average over the turn), and photons beyond it do not count.
+/// has no photons (or only those of the floor outside), and at a face's edge past the face, where
+/// there are none; dividing by the whole disc's area darkens the floor along every wall and a
+/// small face (a box's end) by half. [`BOUNDARY_PROBES`] tangent directions, turned by an angle
+/// hashed from `p`, find the boundary; the region is the star polygon of the points they find
+/// (an arc of the disc between two probes that both find none), and the photons counted are
+/// those inside that same region, so that the estimate stays consistent where the polygon cuts
+/// off a corner of the true region: a straight edge or wall between two probes is followed
+/// exactly.
 pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut NearestHeap, boundary: &dyn Boundary) -> (Vec3, f32) {
     if map.is_empty() || est.k == 0 {
         return (Vec3::ZERO, 0.0);
@@ -157,8 +161,8 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
             }
             return (sum / (PI * r2), r);
         }
-        let area = PI * reach.iter().map(|h| h * h).sum::<f32>() / BOUNDARY_PROBES as f32;
-        if !(area > 0.0) {
+        let region = StarRegion::new(reach, r, sector);
+        if !(region.area > 0.0) {
             return (Vec3::ZERO, r);
         }
         for &(_, i) in heap.items() {
@@ -167,13 +171,54 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
             }
             let d = photons[i as usize].position() - p;
             let (x, y) = (d.dot(frame.t), d.dot(frame.b));
-            let a = (y.atan2(x) - turn).rem_euclid(std::f32::consts::TAU);
-            let k = ((a / sector).round() as usize) % BOUNDARY_PROBES;
-            if x * x + y * y <= reach[k] * reach[k] {
+            if region.contains(x, y, turn) {
                 sum += photons[i as usize].power();
             }
         }
-        (sum / area, r)
+        (sum / region.area, r)
+    }
+}
+
+/// The star polygon of the boundary points found by the probes, in the tangent plane around
+/// the estimate's point: between probes `k` and `k + 1` the triangle of the point and the two
+/// boundary points, or the disc's sector where neither probe found a boundary.
+struct StarRegion {
+    /// Distance (metres) to the boundary along each probe, at most the disc's radius.
+    reach: [f32; BOUNDARY_PROBES],
+    radius: f32,
+    /// Angle between neighbouring probes, radians.
+    sector: f32,
+    /// Area, m².
+    area: f32,
+}
+
+impl StarRegion {
+    fn new(reach: [f32; BOUNDARY_PROBES], radius: f32, sector: f32) -> StarRegion {
+        let mut area = 0.0;
+        for k in 0..BOUNDARY_PROBES {
+            let (h0, h1) = (reach[k], reach[(k + 1) % BOUNDARY_PROBES]);
+            area += if h0 >= radius && h1 >= radius { 0.5 * radius * radius * sector } else { 0.5 * h0 * h1 * sector.sin() };
+        }
+        StarRegion { reach, radius, sector, area }
+    }
+
+    /// Whether the tangent-plane offset (x, y) lies in the region, its probes turned by `turn`.
+    fn contains(&self, x: f32, y: f32, turn: f32) -> bool {
+        let a = (y.atan2(x) - turn).rem_euclid(std::f32::consts::TAU);
+        let k = ((a / self.sector) as usize).min(BOUNDARY_PROBES - 1);
+        let (h0, h1) = (self.reach[k], self.reach[(k + 1) % BOUNDARY_PROBES]);
+        if h0 >= self.radius && h1 >= self.radius {
+            return x * x + y * y <= self.radius * self.radius;
+        }
+        if !(h0 > 0.0 && h1 > 0.0) {
+            return false;
+        }
+        // (x, y) = α·u₀ + β·u₁ over the sector's two probe directions; inside the triangle when
+        // α/h₀ + β/h₁ ≤ 1 (α, β ≥ 0 holds within the sector).
+        let local = a - self.sector * k as f32;
+        let len = (x * x + y * y).sqrt();
+        let (alpha, beta) = (len * (self.sector - local).sin() / self.sector.sin(), len * local.sin() / self.sector.sin());
+        alpha / h0 + beta / h1 <= 1.0
     }
 }
 
