@@ -65,6 +65,8 @@ impl Boundary for Unbounded {
 
 /// Tangent directions probed for a boundary around a density estimate (box filter only).
 pub const BOUNDARY_PROBES: usize = 6;
+/// Angle between neighbouring probes, radians.
+const PROBE_ANGLE: f32 = std::f32::consts::TAU / BOUNDARY_PROBES as f32;
 
 /// Irradiance (W/m²) at `p` on a surface with unit normal `n`.
 pub fn irradiance(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap: &mut NearestHeap) -> Vec3 {
@@ -146,11 +148,10 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
     } else {
         let r = r2.sqrt();
         let frame = crate::geometry::Frame::from_normal(n);
-        let sector = std::f32::consts::TAU / BOUNDARY_PROBES as f32;
-        let turn = sector * hash_unit(p);
+        let turn = PROBE_ANGLE * hash_unit(p);
         let mut reach = [r; BOUNDARY_PROBES];
         for (i, h) in reach.iter_mut().enumerate() {
-            let a = turn + sector * i as f32;
+            let a = turn + PROBE_ANGLE * i as f32;
             *h = boundary.distance(p, n, frame.t * a.cos() + frame.b * a.sin(), r).clamp(0.0, r);
         }
         if reach.iter().all(|&h| h >= r) {
@@ -161,7 +162,7 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
             }
             return (sum / (PI * r2), r);
         }
-        let region = StarRegion::new(reach, r, sector);
+        let region = StarRegion::new(reach, r, turn);
         if !(region.area > 0.0) {
             return (Vec3::ZERO, r);
         }
@@ -171,7 +172,7 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
             }
             let d = photons[i as usize].position() - p;
             let (x, y) = (d.dot(frame.t), d.dot(frame.b));
-            if region.contains(x, y, turn) {
+            if region.contains(x, y) {
                 sum += photons[i as usize].power();
             }
         }
@@ -186,26 +187,26 @@ struct StarRegion {
     /// Distance (metres) to the boundary along each probe, at most the disc's radius.
     reach: [f32; BOUNDARY_PROBES],
     radius: f32,
-    /// Angle between neighbouring probes, radians.
-    sector: f32,
+    /// Angle (radians) of the first probe from the tangent frame's first axis.
+    turn: f32,
     /// Area, m².
     area: f32,
 }
 
 impl StarRegion {
-    fn new(reach: [f32; BOUNDARY_PROBES], radius: f32, sector: f32) -> StarRegion {
+    fn new(reach: [f32; BOUNDARY_PROBES], radius: f32, turn: f32) -> StarRegion {
         let mut area = 0.0;
         for k in 0..BOUNDARY_PROBES {
             let (h0, h1) = (reach[k], reach[(k + 1) % BOUNDARY_PROBES]);
-            area += if h0 >= radius && h1 >= radius { 0.5 * radius * radius * sector } else { 0.5 * h0 * h1 * sector.sin() };
+            area += if h0 >= radius && h1 >= radius { 0.5 * radius * radius * PROBE_ANGLE } else { 0.5 * h0 * h1 * PROBE_ANGLE.sin() };
         }
-        StarRegion { reach, radius, sector, area }
+        StarRegion { reach, radius, turn, area }
     }
 
-    /// Whether the tangent-plane offset (x, y) lies in the region, its probes turned by `turn`.
-    fn contains(&self, x: f32, y: f32, turn: f32) -> bool {
-        let a = (y.atan2(x) - turn).rem_euclid(std::f32::consts::TAU);
-        let k = ((a / self.sector) as usize).min(BOUNDARY_PROBES - 1);
+    /// Whether the tangent-plane offset (x, y) lies in the region.
+    fn contains(&self, x: f32, y: f32) -> bool {
+        let a = (y.atan2(x) - self.turn).rem_euclid(std::f32::consts::TAU);
+        let k = ((a / PROBE_ANGLE) as usize).min(BOUNDARY_PROBES - 1);
         let (h0, h1) = (self.reach[k], self.reach[(k + 1) % BOUNDARY_PROBES]);
         if h0 >= self.radius && h1 >= self.radius {
             return x * x + y * y <= self.radius * self.radius;
@@ -215,9 +216,9 @@ impl StarRegion {
         }
         // (x, y) = α·u₀ + β·u₁ over the sector's two probe directions; inside the triangle when
         // α/h₀ + β/h₁ ≤ 1 (α, β ≥ 0 holds within the sector).
-        let local = a - self.sector * k as f32;
+        let local = a - PROBE_ANGLE * k as f32;
         let len = (x * x + y * y).sqrt();
-        let (alpha, beta) = (len * (self.sector - local).sin() / self.sector.sin(), len * local.sin() / self.sector.sin());
+        let (alpha, beta) = (len * (PROBE_ANGLE - local).sin() / PROBE_ANGLE.sin(), len * local.sin() / PROBE_ANGLE.sin());
         alpha / h0 + beta / h1 <= 1.0
     }
 }
