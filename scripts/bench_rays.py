@@ -1,14 +1,25 @@
-"""Incoherent-ray throughput of photonbake's kd-tree against Embree (embreex), same triangles,
-same rays, same run.
+"""Ray throughput of photonbake's kd-tree against Embree (embreex): same triangles, same rays,
+same run.
 
     pip install embreex numpy
-    python scripts/bench_rays.py [--repeats 5]
+    python scripts/bench_rays.py [--repeats 5] [--sponza sponza.glb --sponza-sky 0.6,0.6,0.6]
 
-Exports the benchmark room (63k triangles, 1M rays with origins inside it) with the Rust bench,
-times embreex's `run` (closest hit, one thread: embreex traces from a single Python call) and
-then photonbake's tree on 1 and 2 threads. Prints medians and the ratio.
+Two cases:
+- **incoherent single rays**: the benchmark room (63k triangles, 1M rays with origins inside
+  it), exported by the Rust bench;
+- **gather bundles**: the rays that final gathers of a `production` bake actually cast
+  (recorded by `benches/kdtree.rs --export-bundles`, 1M rays: cornell_mesh, and Sponza when
+  `--sponza` names its .glb), traced by our bundle walk (8 rays from one origin), our single
+  walk, and Embree.
+
+embreex exposes only Embree's single-ray `rtcIntersect1` (no packet or stream API), which is
+therefore Embree's best mode here; its two-thread figure runs two Python threads over halves of
+the rays. The last line reads `gather_bundles_vs_embree=R single_vs_embree=S`: one thread, our
+bundle walk on the last scene's gather bundles and our single walk on the incoherent rays, each
+over Embree's rate on the same rays in the same run.
 """
 import argparse
+import concurrent.futures
 import os
 import statistics
 import subprocess
@@ -18,45 +29,92 @@ import time
 
 import numpy as np
 
+REPO = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
 
 def bench_binary_cmd():
     return ["cargo", "bench", "-q", "-p", "photonbake", "--bench", "kdtree", "--"]
 
 
-def main():
-    ap = argparse.ArgumentParser()
-    ap.add_argument("--repeats", type=int, default=5)
-    args = ap.parse_args()
+def read_rays(path):
+    rays = np.fromfile(path, dtype=np.float32).reshape(-1, 6)
+    return np.ascontiguousarray(rays[:, :3]), np.ascontiguousarray(rays[:, 3:])
+
+
+def embree_rates(tris, origins, dirs, repeats):
+    """Median rays/s of embreex on one thread and on two; and the hit fraction."""
     from embreex import rtcore_scene as rtcs
     from embreex.mesh_construction import TriangleMesh
 
-    with tempfile.TemporaryDirectory() as d:
-        subprocess.run(bench_binary_cmd() + ["--export", d], check=True)
-        tris = np.fromfile(os.path.join(d, "triangles.f32"), dtype=np.float32).reshape(-1, 3, 3)
-        rays = np.fromfile(os.path.join(d, "rays.f32"), dtype=np.float32).reshape(-1, 6)
-        origins = np.ascontiguousarray(rays[:, :3])
-        dirs = np.ascontiguousarray(rays[:, 3:])
-        scene = rtcs.EmbreeScene()
-        TriangleMesh(scene, tris)
-        scene.run(origins[:1000], dirs[:1000])  # commit the BVH outside the timing
-        times = []
-        for _ in range(args.repeats):
+    scene = rtcs.EmbreeScene()
+    TriangleMesh(scene, tris)
+    scene.run(origins[:1000], dirs[:1000])  # commit the BVH outside the timing
+    one, two = [], []
+    half = len(origins) // 2
+    with concurrent.futures.ThreadPoolExecutor(2) as pool:
+        for _ in range(repeats):
             t = time.perf_counter()
             ids = scene.run(origins, dirs)
-            times.append(time.perf_counter() - t)
-        hit = float((ids >= 0).mean())
-        embree = len(rays) / statistics.median(times)
-        print(f"embreex: {len(tris)} triangles, {len(rays)} rays, hit fraction {hit:.4f}, "
-              f"median {embree / 1e6:.2f} M rays/s (1 thread)")
-        out = subprocess.run(bench_binary_cmd() + ["--rays", d], check=True, capture_output=True, text=True).stdout
-        ours = {}
-        for line in out.splitlines():
-            if line.startswith("photonbake_rays_per_s"):
-                parts = line.split()
-                ours[int(parts[1].split("=")[1])] = float(parts[2])
-        for threads, rate in sorted(ours.items()):
-            print(f"photonbake: median {rate / 1e6:.2f} M rays/s ({threads} thread{'s' if threads > 1 else ''}), "
-                  f"{rate / embree:.2f}x embreex")
+            one.append(time.perf_counter() - t)
+            t = time.perf_counter()
+            list(pool.map(lambda s: scene.run(origins[s], dirs[s]), [slice(0, half), slice(half, None)]))
+            two.append(time.perf_counter() - t)
+    n = len(origins)
+    return n / statistics.median(one), n / statistics.median(two), float((ids >= 0).mean())
+
+
+def our_lines(args, prefix):
+    out = subprocess.run(bench_binary_cmd() + args, check=True, capture_output=True, text=True, cwd=REPO).stdout
+    return [line.split() for line in out.splitlines() if line.startswith(prefix)]
+
+
+def incoherent(d, repeats):
+    subprocess.run(bench_binary_cmd() + ["--export", d], check=True, cwd=REPO)
+    tris = np.fromfile(os.path.join(d, "triangles.f32"), dtype=np.float32).reshape(-1, 3, 3)
+    origins, dirs = read_rays(os.path.join(d, "rays.f32"))
+    e1, e2, hit = embree_rates(tris, origins, dirs, repeats)
+    print(f"incoherent rays: {len(tris)} triangles, {len(origins)} rays, hit fraction {hit:.4f}")
+    print(f"  embreex: {e1 / 1e6:.2f} M rays/s (1 thread), {e2 / 1e6:.2f} (2 threads)")
+    ours = {int(p[1].split("=")[1]): float(p[2]) for p in our_lines(["--rays", d], "photonbake_rays_per_s")}
+    for threads, rate in sorted(ours.items()):
+        ref = e1 if threads == 1 else e2
+        print(f"  photonbake single walk: {rate / 1e6:.2f} M rays/s ({threads} thread{'s' if threads > 1 else ''}), {rate / ref:.2f}x embreex")
+    return ours[1] / e1
+
+
+def bundles(name, glb, sky, d, repeats):
+    export = ["--export-bundles", glb, d, "--limit", "1000000"] + (["--sky", sky] if sky else [])
+    subprocess.run(bench_binary_cmd() + export, check=True, cwd=REPO, stdout=subprocess.DEVNULL)
+    tris = np.fromfile(os.path.join(d, "triangles.f32"), dtype=np.float32).reshape(-1, 3, 3)
+    origins, dirs = read_rays(os.path.join(d, "bundles.f32"))
+    e1, e2, hit = embree_rates(tris, origins, dirs, repeats)
+    print(f"gather bundles of a production bake of {name}: {len(tris)} triangles, {len(origins)} rays, hit fraction {hit:.4f}")
+    print(f"  embreex: {e1 / 1e6:.2f} M rays/s (1 thread), {e2 / 1e6:.2f} (2 threads)")
+    bundle_1 = None
+    for p in our_lines(["--bundles", d], "photonbake_bundle_rays_per_s"):
+        threads = int(p[1].split("=")[1])
+        single, bundled = float(p[2].split("=")[1]), float(p[3].split("=")[1])
+        ref = e1 if threads == 1 else e2
+        print(f"  photonbake ({threads} thread{'s' if threads > 1 else ''}): single walk {single / 1e6:.2f} M rays/s ({single / ref:.2f}x embreex), "
+              f"bundle walk {bundled / 1e6:.2f} ({bundled / ref:.2f}x embreex, {bundled / single:.2f}x single)")
+        if threads == 1:
+            bundle_1 = bundled
+    return bundle_1 / e1
+
+
+def main():
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--repeats", type=int, default=5)
+    ap.add_argument("--sponza", help="Sponza's .glb (../shared/scenes/sponza/build.py) for a second bundle case")
+    ap.add_argument("--sponza-sky", default="0.6,0.6,0.6", help="uniform sky radiance R,G,B for the Sponza bake")
+    args = ap.parse_args()
+    cornell = os.path.join(REPO, "..", "shared", "reference", "cornell_mesh", "cornell_mesh.glb")
+    with tempfile.TemporaryDirectory() as d:
+        single_ratio = incoherent(os.path.join(d, "room"), args.repeats)
+        bundle_ratio = bundles("cornell_mesh", cornell, None, os.path.join(d, "cornell_mesh"), args.repeats)
+        if args.sponza:
+            bundle_ratio = bundles("Sponza", args.sponza, args.sponza_sky, os.path.join(d, "sponza"), args.repeats)
+    print(f"gather_bundles_vs_embree={bundle_ratio:.2f} single_vs_embree={single_ratio:.2f}")
 
 
 if __name__ == "__main__":

@@ -4,6 +4,9 @@
 //!     cargo bench -p photonbake --bench kdtree                 # build + rays, medians of 5
 //!     cargo bench -p photonbake --bench kdtree -- --export DIR # write the room and rays for Embree
 //!     cargo bench -p photonbake --bench kdtree -- --rays DIR   # time our tree on exported data
+//!     cargo bench -p photonbake --bench kdtree -- --export-bundles SCENE.glb DIR [--sky R,G,B] [--limit N]
+//!                                          # record a production bake's gather rays (1M)
+//!     cargo bench -p photonbake --bench kdtree -- --bundles DIR # single walk and bundle walk on them
 
 use glam::Vec3;
 use photonbake::accel::{KdTree, KdTreeParams};
@@ -59,8 +62,105 @@ fn time_rays(tree: &KdTree, rays: &[(Vec3, Vec3)], threads: usize) -> f64 {
     median(runs)
 }
 
+/// Bakes `glb` at `production` while recording the rays its final gathers cast, until
+/// `limit` rays are recorded (then the bake is cancelled), and writes them with the scene's
+/// triangles: `triangles.f32`, `bundles.f32` (origin and direction per ray) and `batches.u32`
+/// (rays per gather batch; a batch's rays share its origin).
+fn export_bundles(glb: &std::path::Path, dir: &std::path::Path, sky: Option<Vec3>, limit: usize) {
+    let (mut scene, _) = photonbake::scene::gltf_import::load(glb).unwrap();
+    if let Some(c) = sky {
+        scene.world = Some(photonbake::scene::World::uniform(c));
+    }
+    let settings = photonbake::BakeSettings::preset("production").unwrap();
+    // Cancels the bake once the recording is full (it switches itself off at its limit).
+    let stop = |_: &str, _: f32| photonbake::gather::record::is_recording();
+    photonbake::gather::record::start(limit);
+    let progress = photonbake::progress::Progress::new(Some(&stop));
+    let result = photonbake::bake(&mut scene, &settings, &progress);
+    let batches = photonbake::gather::record::finish();
+    assert!(matches!(result, Ok(_) | Err(photonbake::Error::Cancelled)), "the bake failed: {:?}", result.err());
+    let rs = photonbake::render_scene::RenderScene::build(&scene, &Default::default(), &mut Vec::new());
+    let tris: Vec<f32> = (0..rs.tree.triangle_count() as u32).flat_map(|i| rs.tree.triangle(i).iter().flat_map(|v| v.to_array()).collect::<Vec<_>>()).collect();
+    std::fs::create_dir_all(dir).unwrap();
+    write_f32(&dir.join("triangles.f32"), &tris);
+    write_f32(&dir.join("bundles.f32"), &batches.iter().flat_map(|b| b.dirs.iter().flat_map(move |d| b.origin.to_array().into_iter().chain(d.to_array()))).collect::<Vec<_>>());
+    let counts: Vec<u8> = batches.iter().flat_map(|b| (b.dirs.len() as u32).to_le_bytes()).collect();
+    std::fs::write(dir.join("batches.u32"), counts).unwrap();
+    let rays: usize = batches.iter().map(|b| b.dirs.len()).sum();
+    println!("exported {} triangles and {rays} gather rays in {} batches from {} to {}", tris.len() / 9, batches.len(), glb.display(), dir.display());
+}
+
+/// A recorded gather batch: its origin and its rays' directions.
+type Batch = (Vec3, Vec<Vec3>);
+
+/// The recorded triangles and gather batches.
+fn read_bundles(dir: &std::path::Path) -> (Vec<[Vec3; 3]>, Vec<Batch>) {
+    let t = read_f32(&dir.join("triangles.f32"));
+    let tris = t.chunks_exact(9).map(|c| [Vec3::new(c[0], c[1], c[2]), Vec3::new(c[3], c[4], c[5]), Vec3::new(c[6], c[7], c[8])]).collect();
+    let r = read_f32(&dir.join("bundles.f32"));
+    let counts: Vec<usize> = std::fs::read(dir.join("batches.u32")).unwrap().chunks_exact(4).map(|c| u32::from_le_bytes([c[0], c[1], c[2], c[3]]) as usize).collect();
+    let mut batches = Vec::new();
+    let mut at = 0;
+    for n in counts {
+        let rays = &r[at * 6..(at + n) * 6];
+        batches.push((Vec3::new(rays[0], rays[1], rays[2]), rays.chunks_exact(6).map(|c| Vec3::new(c[3], c[4], c[5])).collect()));
+        at += n;
+    }
+    (tris, batches)
+}
+
+/// Rays per second over recorded gather batches, each ray walked alone (`bundled = false`) or
+/// in bundles of neighbouring strata; medians of 5.
+fn time_batches(tree: &KdTree, batches: &[Batch], threads: usize, bundled: bool) -> (f64, usize) {
+    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+    let rays: usize = batches.iter().map(|b| b.1.len()).sum();
+    let mut runs = Vec::new();
+    let mut hits = 0;
+    for _ in 0..5 {
+        let t = Instant::now();
+        hits = pool.install(|| {
+            batches.par_iter().map(|(o, dirs)| {
+                if bundled {
+                    let mut found = 0;
+                    let inf = [f32::INFINITY; photonbake::accel::BUNDLE_LANES];
+                    for chunk in dirs.chunks(photonbake::accel::BUNDLE_LANES) {
+                        let mut h = [None; photonbake::accel::BUNDLE_LANES];
+                        tree.intersect_bundle(*o, chunk, &inf[..chunk.len()], &mut h[..chunk.len()]);
+                        found += h.iter().filter(|h| h.is_some()).count();
+                    }
+                    found
+                } else {
+                    dirs.iter().filter(|d| tree.intersect(&Ray::new(*o, **d)).is_some()).count()
+                }
+            }).sum()
+        });
+        runs.push(rays as f64 / t.elapsed().as_secs_f64());
+    }
+    (median(runs), hits)
+}
+
 fn main() {
     let args: Vec<String> = std::env::args().collect();
+    if let Some(i) = args.iter().position(|a| a == "--export-bundles") {
+        let sky = args.iter().position(|a| a == "--sky").map(|k| {
+            let c: Vec<f32> = args[k + 1].split(',').map(|x| x.parse().unwrap()).collect();
+            Vec3::new(c[0], c[1], c[2])
+        });
+        let limit = args.iter().position(|a| a == "--limit").map_or(1_000_000, |k| args[k + 1].parse().unwrap());
+        export_bundles(std::path::Path::new(&args[i + 1]), std::path::Path::new(&args[i + 2]), sky, limit);
+        return;
+    }
+    if let Some(i) = args.iter().position(|a| a == "--bundles") {
+        let (tris, batches) = read_bundles(std::path::Path::new(&args[i + 1]));
+        let tree = KdTree::build(tris, &params());
+        for threads in [1, 2] {
+            let (single, hits_single) = time_batches(&tree, &batches, threads, false);
+            let (bundled, hits_bundled) = time_batches(&tree, &batches, threads, true);
+            assert_eq!(hits_single, hits_bundled, "the bundle walk must find what the single walk finds");
+            println!("photonbake_bundle_rays_per_s threads={threads} single={single:.0} bundle={bundled:.0}");
+        }
+        return;
+    }
     if let Some(i) = args.iter().position(|a| a == "--export") {
         let dir = std::path::Path::new(&args[i + 1]);
         std::fs::create_dir_all(dir).unwrap();

@@ -2,7 +2,7 @@
 //! (object, material, normals, texture and lightmap coordinates) and the surface-hit and
 //! spawn-ray helpers that every stage shares.
 
-use crate::accel::{KdTree, KdTreeParams, RayHit};
+use crate::accel::{KdTree, KdTreeParams, RayHit, BUNDLE_LANES};
 use crate::geometry::{offset_ray_origin, offset_scale, Aabb, Ray};
 use crate::material::{reduce_materials, Coverage, MaterialModel};
 use crate::scene::{Scene, Texture};
@@ -231,6 +231,18 @@ impl RenderScene {
             self.tree.intersect_filtered(ray, |p, u, v| self.blocks(p, u, v))
         } else {
             self.tree.intersect(ray)
+        }
+    }
+
+    /// [`RenderScene::intersect`] of up to [`BUNDLE_LANES`] unbounded rays from one origin,
+    /// walked together ([`KdTree::intersect_bundle`]): the same hits, in less time when the
+    /// directions are close (neighbouring strata of a gather).
+    pub fn intersect_bundle(&self, origin: Vec3, dirs: &[Vec3], hits: &mut [Option<RayHit>]) {
+        let t_max = &[f32::INFINITY; BUNDLE_LANES][..dirs.len()];
+        if self.has_coverage {
+            self.tree.intersect_bundle_filtered(origin, dirs, t_max, |p, u, v| self.blocks(p, u, v), hits)
+        } else {
+            self.tree.intersect_bundle(origin, dirs, t_max, hits)
         }
     }
 

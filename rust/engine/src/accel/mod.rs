@@ -2,4 +2,4 @@
 
 pub mod kdtree;
 
-pub use kdtree::{KdTree, KdTreeParams, RayHit};
+pub use kdtree::{KdTree, KdTreeParams, RayHit, BUNDLE_LANES};

@@ -8,6 +8,8 @@
 //! gradient formulas are written for.
 
 use super::irradiance_points::IrradianceMap;
+use super::record;
+use crate::accel::{RayHit, BUNDLE_LANES};
 use crate::geometry::{Frame, Ray};
 use crate::lightmap::SamplePoint;
 use crate::lights::environment::Environment;
@@ -59,8 +61,8 @@ pub struct Gather {
     pub rays: u32,
 }
 
-/// Gather rays per parallel task (a batch of 200 is four of them).
-const RAYS_PER_TASK: usize = 50;
+/// Gather rays per parallel task: six bundles (a batch of 200 is five tasks).
+const RAYS_PER_TASK: usize = 6 * BUNDLE_LANES;
 
 /// `(M, N)` strata for `n` rays: N ≈ πM, M·N = the largest product ≤ n.
 pub fn strata(n: u32) -> (u32, u32) {
@@ -69,15 +71,36 @@ pub fn strata(n: u32) -> (u32, u32) {
     (m, nn)
 }
 
-/// Radiance arriving along `ray` from the first surface it hits, and that hit's distance.
-fn incoming(ctx: &GatherContext, ray: &Ray, rng: &mut Rng, heap: &mut NearestHeap) -> (Vec3, f32) {
+/// The strata of an `m × n` batch (index `j·n + k`) in tiles of two bands by four sectors,
+/// so that each bundle of [`BUNDLE_LANES`] rays is as compact on the hemisphere as a 2×4 patch
+/// (eight sectors of one band would span 8/n of the turn).
+fn bundle_order(m: u32, n: u32) -> Vec<usize> {
+    const SECTORS: u32 = BUNDLE_LANES as u32 / 2;
+    let mut order = Vec::with_capacity((m * n) as usize);
+    for j0 in (0..m).step_by(2) {
+        for k0 in (0..n).step_by(SECTORS as usize) {
+            for j in j0..(j0 + 2).min(m) {
+                for k in k0..(k0 + SECTORS).min(n) {
+                    order.push((j * n + k) as usize);
+                }
+            }
+        }
+    }
+    order
+}
+
+/// Radiance arriving along `ray` from the first surface it hits (`first`, already traced),
+/// and that hit's distance.
+fn incoming(ctx: &GatherContext, ray: &Ray, first: Option<RayHit>, rng: &mut Rng, heap: &mut NearestHeap) -> (Vec3, f32) {
     let mut ray = *ray;
     let mut weight = Vec3::ONE;
     let mut first_dist = f32::INFINITY;
     let mut radiance = Vec3::ZERO;
-    for depth in 0..ctx.max_depth.max(1) {
+    let mut next = first.map(|h| ctx.rs.surface(&ray, &h));
+    let depths = ctx.max_depth.max(1);
+    for depth in 0..depths {
         let specular_chain = depth > 0;
-        let Some(hit) = ctx.rs.trace(&ray) else {
+        let Some(hit) = next else {
             if let Some(env) = ctx.world {
                 if !specular_chain {
                     radiance += weight * env.gathered_radiance(ray.dir);
@@ -131,6 +154,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, rng: &mut Rng, heap: &mut NearestHea
             break;
         }
         ray = RenderScene::spawn(hit.p, hit.ng, hit.offset, dir);
+        next = if depth + 1 < depths { ctx.rs.trace(&ray) } else { None };
     }
     (radiance, first_dist)
 }
@@ -158,6 +182,9 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
     // Specular bounces draw from a stream per ray, so a ray that rounds differently (a scaled
     // or moved scene) changes only itself, not the jitter of the rays after it.
     let path_seed = ((rng.next_u32() as u64) << 32) | rng.next_u32() as u64;
+    // Every ray leaves on the normal's side (those below the geometric horizon are not cast).
+    let origin = RenderScene::spawn(s.p, s.ng, s.offset, s.ng).origin;
+    let order = bundle_order(m, n);
     loop {
         // The jitter in stratum order from the gather's stream.
         for j in 0..m {
@@ -174,29 +201,38 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
                 dirs[idx] = (dir.dot(s.ng) > 0.0).then_some(dir);
             }
         }
-        // The rays, each with its own stream, so they can be traced in any order.
-        let trace_rays = |first: usize, l: &mut [Vec3], r: &mut [f32], heap: &mut NearestHeap| {
-            for (i, (li, ri)) in l.iter_mut().zip(r.iter_mut()).enumerate() {
-                let idx = first + i;
-                (*li, *ri) = match dirs[idx] {
-                    Some(dir) => {
-                        let ray = RenderScene::spawn(s.p, s.ng, s.offset, dir);
-                        let mut path_rng = Rng::new(path_seed, (rays + idx as u32) as u64);
-                        incoming(ctx, &ray, &mut path_rng, heap)
-                    }
-                    None => (Vec3::ZERO, f32::INFINITY),
-                };
+        // The rays above the horizon, in bundles of neighbouring strata.
+        let cast: Vec<(usize, Vec3)> = order.iter().filter_map(|&idx| dirs[idx].map(|d| (idx, d))).collect();
+        if record::is_recording() {
+            record::batch(origin, cast.iter().map(|c| c.1));
+        }
+        // Each ray has its own stream, so they can be traced in any order.
+        let trace_rays = |rays_in: &[(usize, Vec3)], out: &mut [(Vec3, f32)], heap: &mut NearestHeap| {
+            for (bundle, out) in rays_in.chunks(BUNDLE_LANES).zip(out.chunks_mut(BUNDLE_LANES)) {
+                let mut lane_dirs = [Vec3::ZERO; BUNDLE_LANES];
+                for (d, &(_, dir)) in lane_dirs.iter_mut().zip(bundle) {
+                    *d = dir;
+                }
+                let mut hits = [None; BUNDLE_LANES];
+                ctx.rs.intersect_bundle(origin, &lane_dirs[..bundle.len()], &mut hits[..bundle.len()]);
+                for ((&(idx, dir), hit), o) in bundle.iter().zip(hits).zip(out.iter_mut()) {
+                    let mut path_rng = Rng::new(path_seed, (rays + idx as u32) as u64);
+                    *o = incoming(ctx, &Ray::new(origin, dir), hit, &mut path_rng, heap);
+                }
             }
         };
+        let mut traced = vec![(Vec3::ZERO, f32::INFINITY); cast.len()];
         if rayon::current_num_threads() > 1 {
             // Split so that a thread done with its own gathers helps with another's batch:
             // the last gathers before the cache's insertions would otherwise run alone.
-            l.par_chunks_mut(RAYS_PER_TASK).zip(r.par_chunks_mut(RAYS_PER_TASK)).enumerate().for_each_init(
-                NearestHeap::new,
-                |heap, (c, (lc, rc))| trace_rays(c * RAYS_PER_TASK, lc, rc, heap),
-            );
+            traced.par_chunks_mut(RAYS_PER_TASK).zip(cast.par_chunks(RAYS_PER_TASK)).for_each_init(NearestHeap::new, |heap, (out, c)| trace_rays(c, out, heap));
         } else {
-            trace_rays(0, &mut l, &mut r, heap);
+            trace_rays(&cast, &mut traced, heap);
+        }
+        l.fill(Vec3::ZERO);
+        r.fill(f32::INFINITY);
+        for (&(idx, _), &(li, ri)) in cast.iter().zip(&traced) {
+            (l[idx], r[idx]) = (li, ri);
         }
         // Sums in stratum order: the same bits however the rays were traced.
         for (idx, &d) in r.iter().enumerate() {
@@ -296,6 +332,22 @@ fn gradients(l: &[Vec3], r: &[f32], theta: &[f32], phi: &[f32], m: u32, n: u32, 
 mod tests {
     use super::*;
     use crate::lights::polygon_irradiance;
+
+    #[test]
+    fn bundles_are_two_by_four_patches_of_every_stratum_once() {
+        for rays in [1, 7, 200, 400, 3200] {
+            let (m, n) = strata(rays);
+            let order = bundle_order(m, n);
+            let mut seen = order.clone();
+            seen.sort_unstable();
+            assert_eq!(seen, (0..(m * n) as usize).collect::<Vec<_>>(), "{m}×{n}");
+            // A full bundle spans two bands and four sectors.
+            if m >= 2 && n >= 4 {
+                let first: Vec<(usize, usize)> = order[..BUNDLE_LANES].iter().map(|&i| (i / n as usize, i % n as usize)).collect();
+                assert_eq!(first, vec![(0, 0), (0, 1), (0, 2), (0, 3), (1, 0), (1, 1), (1, 2), (1, 3)]);
+            }
+        }
+    }
 
     /// An emitting rectangle of radiance 1 in the plane x = 1 (y ∈ [-0.5, 0.5], z ∈ [0.1, 0.9]).
     fn rect() -> [Vec3; 4] {

@@ -8,4 +8,5 @@ pub mod direct;
 pub mod final_gather;
 pub mod irradiance_points;
 pub mod photon_density;
+pub mod record;
 pub mod schedule;

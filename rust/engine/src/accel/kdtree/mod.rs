@@ -2,6 +2,7 @@
 //! to back with a stack ([`traverse`]), checked by [`KdTree::validate`].
 
 mod build;
+mod bundle;
 mod clip;
 mod node;
 mod packet;
@@ -11,6 +12,7 @@ use crate::geometry::Aabb;
 use glam::Vec3;
 use node::KdNode;
 
+pub use bundle::BUNDLE_LANES;
 pub use traverse::RayHit;
 
 /// Deepest tree the traversal stack can hold.
@@ -238,3 +240,5 @@ impl KdTree {
 
 #[cfg(test)]
 mod tests;
+#[cfg(test)]
+mod bundle_tests;

@@ -6,8 +6,9 @@
 use crate::geometry::{hit_from_edge_functions, intersect_triangle_kz, RayPrecomp};
 use glam::Vec3;
 
-/// Triangles per packet.
+/// Triangles per packet (the SSE2 lane test below holds four).
 pub const LANES: usize = 4;
+const _: () = assert!(LANES == 4);
 
 /// Up to [`LANES`] triangles: `v[vertex][axis][lane]`; lanes past `count` are padding.
 #[derive(Clone, Copy, Debug)]
@@ -53,10 +54,28 @@ pub struct PacketHit {
     pub prim: u32,
 }
 
+/// A packet's vertices relative to a ray origin, `[vertex][axis][lane]`: computed once for
+/// all the rays of a bundle, which share their origin.
+pub type Relative = [[[f32; LANES]; 3]; 3];
+
+/// The packet's vertices minus `origin`.
+#[inline(always)]
+pub fn relative(p: &TriPacket, origin: Vec3) -> Relative {
+    let o = origin.to_array();
+    let mut r = [[[0.0f32; LANES]; 3]; 3];
+    for k in 0..3 {
+        for a in 0..3 {
+            for l in 0..LANES {
+                r[k][a][l] = p.v[k][a][l] - o[a];
+            }
+        }
+    }
+    r
+}
+
 /// Tests the packet's triangles in lane order against `best_t`, which each accepted hit
 /// lowers; `accept(prim, u, v)` may refuse a hit at barycentrics `(u, v)` (it then changes
-/// nothing). Returns the last accepted
-/// hit, or with `ANY` the first.
+/// nothing). Returns the last accepted hit, or with `ANY` the first.
 #[inline(always)]
 pub fn intersect_packet<const KZ: usize, const ANY: bool>(
     p: &TriPacket,
@@ -65,32 +84,34 @@ pub fn intersect_packet<const KZ: usize, const ANY: bool>(
     best_t: &mut f32,
     accept: &impl Fn(u32, f32, f32) -> bool,
 ) -> Option<PacketHit> {
+    intersect_relative::<KZ, ANY>(p, &relative(p, origin), origin, pre, best_t, accept)
+}
+
+/// [`intersect_packet`] with the vertices already made relative to `origin` (`rel`).
+#[inline(always)]
+pub fn intersect_relative<const KZ: usize, const ANY: bool>(
+    p: &TriPacket,
+    rel: &Relative,
+    origin: Vec3,
+    pre: &RayPrecomp,
+    best_t: &mut f32,
+    accept: &impl Fn(u32, f32, f32) -> bool,
+) -> Option<PacketHit> {
     let (kx, ky) = ((KZ + 1) % 3, (KZ + 2) % 3);
-    let o = origin.to_array();
     let (mut u, mut v, mut w) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
-    let (mut az, mut bz, mut cz) = ([0.0f32; LANES], [0.0f32; LANES], [0.0f32; LANES]);
+    let (az, bz, cz) = (rel[0][KZ], rel[1][KZ], rel[2][KZ]);
     for l in 0..LANES {
-        let (ax0, ay0, az0) = (p.v[0][kx][l] - o[kx], p.v[0][ky][l] - o[ky], p.v[0][KZ][l] - o[KZ]);
-        let (bx0, by0, bz0) = (p.v[1][kx][l] - o[kx], p.v[1][ky][l] - o[ky], p.v[1][KZ][l] - o[KZ]);
-        let (cx0, cy0, cz0) = (p.v[2][kx][l] - o[kx], p.v[2][ky][l] - o[ky], p.v[2][KZ][l] - o[KZ]);
-        let (ax, ay) = (ax0 - pre.sx * az0, ay0 - pre.sy * az0);
-        let (bx, by) = (bx0 - pre.sx * bz0, by0 - pre.sy * bz0);
-        let (cx, cy) = (cx0 - pre.sx * cz0, cy0 - pre.sy * cz0);
+        let (ax, ay) = (rel[0][kx][l] - pre.sx * az[l], rel[0][ky][l] - pre.sy * az[l]);
+        let (bx, by) = (rel[1][kx][l] - pre.sx * bz[l], rel[1][ky][l] - pre.sy * bz[l]);
+        let (cx, cy) = (rel[2][kx][l] - pre.sx * cz[l], rel[2][ky][l] - pre.sy * cz[l]);
         u[l] = cx * by - cy * bx;
         v[l] = ax * cy - ay * cx;
         w[l] = bx * ay - by * ax;
-        (az[l], bz[l], cz[l]) = (az0, bz0, cz0);
     }
     // Lanes the ray can hit: edge functions of one sign, or one of them zero (left to the
     // double-precision recomputation). Most lanes fail here, all at once.
-    let (mut candidates, mut zeros) = (0u32, 0u32);
-    for l in 0..LANES {
-        let zero = (u[l] == 0.0) | (v[l] == 0.0) | (w[l] == 0.0);
-        let mixed = ((u[l] < 0.0) | (v[l] < 0.0) | (w[l] < 0.0)) & ((u[l] > 0.0) | (v[l] > 0.0) | (w[l] > 0.0));
-        candidates |= ((zero | !mixed) as u32) << l;
-        zeros |= (zero as u32) << l;
-    }
-    candidates &= (1u32 << p.count) - 1;
+    let (candidates, zeros) = candidate_lanes(&u, &v, &w);
+    let mut candidates = candidates & ((1u32 << p.count) - 1);
     let mut best: Option<PacketHit> = None;
     while candidates != 0 {
         let l = candidates.trailing_zeros() as usize;
@@ -113,6 +134,38 @@ pub fn intersect_packet<const KZ: usize, const ANY: bool>(
         }
     }
     best
+}
+
+/// Bit masks of the lanes whose edge functions do not have mixed signs, and of those with a
+/// zero among them.
+#[inline(always)]
+fn candidate_lanes(u: &[f32; LANES], v: &[f32; LANES], w: &[f32; LANES]) -> (u32, u32) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        use std::arch::x86_64::*;
+        // SAFETY: SSE2 is part of x86_64; the arrays hold four f32 each.
+        unsafe {
+            let (u, v, w) = (_mm_loadu_ps(u.as_ptr()), _mm_loadu_ps(v.as_ptr()), _mm_loadu_ps(w.as_ptr()));
+            let z = _mm_setzero_ps();
+            let zero = _mm_or_ps(_mm_or_ps(_mm_cmpeq_ps(u, z), _mm_cmpeq_ps(v, z)), _mm_cmpeq_ps(w, z));
+            let neg = _mm_or_ps(_mm_or_ps(_mm_cmplt_ps(u, z), _mm_cmplt_ps(v, z)), _mm_cmplt_ps(w, z));
+            let pos = _mm_or_ps(_mm_or_ps(_mm_cmpgt_ps(u, z), _mm_cmpgt_ps(v, z)), _mm_cmpgt_ps(w, z));
+            let mixed = _mm_movemask_ps(_mm_and_ps(neg, pos)) as u32;
+            let zeros = _mm_movemask_ps(zero) as u32;
+            ((!mixed | zeros) & 0xf, zeros)
+        }
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        let (mut candidates, mut zeros) = (0u32, 0u32);
+        for l in 0..LANES {
+            let zero = (u[l] == 0.0) | (v[l] == 0.0) | (w[l] == 0.0);
+            let mixed = ((u[l] < 0.0) | (v[l] < 0.0) | (w[l] < 0.0)) & ((u[l] > 0.0) | (v[l] > 0.0) | (w[l] > 0.0));
+            candidates |= ((zero | !mixed) as u32) << l;
+            zeros |= (zero as u32) << l;
+        }
+        (candidates, zeros)
+    }
 }
 
 #[cfg(test)]

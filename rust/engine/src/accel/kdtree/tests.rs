@@ -2,7 +2,7 @@ use super::*;
 use crate::geometry::{intersect_triangle, Ray, RayPrecomp};
 use crate::sampling::{uniform_sphere, Rng};
 
-fn brute_force(tris: &[[Vec3; 3]], ray: &Ray) -> Option<(f32, u32)> {
+pub(super) fn brute_force(tris: &[[Vec3; 3]], ray: &Ray) -> Option<(f32, u32)> {
     let pre = RayPrecomp::new(ray.dir);
     let mut best: Option<(f32, u32)> = None;
     for (i, t) in tris.iter().enumerate() {
@@ -14,7 +14,7 @@ fn brute_force(tris: &[[Vec3; 3]], ray: &Ray) -> Option<(f32, u32)> {
     best
 }
 
-fn random_soup(seed: u64, n: usize) -> Vec<[Vec3; 3]> {
+pub(super) fn random_soup(seed: u64, n: usize) -> Vec<[Vec3; 3]> {
     let mut r = Rng::new(seed, 0);
     (0..n)
         .map(|_| {
@@ -26,7 +26,7 @@ fn random_soup(seed: u64, n: usize) -> Vec<[Vec3; 3]> {
 }
 
 /// A closed cube of `2·k²·6` triangles with axis-aligned faces.
-fn closed_box(center: Vec3, half: f32, k: usize) -> Vec<[Vec3; 3]> {
+pub(super) fn closed_box(center: Vec3, half: f32, k: usize) -> Vec<[Vec3; 3]> {
     let mut out = Vec::new();
     for axis in 0..3 {
         for sign in [-1.0f32, 1.0] {

@@ -28,14 +28,14 @@ struct StackEntry {
     t_max: f32,
 }
 
-const STACK: usize = MAX_TREE_DEPTH as usize + 4;
+pub(super) const STACK: usize = MAX_TREE_DEPTH as usize + 4;
 type Stack = [MaybeUninit<StackEntry>; STACK];
 
 /// Relative slack on parametric intervals. A plane crossing computed a few ulps past an
 /// interval's end must still visit both sides: a ray through a vertex on a split plane may be
 /// hit only by the triangle on the far side.
-const SLACK_UP: f32 = 1.0 + 16.0 * f32::EPSILON;
-const SLACK_DOWN: f32 = 1.0 - 16.0 * f32::EPSILON;
+pub(super) const SLACK_UP: f32 = 1.0 + 16.0 * f32::EPSILON;
+pub(super) const SLACK_DOWN: f32 = 1.0 - 16.0 * f32::EPSILON;
 
 /// The state of one ray's walk.
 #[derive(Clone, Copy)]
