@@ -261,11 +261,17 @@ impl RenderScene {
         Ray::new(offset_ray_origin(p, ng, offset, dir), dir)
     }
 
-    /// Whether the segment from a surface point towards `target` is blocked. A target on scene
-    /// geometry (`target_surface` = its normal and offset) is first moved off that surface
-    /// towards `p`, and the ray is aimed from the moved origin at the moved target, so that
-    /// neither end can hit its own surface at any angle.
+    /// Whether the segment from a surface point towards `target` is blocked (see
+    /// [`RenderScene::shadow_ray_to`]).
     pub fn occluded_segment(&self, p: Vec3, ng: Vec3, offset: f32, target: Vec3, target_surface: Option<(Vec3, f32)>) -> bool {
+        Self::shadow_ray_to(p, ng, offset, target, target_surface).is_some_and(|ray| self.occluded(&ray))
+    }
+
+    /// The shadow ray from a surface point to `target`. A target on scene geometry
+    /// (`target_surface` = its normal and offset) is first moved off that surface towards `p`,
+    /// and the ray is aimed from the moved origin at the moved target, so that neither end can
+    /// hit its own surface at any angle. `None` when the two ends meet (nothing can block).
+    pub fn shadow_ray_to(p: Vec3, ng: Vec3, offset: f32, target: Vec3, target_surface: Option<(Vec3, f32)>) -> Option<Ray> {
         let target = match target_surface {
             Some((n, off)) => offset_ray_origin(target, n, off, p - target),
             None => target,
@@ -273,15 +279,22 @@ impl RenderScene {
         let o = offset_ray_origin(p, ng, offset, target - p);
         let d = target - o;
         let dist = d.length();
-        if !(dist > 0.0) {
-            return false;
-        }
-        self.occluded(&Ray::segment(o, d / dist, dist))
+        (dist > 0.0).then(|| Ray::segment(o, d / dist, dist))
     }
 
     /// Whether a ray from a surface point towards infinity along `dir` is blocked.
     pub fn occluded_direction(&self, p: Vec3, ng: Vec3, offset: f32, dir: Vec3) -> bool {
         self.occluded(&Self::spawn(p, ng, offset, dir))
+    }
+
+    /// [`RenderScene::occluded`] of up to [`BUNDLE_LANES`] rays from one origin, walked
+    /// together: bit `i` is set when ray `i` is blocked.
+    pub fn occluded_bundle(&self, origin: Vec3, dirs: &[Vec3], t_max: &[f32]) -> u32 {
+        if self.has_coverage {
+            self.tree.occluded_bundle_filtered(origin, dirs, t_max, |p, u, v| self.blocks(p, u, v))
+        } else {
+            self.tree.occluded_bundle(origin, dirs, t_max)
+        }
     }
 }
 

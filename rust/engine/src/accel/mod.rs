@@ -1,5 +1,6 @@
 //! Ray-casting acceleration structures.
 
 pub mod kdtree;
+pub mod ray_count;
 
 pub use kdtree::{KdTree, KdTreeParams, RayHit, BUNDLE_LANES};

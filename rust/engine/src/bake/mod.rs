@@ -33,6 +33,7 @@ use emitters::EmitterValues;
 use glam::Vec3;
 use rayon::prelude::*;
 use std::f32::consts::PI;
+use crate::accel::ray_count;
 use std::time::Instant;
 
 /// One baked image: an object's lightmap, or an atlas page shared by several objects.
@@ -88,12 +89,17 @@ impl BakeOutput {
 struct Timer {
     start: Instant,
     phase: Instant,
+    /// [`ray_count::total`] when the phase began.
+    phase_rays: u64,
 }
 
 impl Timer {
     fn lap(&mut self, report: &mut Report, name: &str) {
         report.phases.insert(name, self.phase.elapsed().as_secs_f64());
+        let rays = ray_count::total();
+        report.phase_rays.insert(name, rays.saturating_sub(self.phase_rays));
         self.phase = Instant::now();
+        self.phase_rays = rays;
     }
 }
 
@@ -151,7 +157,7 @@ impl Estimates {
 }
 
 fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, warnings: Vec<String>, start: Instant) -> Result<BakeOutput> {
-    let mut timer = Timer { start, phase: Instant::now() };
+    let mut timer = Timer { start, phase: Instant::now(), phase_rays: ray_count::total() };
     let mut report = Report { settings: Some(settings.clone()), threads: rayon::current_num_threads(), warnings, ..Default::default() };
     report.memory = check_memory(scene, settings)?;
     progress.update("prepare", 0.0)?;

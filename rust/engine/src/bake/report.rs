@@ -59,6 +59,9 @@ pub struct Report {
     pub seconds_total: f64,
     /// Phase name → seconds, in the order the phases ran.
     pub phases: indexmap_like::OrderedMap<f64>,
+    /// Phase name → rays cast through the kd-tree in it (by this process: a second bake running
+    /// alongside in the same process would be counted too).
+    pub phase_rays: indexmap_like::OrderedMap<u64>,
     pub photons: PhotonReport,
     pub irradiance_cache: CacheReport,
     pub objects: indexmap_like::OrderedMap<ObjectReport>,

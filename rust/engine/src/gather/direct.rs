@@ -5,6 +5,8 @@ use crate::lightmap::SamplePoint;
 use crate::lights::mesh_importance::{self, MAX_IMPORTANCE_TRIANGLES};
 use crate::lights::environment::WorldPart;
 use crate::lights::{EmitterKind, LightSample, LightSet};
+use crate::accel::BUNDLE_LANES;
+use crate::geometry::Ray;
 use crate::render_scene::RenderScene;
 use crate::sampling::{strata_dims, stratified, Rng};
 use glam::Vec3;
@@ -38,6 +40,47 @@ impl DirectShare {
     }
 }
 
+/// A sample's shadow ray from one of the texel's points.
+struct ShadowRay {
+    sample: usize,
+    point: usize,
+    ray: Ray,
+}
+
+/// Whether each shadow ray is blocked, in the order of `rays`. The rays of one point that
+/// leave from the same origin are traced in bundles of [`BUNDLE_LANES`]
+/// ([`RenderScene::occluded_bundle`]); the answers are the single rays' answers.
+fn trace_shadow_rays(rs: &RenderScene, rays: &[ShadowRay], points: usize) -> Vec<bool> {
+    let mut blocked = vec![false; rays.len()];
+    let mut lanes: Vec<usize> = Vec::with_capacity(BUNDLE_LANES);
+    let flush = |lanes: &mut Vec<usize>, blocked: &mut [bool], rays: &[ShadowRay]| {
+        if lanes.is_empty() {
+            return;
+        }
+        let origin = rays[lanes[0]].ray.origin;
+        let mut dirs = [Vec3::ZERO; BUNDLE_LANES];
+        let mut t_max = [0.0f32; BUNDLE_LANES];
+        for (l, &i) in lanes.iter().enumerate() {
+            (dirs[l], t_max[l]) = (rays[i].ray.dir, rays[i].ray.t_max);
+        }
+        let mask = rs.occluded_bundle(origin, &dirs[..lanes.len()], &t_max[..lanes.len()]);
+        for (l, &i) in lanes.iter().enumerate() {
+            blocked[i] = mask >> l & 1 == 1;
+        }
+        lanes.clear();
+    };
+    for point in 0..points {
+        for i in (0..rays.len()).filter(|&i| rays[i].point == point) {
+            if lanes.len() == BUNDLE_LANES || lanes.first().is_some_and(|&f| rays[f].ray.origin != rays[i].ray.origin) {
+                flush(&mut lanes, &mut blocked, rays);
+            }
+            lanes.push(i);
+        }
+        flush(&mut lanes, &mut blocked, rays);
+    }
+    blocked
+}
+
 /// Mean irradiance (W/m²) from the lights over the sample points of one texel, with about
 /// `samples` shadow rays per non-delta light for the whole texel (at least one per point).
 ///
@@ -49,6 +92,9 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
     let mut total = Vec3::ZERO;
     let mut order: Vec<u32> = Vec::new();
     let mut cdf: Vec<f32> = Vec::new();
+    // (irradiance, weight, whether it has a shadow ray) per sample, and the shadow rays.
+    let mut drawn: Vec<(Vec3, f64, bool)> = Vec::new();
+    let mut shadow: Vec<ShadowRay> = Vec::new();
     // Each emitter once; an image world split in its bright part and the rest, each sampled
     // by what suits it (by its brightness; by the cosine), when direct light covers both.
     let sources = lights.emitters.iter().flat_map(|e| {
@@ -96,9 +142,13 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
             }
             _ => false,
         };
-        let (mut sum, mut unblocked_weight, mut total_weight) = (Vec3::ZERO, 0.0f64, 0.0f64);
+        // The samples in stratum order, and the shadow rays of those above the surface.
+        drawn.clear();
+        shadow.clear();
+        let mut total_weight = 0.0f64;
         for (j, &stratum) in order.iter().enumerate() {
-            let s = &points[j % points.len()];
+            let point = j % points.len();
+            let s = &points[point];
             let u = stratified(stratum, nx, ny, rng.next_2d());
             let sample = match world_part {
                 Some((env, part)) => env.direct_sample(part, s.ns, u).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
@@ -112,12 +162,27 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
             if ls.wi.dot(s.ng) <= 0.0 {
                 continue;
             }
-            let blocked = match ls.target {
-                Some(q) => rs.occluded_segment(s.p, s.ng, s.offset, q, ls.target_surface),
-                None => rs.occluded_direction(s.p, s.ng, s.offset, ls.wi),
+            let ray = match ls.target {
+                Some(q) => RenderScene::shadow_ray_to(s.p, s.ng, s.offset, q, ls.target_surface),
+                None => Some(RenderScene::spawn(s.p, s.ng, s.offset, ls.wi)),
             };
-            if !blocked {
-                sum += ls.irradiance;
+            // A ray whose ends meet is not blocked.
+            drawn.push((ls.irradiance, w, ray.is_some()));
+            if let Some(ray) = ray {
+                shadow.push(ShadowRay { sample: drawn.len() - 1, point, ray });
+            }
+        }
+        let blocked = trace_shadow_rays(rs, &shadow, points.len());
+        let (mut sum, mut unblocked_weight) = (Vec3::ZERO, 0.0f64);
+        let mut next_shadow = 0;
+        for (i, &(irradiance, w, has_ray)) in drawn.iter().enumerate() {
+            let is_blocked = has_ray && {
+                debug_assert_eq!(shadow[next_shadow].sample, i);
+                next_shadow += 1;
+                blocked[next_shadow - 1]
+            };
+            if !is_blocked {
+                sum += irradiance;
                 unblocked_weight += w;
             }
         }

@@ -84,6 +84,20 @@ impl KdTree {
     fn dispatch<const ANY: bool>(&self, origin: Vec3, dirs: &[Vec3], t_max: &[f32], keep: &impl Fn(u32, f32, f32) -> bool, hits: &mut [Option<RayHit>]) {
         assert!(dirs.len() <= BUNDLE_LANES && dirs.len() == t_max.len() && dirs.len() == hits.len(), "a bundle holds up to {BUNDLE_LANES} rays, one t_max and one hit each");
         hits.fill(None);
+        // The single walk of one lane (an any-hit query reports a placeholder hit).
+        let single = |dir: Vec3, t_max: f32| {
+            let ray = crate::geometry::Ray::segment(origin, dir, t_max);
+            if ANY {
+                self.occluded_filtered(&ray, keep).then_some(RayHit { t: 0.0, u: 0.0, v: 0.0, prim: u32::MAX })
+            } else {
+                self.intersect_filtered(&ray, keep)
+            }
+        };
+        if dirs.len() == 1 {
+            // One ray: the single walk, without the lanes' overhead.
+            hits[0] = single(dirs[0], t_max[0]);
+            return;
+        }
         #[cfg(target_arch = "x86_64")]
         let outcome = if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2.
@@ -95,9 +109,11 @@ impl KdTree {
         let outcome = self.walk_bundle::<ANY>(origin, dirs, t_max, keep, hits);
         if outcome == Outcome::OnSplitPlane {
             for ((d, &tm), h) in dirs.iter().zip(t_max).zip(hits.iter_mut()) {
-                let ray = crate::geometry::Ray::segment(origin, *d, tm);
-                *h = if ANY { self.occluded_filtered(&ray, keep).then_some(RayHit { t: 0.0, u: 0.0, v: 0.0, prim: u32::MAX }) } else { self.intersect_filtered(&ray, keep) };
+                *h = single(*d, tm);
             }
+        } else {
+            // (The single walks count their own.)
+            crate::accel::ray_count::add(dirs.len() as u64);
         }
     }
 

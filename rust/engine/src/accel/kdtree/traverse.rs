@@ -168,6 +168,7 @@ impl KdTree {
 
     #[inline(always)]
     fn walk_filtered<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp, keep: &impl Fn(u32, f32, f32) -> bool) -> Option<RayHit> {
+        crate::accel::ray_count::add(1);
         let mut w = Walk::start(self, ray)?;
         let mut stack: Stack = [MaybeUninit::uninit(); STACK];
         let mut best: Option<RayHit> = None;
