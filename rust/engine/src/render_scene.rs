@@ -3,6 +3,10 @@
 //! spawn-ray helpers that every stage shares.
 
 use crate::accel::{KdTree, KdTreeParams, RayHit, BUNDLE_LANES};
+use crate::photon::estimate::BOUNDARY_PROBES;
+
+// The boundary probes fit one bundle.
+const _: () = assert!(BOUNDARY_PROBES <= BUNDLE_LANES);
 use crate::geometry::{offset_ray_origin, offset_scale, Aabb, Ray};
 use crate::material::{reduce_materials, Coverage, MaterialModel};
 use crate::scene::{Scene, Texture};
@@ -323,19 +327,26 @@ pub struct SurfaceBoundary<'a> {
 /// of the reach, which a density estimate's area, the star of these ends, then follows.
 const EDGE_BISECTIONS: usize = 5;
 
-impl crate::photon::estimate::Boundary for SurfaceBoundary<'_> {
-    fn distance(&self, p: Vec3, n: Vec3, dir: Vec3, reach: f32) -> f32 {
-        let agreement = crate::photon::estimate::NORMAL_AGREEMENT;
-        let tris = &self.rs.tris;
-        // Lifted off the surface by a hundredth of the reach: a wall on it is met at any height
-        // below its top, and the surface itself (and any facing like it, as a curved one ahead)
-        // is passed.
-        let lift = reach * 0.01;
-        let origin = p + n * lift;
-        let wall = self.rs.tree.intersect_filtered(&Ray::segment(origin, dir, reach), |prim, _, _| tris[prim as usize].ng.dot(n).abs() < agreement).map_or(reach, |h| h.t);
+impl SurfaceBoundary<'_> {
+    /// Lifted off the surface by a hundredth of the reach: a wall on it is met at any height
+    /// below its top, and the surface itself (and any facing like it, as a curved one ahead)
+    /// is passed.
+    fn lift(reach: f32) -> f32 {
+        reach * 0.01
+    }
+
+    /// Whether a triangle stands across the surface of normal `n` (a wall, for the probes).
+    fn crosses(&self, prim: u32, n: Vec3) -> bool {
+        self.rs.tris[prim as usize].ng.dot(n).abs() < crate::photon::estimate::NORMAL_AGREEMENT
+    }
+
+    /// With `edges`, where the surface itself ends along `dir` before the `wall` found there.
+    fn surface_end(&self, origin: Vec3, n: Vec3, dir: Vec3, wall: f32, lift: f32) -> f32 {
         if !self.edges {
             return wall;
         }
+        let tris = &self.rs.tris;
+        let agreement = crate::photon::estimate::NORMAL_AGREEMENT;
         // The surface under the probe, looked for from as high above to as deep below as the
         // step is far (a curved surface rises or falls by s²/2R, less than s while s < 2R).
         // Where it is there at the far end it is taken to run all the way (one ray for most
@@ -359,6 +370,25 @@ impl crate::photon::estimate::Boundary for SurfaceBoundary<'_> {
             }
         }
         0.5 * (there + gone)
+    }
+}
+
+impl crate::photon::estimate::Boundary for SurfaceBoundary<'_> {
+    fn distance(&self, p: Vec3, n: Vec3, dir: Vec3, reach: f32) -> f32 {
+        let lift = Self::lift(reach);
+        let origin = p + n * lift;
+        let wall = self.rs.tree.intersect_filtered(&Ray::segment(origin, dir, reach), |prim, _, _| self.crosses(prim, n)).map_or(reach, |h| h.t);
+        self.surface_end(origin, n, dir, wall, lift)
+    }
+
+    /// The six wall probes leave from one point: traced as one bundle, with the same answers
+    /// as [`Self::distance`].
+    fn distances(&self, p: Vec3, n: Vec3, dirs: &[Vec3; BOUNDARY_PROBES], reach: f32) -> [f32; BOUNDARY_PROBES] {
+        let lift = Self::lift(reach);
+        let origin = p + n * lift;
+        let mut hits = [None; BOUNDARY_PROBES];
+        self.rs.tree.intersect_bundle_filtered(origin, dirs, &[reach; BOUNDARY_PROBES], |prim, _, _| self.crosses(prim, n), &mut hits);
+        std::array::from_fn(|i| self.surface_end(origin, n, dirs[i], hits[i].map_or(reach, |h| h.t), lift))
     }
 }
 

@@ -52,6 +52,12 @@ pub trait Boundary {
     /// Distance (metres) from `p` (on a surface with unit normal `n`) along the tangent `dir`
     /// to the nearest such end, or `reach` when there is none that near.
     fn distance(&self, p: Vec3, n: Vec3, dir: Vec3, reach: f32) -> f32;
+
+    /// [`Boundary::distance`] along each of the probes' directions (an implementation may
+    /// trace them together).
+    fn distances(&self, p: Vec3, n: Vec3, dirs: &[Vec3; BOUNDARY_PROBES], reach: f32) -> [f32; BOUNDARY_PROBES] {
+        dirs.map(|d| self.distance(p, n, d, reach))
+    }
 }
 
 /// No boundaries: every disc lies whole on its surface.
@@ -149,11 +155,11 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
         let r = r2.sqrt();
         let frame = crate::geometry::Frame::from_normal(n);
         let turn = PROBE_ANGLE * hash_unit(p);
-        let mut reach = [r; BOUNDARY_PROBES];
-        for (i, h) in reach.iter_mut().enumerate() {
+        let dirs: [Vec3; BOUNDARY_PROBES] = std::array::from_fn(|i| {
             let a = turn + PROBE_ANGLE * i as f32;
-            *h = boundary.distance(p, n, frame.t * a.cos() + frame.b * a.sin(), r).clamp(0.0, r);
-        }
+            frame.t * a.cos() + frame.b * a.sin()
+        });
+        let reach = boundary.distances(p, n, &dirs, r).map(|h| h.clamp(0.0, r));
         if reach.iter().all(|&h| h >= r) {
             for &(_, i) in heap.items() {
                 if i != edge {
