@@ -3,14 +3,14 @@
 //! spawn-ray helpers that every stage shares.
 
 use crate::accel::{KdTree, KdTreeParams, RayHit, BUNDLE_LANES};
+use crate::geometry::{offset_ray_origin, offset_scale, Aabb, Ray};
+use crate::material::{reduce_materials, Coverage, MaterialModel};
 use crate::photon::estimate::BOUNDARY_PROBES;
+use crate::scene::{Scene, Texture};
+use glam::{Vec2, Vec3};
 
 // The boundary probes fit one bundle.
 const _: () = assert!(BOUNDARY_PROBES <= BUNDLE_LANES);
-use crate::geometry::{offset_ray_origin, offset_scale, Aabb, Ray};
-use crate::material::{reduce_materials, Coverage, MaterialModel};
-use crate::scene::{Scene, Texture};
-use glam::{Vec2, Vec3};
 
 /// Per-triangle attributes, indexed by the kd-tree's `prim`.
 #[derive(Clone, Debug)]
@@ -286,11 +286,6 @@ impl RenderScene {
         (dist > 0.0).then(|| Ray::segment(o, d / dist, dist))
     }
 
-    /// Whether a ray from a surface point towards infinity along `dir` is blocked.
-    pub fn occluded_direction(&self, p: Vec3, ng: Vec3, offset: f32, dir: Vec3) -> bool {
-        self.occluded(&Self::spawn(p, ng, offset, dir))
-    }
-
     /// [`RenderScene::occluded`] of up to [`BUNDLE_LANES`] rays from one origin, walked
     /// together: bit `i` is set when ray `i` is blocked.
     pub fn occluded_bundle(&self, origin: Vec3, dirs: &[Vec3], t_max: &[f32]) -> u32 {
@@ -345,15 +340,13 @@ impl SurfaceBoundary<'_> {
         if !self.edges {
             return wall;
         }
-        let tris = &self.rs.tris;
-        let agreement = crate::photon::estimate::NORMAL_AGREEMENT;
         // The surface under the probe, looked for from as high above to as deep below as the
         // step is far (a curved surface rises or falls by s²/2R, less than s while s < 2R).
         // Where it is there at the far end it is taken to run all the way (one ray for most
         // probes); else a bisection finds where it ends.
         let under = |s: f32| {
             let down = Ray::segment(origin + dir * s + n * s, -n, lift + 2.0 * s);
-            self.rs.tree.intersect(&down).is_some_and(|h| tris[h.prim as usize].ng.dot(n).abs() >= agreement)
+            self.rs.tree.intersect(&down).is_some_and(|h| !self.crosses(h.prim, n))
         };
         // (Just short of a wall, not along its foot.)
         let far = wall * 0.98;

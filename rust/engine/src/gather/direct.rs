@@ -40,9 +40,8 @@ impl DirectShare {
     }
 }
 
-/// A sample's shadow ray from one of the texel's points.
+/// A shadow ray from one of the texel's points.
 struct ShadowRay {
-    sample: usize,
     point: usize,
     ray: Ray,
 }
@@ -92,8 +91,8 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
     let mut total = Vec3::ZERO;
     let mut order: Vec<u32> = Vec::new();
     let mut cdf: Vec<f32> = Vec::new();
-    // (irradiance, weight, whether it has a shadow ray) per sample, and the shadow rays.
-    let mut drawn: Vec<(Vec3, f64, bool)> = Vec::new();
+    // (irradiance, weight, its shadow ray's index in `shadow`) per sample, and the shadow rays.
+    let mut drawn: Vec<(Vec3, f64, Option<usize>)> = Vec::new();
     let mut shadow: Vec<ShadowRay> = Vec::new();
     // Each emitter once; an image world split in its bright part and the rest, each sampled
     // by what suits it (by its brightness; by the cosine), when direct light covers both.
@@ -167,21 +166,15 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
                 None => Some(RenderScene::spawn(s.p, s.ng, s.offset, ls.wi)),
             };
             // A ray whose ends meet is not blocked.
-            drawn.push((ls.irradiance, w, ray.is_some()));
+            drawn.push((ls.irradiance, w, ray.map(|_| shadow.len())));
             if let Some(ray) = ray {
-                shadow.push(ShadowRay { sample: drawn.len() - 1, point, ray });
+                shadow.push(ShadowRay { point, ray });
             }
         }
         let blocked = trace_shadow_rays(rs, &shadow, points.len());
         let (mut sum, mut unblocked_weight) = (Vec3::ZERO, 0.0f64);
-        let mut next_shadow = 0;
-        for (i, &(irradiance, w, has_ray)) in drawn.iter().enumerate() {
-            let is_blocked = has_ray && {
-                debug_assert_eq!(shadow[next_shadow].sample, i);
-                next_shadow += 1;
-                blocked[next_shadow - 1]
-            };
-            if !is_blocked {
+        for &(irradiance, w, shadow_ray) in &drawn {
+            if !shadow_ray.is_some_and(|k| blocked[k]) {
                 sum += irradiance;
                 unblocked_weight += w;
             }
