@@ -56,8 +56,11 @@ impl IrradiancePoint {
     }
 }
 
+/// The precomputed points, in one tree per [`NormalBin`] of the lookup's normal.
 pub struct IrradianceMap {
-    tree: PointTree<IrradiancePoint>,
+    bins: [PointTree<IrradiancePoint>; NormalBin::COUNT],
+    /// Distinct precomputed points (a point may sit in several bins' trees).
+    points: usize,
     /// Largest distance a lookup searches, metres.
     pub max_dist: f32,
 }
@@ -88,14 +91,29 @@ impl IrradianceMap {
         };
         let strided: Vec<&TracedPhoton> = traced.iter().step_by(stride(traced.len(), est.k)).collect();
         let mut points = precompute(&strided);
-        let first = IrradianceMap { tree: PointTree::build(points.clone()), max_dist };
+        let first = IrradianceMap::from_points(points.clone(), max_dist);
         let uncovered = first.uncovered(traced, COVERAGE_RADIUS * max_dist, points.len());
         if uncovered.is_empty() {
             return first;
         }
         drop(first);
         points.extend(precompute(&uncovered));
-        IrradianceMap { tree: PointTree::build(points), max_dist }
+        IrradianceMap::from_points(points, max_dist)
+    }
+
+    /// Files each point in the tree of every normal bin holding a normal that accepts it.
+    fn from_points(points: Vec<IrradiancePoint>, max_dist: f32) -> IrradianceMap {
+        let count = points.len();
+        let bins = std::array::from_fn(|b| {
+            let bin = NormalBin(b as u8);
+            PointTree::build(points.iter().filter(|ip| bin.may_accept(ip.normal())).copied().collect())
+        });
+        IrradianceMap { bins, points: count, max_dist }
+    }
+
+    /// The tree that holds every point a lookup facing `n` can accept.
+    fn tree_for(&self, n: Vec3) -> &PointTree<IrradiancePoint> {
+        &self.bins[NormalBin::of(n).0 as usize]
     }
 
     /// Photons with no precomputed point within `radius` facing like them, thinned so that
@@ -106,7 +124,7 @@ impl IrradianceMap {
             .par_iter()
             .filter(|ph| {
                 let n = ph.normal();
-                !self.tree.any_within(ph.pos, radius, |ip| ip.normal().dot(n) >= NORMAL_AGREEMENT)
+                !self.tree_for(n).any_within(ph.pos, radius, |ip| ip.normal().dot(n) >= NORMAL_AGREEMENT)
             })
             .collect();
         let cell_of = |p: Vec3| (p / radius).floor().as_ivec3();
@@ -131,22 +149,84 @@ impl IrradianceMap {
     }
 
     pub fn len(&self) -> usize {
-        self.tree.len()
+        self.points
     }
 
     pub fn is_empty(&self) -> bool {
-        self.tree.is_empty()
+        self.points == 0
     }
 
     /// Irradiance at the nearest precomputed point facing like `n`, if one lies within
     /// `max_dist`.
     pub fn lookup(&self, p: Vec3, n: Vec3, heap: &mut NearestHeap) -> Option<Vec3> {
-        if self.tree.is_empty() {
+        let tree = self.tree_for(n);
+        if tree.is_empty() {
             return None;
         }
-        self.tree.knn(p, 1, self.max_dist, heap, |ip, _, d2| if ip.normal().dot(n) >= NORMAL_AGREEMENT { Some(d2) } else { None });
-        heap.items().first().map(|&(_, i)| Vec3::from_array(self.tree.photons()[i as usize].e))
+        tree.knn(p, 1, self.max_dist, heap, |ip, _, d2| if ip.normal().dot(n) >= NORMAL_AGREEMENT { Some(d2) } else { None });
+        heap.items().first().map(|&(_, i)| Vec3::from_array(tree.photons()[i as usize].e))
     }
+}
+
+/// One of the six regions of the sphere of normals around ±x, ±y, ±z (a normal's bin is its
+/// component of largest magnitude, and that component's sign). A lookup searches only its own
+/// normal's bin, so the points it would reject for facing away (the other side of a wall, the
+/// ceiling above a floor) are not in its way.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+struct NormalBin(u8);
+
+impl NormalBin {
+    const COUNT: usize = 6;
+
+    /// The bin of `n`: `2·axis + (component < 0)`, ties to the lower axis.
+    fn of(n: Vec3) -> NormalBin {
+        let a = n.abs();
+        let axis = if a.x >= a.y && a.x >= a.z { 0 } else if a.y >= a.z { 1 } else { 2 };
+        NormalBin((2 * axis + usize::from(n[axis] < 0.0)) as u8)
+    }
+
+    /// `m` in the bin's frame: (u, v, w) with w along the bin's axis and sign.
+    fn local(self, m: Vec3) -> Vec3 {
+        let axis = (self.0 / 2) as usize;
+        let sign = if self.0 % 2 == 0 { 1.0 } else { -1.0 };
+        Vec3::new(m[(axis + 1) % 3], m[(axis + 2) % 3], sign * m[axis])
+    }
+
+    /// Whether some unit normal of this bin agrees with `m` by [`NORMAL_AGREEMENT`] or better,
+    /// with a small margin so that rounding never leaves out a point a lookup would accept.
+    fn may_accept(self, m: Vec3) -> bool {
+        let m = self.local(m);
+        max_dot_in_square_cone(m) >= NORMAL_AGREEMENT - 1e-3
+    }
+}
+
+/// The largest `m · n` over unit `n = (u, v, w)` with `w ≥ |u|` and `w ≥ |v|` (a bin in its
+/// own frame): 1·|m| inside, else the best of the four edge arcs and the four corners.
+fn max_dot_in_square_cone(m: Vec3) -> f32 {
+    let inside = |n: Vec3| n.z >= n.x.abs() - 1e-6 && n.z >= n.y.abs() - 1e-6;
+    let len = m.length();
+    if len == 0.0 {
+        return 0.0;
+    }
+    if inside(m) {
+        return len;
+    }
+    let mut best = f32::NEG_INFINITY;
+    let s = std::f32::consts::FRAC_1_SQRT_2;
+    // Each edge lies on a plane through the origin (w = ±u, w = ±v); the nearest point of its
+    // great circle to m is m projected onto the plane, if that falls within the edge.
+    for h in [Vec3::new(-s, 0.0, s), Vec3::new(s, 0.0, s), Vec3::new(0.0, -s, s), Vec3::new(0.0, s, s)] {
+        let p = m - h * m.dot(h);
+        let pl = p.length();
+        if pl > 0.0 && inside(p / pl) {
+            best = best.max(pl);
+        }
+    }
+    let c = 1.0 / 3f32.sqrt();
+    for (x, y) in [(1.0, 1.0), (1.0, -1.0), (-1.0, 1.0), (-1.0, -1.0)] {
+        best = best.max(m.dot(Vec3::new(x * c, y * c, c)));
+    }
+    best
 }
 
 #[cfg(test)]
@@ -179,9 +259,9 @@ mod tests {
         let est = Estimate { k: 80, max_dist: 0.3, kinds: KindMask::ALL, cone_filter: false };
         let map = IrradianceMap::build(&global, &traced, &est, &Unbounded);
         let radius = COVERAGE_RADIUS * est.max_dist;
-        let points = map.tree.photons();
+        let points: Vec<IrradiancePoint> = map.bins.iter().flat_map(|t| t.photons().iter().copied()).collect();
         let strided = traced.len().div_ceil(stride(traced.len(), est.k));
-        assert!(points.len() > strided, "{} points: no coverage points were added to {strided}", points.len());
+        assert!(map.len() > strided, "{} points: no coverage points were added to {strided}", map.len());
         // Brute force over every photon and every point.
         for ph in &traced {
             let covered = points.iter().any(|ip| {
@@ -195,5 +275,56 @@ mod tests {
         let floor = map.lookup(Vec3::new(1.0, 1.0, 0.0), Vec3::Z, &mut heap).expect("a point on the floor");
         assert!(wall.x > 0.0 && wall.x < 0.5 * floor.x, "wall {wall}, floor {floor}");
         assert!(map.lookup(Vec3::new(1.0, 1.0, 0.0), Vec3::NEG_Z, &mut heap).is_none());
+    }
+
+    fn random_unit(rng: &mut Rng) -> Vec3 {
+        crate::sampling::uniform_sphere(rng.next_2d())
+    }
+
+    /// The bound agrees with the best of a dense sampling of each bin, and never falls below it.
+    #[test]
+    fn max_dot_in_a_bin_is_the_best_normal_of_the_bin() {
+        let mut rng = Rng::new(3, 1);
+        let normals: Vec<Vec3> = (0..20_000).map(|_| random_unit(&mut rng)).collect();
+        for _ in 0..300 {
+            let m = random_unit(&mut rng);
+            for b in 0..NormalBin::COUNT {
+                let bin = NormalBin(b as u8);
+                let sampled = normals.iter().filter(|n| NormalBin::of(**n) == bin).map(|n| n.dot(m)).fold(f32::NEG_INFINITY, f32::max);
+                let bound = max_dot_in_square_cone(bin.local(m));
+                assert!(bound >= sampled - 1e-5, "bin {b}, m {m}: bound {bound} below a sampled normal's {sampled}");
+                assert!(bound <= sampled + 0.06, "bin {b}, m {m}: bound {bound} far above the sampled best {sampled}");
+            }
+        }
+    }
+
+    /// Lookups through the bins find the nearest accepted point of a brute-force search over all
+    /// points: normals of every direction, axis-aligned and diagonal ones included.
+    #[test]
+    fn binned_lookup_matches_brute_force() {
+        let mut rng = Rng::new(11, 2);
+        let axes = [Vec3::X, Vec3::NEG_X, Vec3::Y, Vec3::NEG_Y, Vec3::Z, Vec3::NEG_Z, Vec3::ONE.normalize(), Vec3::new(1.0, -1.0, 0.0).normalize()];
+        let q = |x: f32| (x.clamp(-1.0, 1.0) * 32767.0).round() as i16;
+        let points: Vec<IrradiancePoint> = (0..4000)
+            .map(|i| {
+                let n = if i % 3 == 0 { axes[i % axes.len()] } else { random_unit(&mut rng) };
+                let pos = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
+                IrradiancePoint { pos, normal: [q(n.x), q(n.y), q(n.z)], axis: 3, e: [i as f32, 0.0, 0.0] }
+            })
+            .collect();
+        let map = IrradianceMap::from_points(points.clone(), 0.15);
+        let mut heap = NearestHeap::new();
+        for i in 0..3000 {
+            let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
+            let n = if i % 4 == 0 { axes[i % axes.len()] } else { random_unit(&mut rng) };
+            let expected = points
+                .iter()
+                .filter(|ip| ip.normal().dot(n) >= NORMAL_AGREEMENT)
+                .map(|ip| (Vec3::from_array(ip.pos).distance_squared(p), ip.e[0]))
+                .filter(|&(d2, _)| d2 < 0.15 * 0.15)
+                .min_by(|a, b| a.0.total_cmp(&b.0))
+                .map(|(_, e)| e);
+            assert_eq!(map.lookup(p, n, &mut heap).map(|e| e.x), expected, "query {p} facing {n}");
+        }
     }
 }
