@@ -7,14 +7,13 @@
 //! The hemisphere is stratified in `M × N` cells uniform in (sin²θ, φ) — the layout the
 //! gradient formulas are written for.
 
-use super::irradiance_points::IrradianceMap;
+use super::irradiance_points::{IrradianceMap, LookupHint};
 use super::record;
 use crate::accel::{RayHit, BUNDLE_LANES};
 use crate::geometry::{Frame, Ray};
 use crate::lightmap::SamplePoint;
 use crate::lights::environment::Environment;
 use crate::material::{reflect, refract};
-use crate::photon::NearestHeap;
 use crate::render_scene::RenderScene;
 use crate::sampling::Rng;
 use glam::Vec3;
@@ -91,7 +90,7 @@ fn bundle_order(m: u32, n: u32) -> Vec<usize> {
 
 /// Radiance arriving along `ray` from the first surface it hits (`first`, already traced),
 /// and that hit's distance.
-fn incoming(ctx: &GatherContext, ray: &Ray, first: Option<RayHit>, rng: &mut Rng, heap: &mut NearestHeap) -> (Vec3, f32) {
+fn incoming(ctx: &GatherContext, ray: &Ray, first: Option<RayHit>, rng: &mut Rng, hint: &mut LookupHint) -> (Vec3, f32) {
     let mut ray = *ray;
     let mut weight = Vec3::ONE;
     let mut first_dist = f32::INFINITY;
@@ -124,7 +123,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, first: Option<RayHit>, rng: &mut Rng
         if lobes.diffuse.max_element() > 0.0 {
             // No precomputed point near: every photon has one within half of max_dist, so no
             // photon reached this side of the surface.
-            let e = ctx.irradiance.lookup(hit.p, hit.ns, heap).unwrap_or(Vec3::ZERO);
+            let e = ctx.irradiance.lookup(hit.p, hit.ns, hint).unwrap_or(Vec3::ZERO);
             radiance += weight * lobes.diffuse * e / PI;
         }
         // Mirror and glass: follow one of them, picked by its share of the reflectance, and
@@ -160,7 +159,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, first: Option<RayHit>, rng: &mut Rng
 }
 
 /// Gathers at `s`.
-pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: &mut Rng, heap: &mut NearestHeap) -> Gather {
+pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: &mut Rng) -> Gather {
     let (m, n) = strata(params.rays_per_batch);
     let frame = Frame::from_normal(s.ns);
     let per_batch = (m * n) as usize;
@@ -207,8 +206,10 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
             record::batch(origin, cast.iter().map(|c| c.1));
         }
         // Each ray has its own stream, so they can be traced in any order.
-        let trace_rays = |rays_in: &[(usize, Vec3)], out: &mut [(Vec3, f32)], heap: &mut NearestHeap| {
+        let trace_rays = |rays_in: &[(usize, Vec3)], out: &mut [(Vec3, f32)]| {
             for (bundle, out) in rays_in.chunks(BUNDLE_LANES).zip(out.chunks_mut(BUNDLE_LANES)) {
+                // Bundles are the same on any thread count; the hint starts afresh in each.
+                let mut hint = LookupHint::default();
                 let mut lane_dirs = [Vec3::ZERO; BUNDLE_LANES];
                 for (d, &(_, dir)) in lane_dirs.iter_mut().zip(bundle) {
                     *d = dir;
@@ -217,7 +218,7 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
                 ctx.rs.intersect_bundle(origin, &lane_dirs[..bundle.len()], &mut hits[..bundle.len()]);
                 for ((&(idx, dir), hit), o) in bundle.iter().zip(hits).zip(out.iter_mut()) {
                     let mut path_rng = Rng::new(path_seed, (rays + idx as u32) as u64);
-                    *o = incoming(ctx, &Ray::new(origin, dir), hit, &mut path_rng, heap);
+                    *o = incoming(ctx, &Ray::new(origin, dir), hit, &mut path_rng, &mut hint);
                 }
             }
         };
@@ -225,9 +226,9 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
         if rayon::current_num_threads() > 1 {
             // Split so that a thread done with its own gathers helps with another's batch:
             // the last gathers before the cache's insertions would otherwise run alone.
-            traced.par_chunks_mut(RAYS_PER_TASK).zip(cast.par_chunks(RAYS_PER_TASK)).for_each_init(NearestHeap::new, |heap, (out, c)| trace_rays(c, out, heap));
+            traced.par_chunks_mut(RAYS_PER_TASK).zip(cast.par_chunks(RAYS_PER_TASK)).for_each(|(out, c)| trace_rays(c, out));
         } else {
-            trace_rays(&cast, &mut traced, heap);
+            trace_rays(&cast, &mut traced);
         }
         l.fill(Vec3::ZERO);
         r.fill(f32::INFINITY);

@@ -157,23 +157,31 @@ impl IrradianceMap {
     }
 
     /// Irradiance at the nearest precomputed point facing like `n`, if one lies within
-    /// `max_dist`.
-    pub fn lookup(&self, p: Vec3, n: Vec3, heap: &mut NearestHeap) -> Option<Vec3> {
-        let tree = self.tree_for(n);
-        if tree.is_empty() {
-            return None;
-        }
-        tree.knn(p, 1, self.max_dist, heap, |ip, _, d2| if ip.normal().dot(n) >= NORMAL_AGREEMENT { Some(d2) } else { None });
-        heap.items().first().map(|&(_, i)| Vec3::from_array(tree.photons()[i as usize].e))
+    /// `max_dist`. `hint` carries the previous lookup's answer, which bounds this search from
+    /// the start when it is near (neighbouring gather rays hit neighbouring points); the answer
+    /// is the same except between points at exactly the same distance.
+    pub fn lookup(&self, p: Vec3, n: Vec3, hint: &mut LookupHint) -> Option<Vec3> {
+        let bin = NormalBin::of(n);
+        let tree = &self.bins[bin.0 as usize];
+        let start = hint.0.filter(|h| h.0 == bin).map(|h| h.1);
+        let (i, _) = tree.nearest(p, self.max_dist, start, |ip| ip.normal().dot(n) >= NORMAL_AGREEMENT)?;
+        hint.0 = Some((bin, i));
+        Some(Vec3::from_array(tree.photons()[i as usize].e))
     }
 }
+
+/// The last answer of [`IrradianceMap::lookup`] (its bin and point), to start the next from.
+/// Start each run of lookups whose order is fixed (a bundle of gather rays) from the default,
+/// so that the answers do not depend on how the work was split between threads.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct LookupHint(Option<(NormalBin, u32)>);
 
 /// One of the six regions of the sphere of normals around ±x, ±y, ±z (a normal's bin is its
 /// component of largest magnitude, and that component's sign). A lookup searches only its own
 /// normal's bin, so the points it would reject for facing away (the other side of a wall, the
 /// ceiling above a floor) are not in its way.
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
-struct NormalBin(u8);
+pub struct NormalBin(u8);
 
 impl NormalBin {
     const COUNT: usize = 6;
@@ -270,11 +278,11 @@ mod tests {
             assert!(covered, "photon at {:?} facing {:?} has no point within {radius} m", ph.pos, ph.normal());
         }
         // The wall reads the wall's light, not the floor's; the floor's underside reads none.
-        let mut heap = NearestHeap::new();
-        let wall = map.lookup(Vec3::new(0.0, 1.0, 0.5), Vec3::X, &mut heap).expect("a point on the wall");
-        let floor = map.lookup(Vec3::new(1.0, 1.0, 0.0), Vec3::Z, &mut heap).expect("a point on the floor");
+        let mut hint = LookupHint::default();
+        let wall = map.lookup(Vec3::new(0.0, 1.0, 0.5), Vec3::X, &mut hint).expect("a point on the wall");
+        let floor = map.lookup(Vec3::new(1.0, 1.0, 0.0), Vec3::Z, &mut hint).expect("a point on the floor");
         assert!(wall.x > 0.0 && wall.x < 0.5 * floor.x, "wall {wall}, floor {floor}");
-        assert!(map.lookup(Vec3::new(1.0, 1.0, 0.0), Vec3::NEG_Z, &mut heap).is_none());
+        assert!(map.lookup(Vec3::new(1.0, 1.0, 0.0), Vec3::NEG_Z, &mut hint).is_none());
     }
 
     fn random_unit(rng: &mut Rng) -> Vec3 {
@@ -313,7 +321,7 @@ mod tests {
             })
             .collect();
         let map = IrradianceMap::from_points(points.clone(), 0.15);
-        let mut heap = NearestHeap::new();
+        let mut hint = LookupHint::default();
         for i in 0..3000 {
             let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
             let n = if i % 4 == 0 { axes[i % axes.len()] } else { random_unit(&mut rng) };
@@ -324,7 +332,9 @@ mod tests {
                 .filter(|&(d2, _)| d2 < 0.15 * 0.15)
                 .min_by(|a, b| a.0.total_cmp(&b.0))
                 .map(|(_, e)| e);
-            assert_eq!(map.lookup(p, n, &mut heap).map(|e| e.x), expected, "query {p} facing {n}");
+            // Fresh, and from the previous query's answer.
+            assert_eq!(map.lookup(p, n, &mut LookupHint::default()).map(|e| e.x), expected, "query {p} facing {n}");
+            assert_eq!(map.lookup(p, n, &mut hint).map(|e| e.x), expected, "query {p} facing {n}, with a hint");
         }
     }
 }

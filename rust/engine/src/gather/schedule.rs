@@ -10,7 +10,6 @@ use super::cache::{CacheParams, IrradianceCache, Record, MAX_RADIUS_TEXELS, MIN_
 use super::final_gather::{gather, GatherContext, GatherParams};
 use crate::error::Result;
 use crate::lightmap::{LightmapLayout, SamplePoint};
-use crate::photon::NearestHeap;
 use crate::progress::Progress;
 use crate::render_scene::RenderScene;
 use crate::sampling::Rng;
@@ -87,9 +86,9 @@ fn cover(
             chunk.par_iter().filter(|(_, s)| !s.sealed && lookup(ctx.rs, cache, s).is_none()).collect();
         let made: Vec<(Record, u32, f32)> = needed
             .par_iter()
-            .map_init(NearestHeap::new, |heap, (key, s)| {
+            .map(|(key, s)| {
                 let mut rng = Rng::for_item(seed, DOMAIN_GATHER, *key);
-                let g = gather(ctx, s, params, &mut rng, heap);
+                let g = gather(ctx, s, params, &mut rng);
                 (record_from(s, &g), g.rays, MIN_RADIUS_TEXELS * s.texel_world)
             })
             .collect();
@@ -196,14 +195,14 @@ pub fn indirect_every_texel(
         let res: Vec<(Vec3, u32)> = chunk
             .par_iter()
             .enumerate()
-            .map_init(NearestHeap::new, |heap, (i, (first, count))| {
+            .map(|(i, (first, count))| {
                 let key = (ci * BATCH + i) as u64;
                 let mut rng = Rng::for_item(seed, DOMAIN_GATHER, key);
                 let s = &layout.samples[first + count / 2];
                 if s.sealed {
                     return (Vec3::ZERO, 0);
                 }
-                let g = gather(ctx, s, params, &mut rng, heap);
+                let g = gather(ctx, s, params, &mut rng);
                 (g.e, g.rays)
             })
             .collect();

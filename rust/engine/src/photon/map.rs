@@ -207,6 +207,64 @@ impl<P: TreePoint> PointTree<P> {
         }
     }
 
+    /// The nearest point to `q` closer than `max_dist` that `accept`s, and its squared
+    /// distance: the k = 1 case of [`PointTree::knn`], with the same traversal, so the same
+    /// point wins a tie. `start`, a point likely near (the previous query's answer), bounds
+    /// the search from the outset when it qualifies; it then wins a tie itself.
+    pub fn nearest<F>(&self, q: Vec3, max_dist: f32, start: Option<u32>, accept: F) -> Option<(u32, f32)>
+    where
+        F: Fn(&P) -> bool,
+    {
+        let photons = &self.photons[..];
+        let mut best: Option<u32> = None;
+        let mut radius2 = max_dist * max_dist;
+        let distance2 = |p: &P| (Vec3::from_array(p.pos()) - q).length_squared();
+        if let Some(i) = start.filter(|&i| (i as usize) < photons.len()) {
+            let p = &photons[i as usize];
+            let d2 = distance2(p);
+            if d2 < radius2 && accept(p) {
+                (best, radius2) = (Some(i), d2);
+            }
+        }
+        let qa = q.to_array();
+        let mut stack: [(u32, u32, f32); 64] = [(0, 0, 0.0); 64];
+        let mut sp = usize::from(!photons.is_empty());
+        stack[0] = (0, photons.len() as u32, 0.0);
+        let consider = |p: &P, i: usize, best: &mut Option<u32>, radius2: &mut f32| {
+            let d2 = distance2(p);
+            if d2 < *radius2 && accept(p) {
+                (*best, *radius2) = (Some(i as u32), d2);
+            }
+        };
+        while sp > 0 {
+            sp -= 1;
+            let (lo, hi, plane2) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2);
+            if plane2 >= radius2 {
+                continue;
+            }
+            if hi - lo <= LEAF_SIZE {
+                for (i, p) in photons[lo..hi].iter().enumerate() {
+                    consider(p, lo + i, &mut best, &mut radius2);
+                }
+                continue;
+            }
+            let m = (lo + hi) / 2;
+            let p = &photons[m];
+            let delta = qa[p.axis()] - p.pos()[p.axis()];
+            consider(p, m, &mut best, &mut radius2);
+            let (near, far) = if delta < 0.0 { ((lo, m), (m + 1, hi)) } else { ((m + 1, hi), (lo, m)) };
+            if delta * delta < radius2 && far.1 > far.0 {
+                stack[sp] = (far.0 as u32, far.1 as u32, delta * delta);
+                sp += 1;
+            }
+            if near.1 > near.0 {
+                stack[sp] = (near.0 as u32, near.1 as u32, 0.0);
+                sp += 1;
+            }
+        }
+        best.map(|i| (i, radius2))
+    }
+
     /// Whether some point within `radius` of `q` satisfies `accept`: a range search that stops
     /// at the first one (near side first), cheaper than a nearest-neighbour query when any
     /// will do.
@@ -334,6 +392,36 @@ mod tests {
                     assert_eq!(got, want, "n={n} q={q:?} k={k} r={max_dist}");
                     for &(d2, i) in heap.items() {
                         assert_eq!((all[i as usize] - q).length_squared(), d2);
+                    }
+                }
+            }
+        }
+    }
+
+    /// `nearest` finds the same point as the k = 1 search, from any start, with a filter that
+    /// makes it pass rejected points.
+    #[test]
+    fn nearest_matches_knn_from_any_start() {
+        for (n, seed) in [(0usize, 1u64), (5, 2), (13, 3), (1000, 4), (20_000, 5)] {
+            let (map, _) = random_map(n, seed);
+            let all: Vec<Vec3> = map.photons().iter().map(|p| p.position()).collect();
+            let mut r = Rng::new(seed, 13);
+            let mut heap = NearestHeap::new();
+            for qi in 0..300 {
+                let q = if qi % 3 == 0 && !all.is_empty() { all[qi % all.len()] } else { Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) };
+                for (max_dist, floor) in [(10.0f32, -1.0f32), (0.05, -1.0), (0.2, 0.3), (1.0, 0.6)] {
+                    let accept = |p: &Photon| p.position().y > floor;
+                    map.knn(q, 1, max_dist, &mut heap, |p, _, d2| accept(p).then_some(d2));
+                    let want = heap.items().first().map(|&(d2, i)| (i, d2));
+                    assert_eq!(map.nearest(q, max_dist, None, accept), want, "n={n} q={q:?} r={max_dist} y>{floor}");
+                    // A start anywhere (rejected, out of range, the answer itself) gives the
+                    // same distance; a different point only where it ties.
+                    for start in [Some(r.next_u32() % (n as u32).max(1)), want.map(|w| w.0), Some(u32::MAX)] {
+                        let got = map.nearest(q, max_dist, start, accept);
+                        assert_eq!(got.map(|g| g.1), want.map(|w| w.1), "n={n} q={q:?} start {start:?}");
+                        if let Some((i, d2)) = got {
+                            assert!(accept(&map.photons()[i as usize]) && (all[i as usize] - q).length_squared() == d2);
+                        }
                     }
                 }
             }
