@@ -242,7 +242,11 @@ impl RenderScene {
     /// walked together ([`KdTree::intersect_bundle`]): the same hits, in less time when the
     /// directions are close (neighbouring strata of a gather).
     pub fn intersect_bundle(&self, origin: Vec3, dirs: &[Vec3], hits: &mut [Option<RayHit>]) {
-        let t_max = &[f32::INFINITY; BUNDLE_LANES][..dirs.len()];
+        self.intersect_segments(origin, dirs, &[f32::INFINITY; BUNDLE_LANES][..dirs.len()], hits)
+    }
+
+    /// [`RenderScene::intersect_bundle`] of segments: ray `i` ends at `t_max[i]`.
+    pub fn intersect_segments(&self, origin: Vec3, dirs: &[Vec3], t_max: &[f32], hits: &mut [Option<RayHit>]) {
         if self.has_coverage {
             self.tree.intersect_bundle_filtered(origin, dirs, t_max, |p, u, v| self.blocks(p, u, v), hits)
         } else {

@@ -213,10 +213,12 @@ impl IrradianceCache {
         let threshold = 1.0 / self.params.a;
         let mut sum = Vec3::ZERO;
         let mut wsum = 0.0f32;
-        let mut stack: Vec<u32> = Vec::with_capacity(64);
-        stack.push(0);
-        while let Some(i) = stack.pop() {
-            let node = &self.nodes[i as usize];
+        // Depth-first: each level leaves at most seven siblings behind (no allocation per query).
+        let mut stack = [0u32; 8 * MAX_OCTREE_DEPTH as usize];
+        let mut sp = 1;
+        while sp > 0 {
+            sp -= 1;
+            let node = &self.nodes[stack[sp] as usize];
             for &ri in &node.records {
                 let r = &self.records[ri as usize];
                 let w = weight(r, p, n);
@@ -242,7 +244,8 @@ impl IrradianceCache {
                 let reach = child.half * 2.0;
                 let d = (p - child.center).abs();
                 if d.x <= reach && d.y <= reach && d.z <= reach {
-                    stack.push(c);
+                    stack[sp] = c;
+                    sp += 1;
                 }
             }
         }

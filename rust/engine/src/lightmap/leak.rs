@@ -5,7 +5,7 @@
 //! just past it, onto the visible side.
 
 use super::raster::{LightmapLayout, SamplePoint};
-use crate::geometry::{Frame, Ray};
+use crate::geometry::Frame;
 use crate::render_scene::RenderScene;
 
 /// Probe directions in the tangent plane.
@@ -38,28 +38,30 @@ pub fn guard(rs: &RenderScene, layout: &mut LightmapLayout) -> usize {
 
 /// Where a buried point leaves the geometry it is buried in (within half a texel), if it is.
 fn buried_exit(rs: &RenderScene, s: &SamplePoint) -> Option<glam::Vec3> {
-    {
-        {
-            let reach = s.texel_world * 0.5;
-            if !(reach > 0.0) {
-                return None;
+    let reach = s.texel_world * 0.5;
+    if !(reach > 0.0) {
+        return None;
+    }
+    let f = Frame::from_normal(s.ns);
+    let origin = s.p + s.ng * s.offset;
+    // The probes share their origin: one bundle.
+    let dirs: [glam::Vec3; PROBES] = std::array::from_fn(|k| {
+        let a = k as f32 / PROBES as f32 * std::f32::consts::TAU;
+        f.t * a.cos() + f.b * a.sin()
+    });
+    let mut hits = [None; PROBES];
+    rs.intersect_segments(origin, &dirs, &[reach; PROBES], &mut hits);
+    let mut nearest: Option<(f32, glam::Vec3)> = None;
+    for (hit, dir) in hits.iter().zip(dirs) {
+        if let Some(hit) = hit {
+            let ng = rs.tris[hit.prim as usize].ng;
+            // A back face: the probe started behind that surface.
+            if ng.dot(dir) > 0.0 && nearest.is_none_or(|(t, _)| hit.t < t) {
+                nearest = Some((hit.t, dir));
             }
-            let f = Frame::from_normal(s.ns);
-            let origin = s.p + s.ng * s.offset;
-            let mut nearest: Option<(f32, glam::Vec3)> = None;
-            for k in 0..PROBES {
-                let a = k as f32 / PROBES as f32 * std::f32::consts::TAU;
-                let dir = f.t * a.cos() + f.b * a.sin();
-                let ray = Ray::segment(origin, dir, reach);
-                if let Some(hit) = rs.intersect(&ray) {
-                    let ng = rs.tris[hit.prim as usize].ng;
-                    // A back face: the probe started behind that surface.
-                    if ng.dot(dir) > 0.0 && nearest.is_none_or(|(t, _)| hit.t < t) {
-                        nearest = Some((hit.t, dir));
-                    }
-                }
-            }
-            nearest.map(|(t, dir)| origin + dir * (t + s.offset * 4.0))
         }
     }
+    nearest.map(|(t, dir)| origin + dir * (t + s.offset * 4.0))
 }
+
+const _: () = assert!(PROBES <= crate::accel::BUNDLE_LANES, "the probes are traced as one bundle");
