@@ -111,9 +111,9 @@ impl IrradianceMap {
         IrradianceMap { bins, points: count, max_dist }
     }
 
-    /// The tree that holds every point a lookup facing `n` can accept.
-    fn tree_for(&self, n: Vec3) -> &PointTree<IrradiancePoint> {
-        &self.bins[NormalBin::of(n).0 as usize]
+    /// The tree that holds every point a lookup whose normal lies in `bin` can accept.
+    fn tree(&self, bin: NormalBin) -> &PointTree<IrradiancePoint> {
+        &self.bins[bin.0 as usize]
     }
 
     /// Photons with no precomputed point within `radius` facing like them, thinned so that
@@ -124,7 +124,7 @@ impl IrradianceMap {
             .par_iter()
             .filter(|ph| {
                 let n = ph.normal();
-                !self.tree_for(n).any_within(ph.pos, radius, |ip| ip.normal().dot(n) >= NORMAL_AGREEMENT)
+                !self.tree(NormalBin::of(n)).any_within(ph.pos, radius, |ip| ip.normal().dot(n) >= NORMAL_AGREEMENT)
             })
             .collect();
         let cell_of = |p: Vec3| (p / radius).floor().as_ivec3();
@@ -162,7 +162,7 @@ impl IrradianceMap {
     /// is the same except between points at exactly the same distance.
     pub fn lookup(&self, p: Vec3, n: Vec3, hint: &mut LookupHint) -> Option<Vec3> {
         let bin = NormalBin::of(n);
-        let tree = &self.bins[bin.0 as usize];
+        let tree = self.tree(bin);
         let start = hint.0.filter(|h| h.0 == bin).map(|h| h.1);
         let (i, _) = tree.nearest(p, self.max_dist, start, |ip| ip.normal().dot(n) >= NORMAL_AGREEMENT)?;
         hint.0 = Some((bin, i));

@@ -218,24 +218,19 @@ impl<P: TreePoint> PointTree<P> {
         let photons = &self.photons[..];
         let mut best: Option<u32> = None;
         let mut radius2 = max_dist * max_dist;
-        let distance2 = |p: &P| (Vec3::from_array(p.pos()) - q).length_squared();
-        if let Some(i) = start.filter(|&i| (i as usize) < photons.len()) {
-            let p = &photons[i as usize];
-            let d2 = distance2(p);
-            if d2 < radius2 && accept(p) {
-                (best, radius2) = (Some(i), d2);
+        let consider = |p: &P, i: usize, best: &mut Option<u32>, radius2: &mut f32| {
+            let d2 = (Vec3::from_array(p.pos()) - q).length_squared();
+            if d2 < *radius2 && accept(p) {
+                (*best, *radius2) = (Some(i as u32), d2);
             }
+        };
+        if let Some(i) = start.filter(|&i| (i as usize) < photons.len()) {
+            consider(&photons[i as usize], i as usize, &mut best, &mut radius2);
         }
         let qa = q.to_array();
         let mut stack: [(u32, u32, f32); 64] = [(0, 0, 0.0); 64];
         let mut sp = usize::from(!photons.is_empty());
         stack[0] = (0, photons.len() as u32, 0.0);
-        let consider = |p: &P, i: usize, best: &mut Option<u32>, radius2: &mut f32| {
-            let d2 = distance2(p);
-            if d2 < *radius2 && accept(p) {
-                (*best, *radius2) = (Some(i as u32), d2);
-            }
-        };
         while sp > 0 {
             sp -= 1;
             let (lo, hi, plane2) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2);
