@@ -64,7 +64,11 @@ impl MemoryEstimate {
         // Positions, normals, UVs and lightmap UVs (xatlas may add them), indices, materials.
         let vertex_bytes = size_of::<Vec3>() * 2 + 8 * 2;
         let texture_bytes: usize = scene.textures.iter().map(|t| t.texels.len() * size_of::<Vec3>() + t.alpha.as_ref().map_or(0, |a| a.len() * size_of::<f32>())).sum();
-        e.scene = (verts * vertex_bytes + tris * (12 + 4) + texture_bytes) as u64;
+        // The render scene holds a copy of the colour texels, and their mip levels (a third
+        // more).
+        let texel_bytes: usize = scene.textures.iter().map(|t| t.texels.len() * size_of::<Vec3>()).sum();
+        let render_texture_bytes = texel_bytes + texel_bytes / 3;
+        e.scene = (verts * vertex_bytes + tris * (12 + 4) + texture_bytes + render_texture_bytes) as u64;
         // Vertex colours: per vertex in the scene, per triangle corner in the render scene.
         let colored = scene.meshes.iter().any(|m| m.colors.is_some());
         e.scene += if colored { (verts * size_of::<Vec3>()) as u64 } else { 0 };

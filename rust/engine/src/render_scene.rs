@@ -6,8 +6,9 @@ use crate::accel::{KdTree, KdTreeParams, RayHit, BUNDLE_LANES};
 use crate::geometry::{offset_ray_origin, offset_scale, Aabb, Ray};
 use crate::material::{reduce_materials, Coverage, MaterialModel};
 use crate::photon::estimate::BOUNDARY_PROBES;
-use crate::scene::{Scene, Texture};
+use crate::scene::{MipChain, Scene, Texture};
 use glam::{Vec2, Vec3};
+use rayon::prelude::*;
 
 // The boundary probes fit one bundle.
 const _: () = assert!(BOUNDARY_PROBES <= BUNDLE_LANES);
@@ -27,6 +28,10 @@ pub struct TriangleAttributes {
     pub area: f32,
     pub normals: [Vec3; 3],
     pub uv: [Vec2; 3],
+    /// ½·log₂ of the triangle's area in texture coordinates over its area in m²: with a
+    /// texture's ½·log₂(width·height) added, the mip level of a footprint one metre across
+    /// (−∞ where the coordinates are degenerate).
+    pub uv_lod: f32,
     /// Lightmap coordinates in the image convention, texel units are `uv · resolution`.
     pub lightmap_uv: [Vec2; 3],
 }
@@ -61,6 +66,8 @@ pub struct RenderScene {
     pub mesh_offsets: Vec<u32>,
     pub materials: Vec<MaterialModel>,
     pub textures: Vec<Texture>,
+    /// The mip levels of each of `textures`.
+    pub texture_mips: Vec<MipChain>,
     /// Vertex colours per prim, empty when no mesh has any.
     pub tri_colors: Vec<[Vec3; 3]>,
     pub bounds: Aabb,
@@ -128,6 +135,8 @@ impl RenderScene {
                     ng = -ng;
                 }
                 let uv = m.uvs.as_ref().map_or([Vec2::ZERO; 3], |u| t.map(|i| u[i as usize]));
+                let uv_area = 0.5 * (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs();
+                let uv_lod = 0.5 * (uv_area / area).log2();
                 let lightmap_uv = m.lightmap_uvs.as_ref().map_or([Vec2::ZERO; 3], |u| t.map(|i| u[i as usize]));
                 let max_abs = p.iter().fold(0.0f32, |a, v| a.max(v.abs().max_element()));
                 surface_area += area as f64;
@@ -141,6 +150,7 @@ impl RenderScene {
                     area,
                     normals,
                     uv,
+                    uv_lod,
                     lightmap_uv,
                 });
             }
@@ -163,6 +173,7 @@ impl RenderScene {
             mesh_offsets,
             materials,
             textures: scene.textures.clone(),
+            texture_mips: scene.textures.par_iter().map(MipChain::build).collect(),
             tri_colors,
             bounds,
             sphere_center,
@@ -205,6 +216,19 @@ impl RenderScene {
     /// Base colour at a hit (texture applied).
     pub fn color(&self, hit: &SurfaceHit) -> Vec3 {
         self.material(hit).color(&self.textures, hit.uv) * hit.tint
+    }
+
+    /// Base colour at a hit, the texture's mean over the footprint there of a ray cone that
+    /// left its origin `spread` radians wide (Akenine-Möller et al. 2019: the cone's width
+    /// `hit.t · spread`, stretched by 1/|cos| of the incidence on the triangle).
+    pub fn color_in_cone(&self, hit: &SurfaceHit, dir: Vec3, spread: f32) -> Vec3 {
+        let mat = self.material(hit);
+        let Some(t) = mat.texture else { return mat.base_color * hit.tint };
+        let cos = dir.dot(hit.ng).abs().max(1e-3);
+        let texture = &self.textures[t];
+        let texels = 0.5 * (texture.width as f32 * texture.height as f32).log2();
+        let lod = self.tris[hit.prim as usize].uv_lod + texels + (hit.t * spread / cos).log2();
+        mat.base_color * self.texture_mips[t].sample(texture, hit.uv, lod) * hit.tint
     }
 
     /// Surface data at a hit point, normals facing the ray's origin.

@@ -88,9 +88,17 @@ fn bundle_order(m: u32, n: u32) -> Vec<usize> {
     order
 }
 
+/// The width, in radians, of the cone a gather ray stands for: its stratum, one of `per_batch`
+/// cells of equal projected solid angle π/`per_batch`, spans π/(`per_batch`·cos θ) sr at
+/// `cos θ` from the normal; the cone's width is taken as that solid angle's square root.
+fn stratum_spread(per_batch: usize, cos_theta: f32) -> f32 {
+    (PI / (per_batch as f32 * cos_theta.max(1e-3))).sqrt()
+}
+
 /// Radiance arriving along `ray` from the first surface it hits (`first`, already traced),
-/// and that hit's distance.
-fn incoming(ctx: &GatherContext, ray: &Ray, first: Option<RayHit>, rng: &mut Rng, hint: &mut LookupHint) -> (Vec3, f32) {
+/// and that hit's distance. The ray stands for a cone `spread` radians wide: the first surface's
+/// texture is read over the cone's footprint (after a mirror or glass, at a point).
+fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, rng: &mut Rng, hint: &mut LookupHint) -> (Vec3, f32) {
     let mut ray = *ray;
     let mut weight = Vec3::ONE;
     let mut first_dist = f32::INFINITY;
@@ -116,7 +124,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, first: Option<RayHit>, rng: &mut Rng
         if mat.is_emissive() && ((!specular_chain && ctx.emission) || (specular_chain && ctx.through_specular)) {
             radiance += weight * mat.emission;
         }
-        let color = ctx.rs.color(&hit);
+        let color = if depth == 0 { ctx.rs.color_in_cone(&hit, ray.dir, spread) } else { ctx.rs.color(&hit) };
         let wo = -ray.dir;
         let cos_i = wo.dot(hit.ns).max(1e-4);
         let lobes = mat.lobes(color, cos_i, !hit.backface);
@@ -218,7 +226,8 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
                 ctx.rs.intersect_bundle(origin, &lane_dirs[..bundle.len()], &mut hits[..bundle.len()]);
                 for ((&(idx, dir), hit), o) in bundle.iter().zip(hits).zip(out.iter_mut()) {
                     let mut path_rng = Rng::new(path_seed, (rays + idx as u32) as u64);
-                    *o = incoming(ctx, &Ray::new(origin, dir), hit, &mut path_rng, &mut hint);
+                    let spread = stratum_spread(per_batch, dir.dot(s.ns));
+                    *o = incoming(ctx, &Ray::new(origin, dir), spread, hit, &mut path_rng, &mut hint);
                 }
             }
         };

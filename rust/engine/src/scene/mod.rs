@@ -6,9 +6,11 @@ mod gltf_accessor;
 pub mod environment_file;
 pub mod gltf_file;
 pub mod gltf_import;
+mod mip;
 pub mod units;
 mod validate;
 
+pub use mip::MipChain;
 pub use validate::{ValidationReport, MAX_RESOLUTION};
 
 use glam::{DVec3, Vec2, Vec3};
