@@ -1,8 +1,13 @@
 //! The photon map: an implicit, left-to-right balanced kd-tree over the photons themselves
-//! (no pointers, no extra arrays). A range `[lo, hi)` of more than [`LEAF_SIZE`] photons is
-//! split at its median `m = (lo + hi) / 2` along the axis of largest extent, stored in photon
-//! `m`; the two halves are the subtrees. Small ranges are scanned as buckets. k-nearest queries
-//! keep a bounded max-heap as in Jensen's photon map, limited to a maximum radius.
+//! (no pointers). A range `[lo, hi)` of more than [`LEAF_SIZE`] photons is split at its median
+//! `m = (lo + hi) / 2` along the axis of largest extent, stored in photon `m`; the two halves
+//! are the subtrees. Small ranges are scanned as buckets. k-nearest queries keep a bounded
+//! max-heap as in Jensen's photon map, limited to a maximum radius.
+//!
+//! The splitting planes are also kept apart, 8 bytes each in heap order ([`Split`]): a walk
+//! reads the plane there, where the top levels of the tree share a few cache lines, and loads a
+//! median point only when the plane lies within its search radius (the point is no nearer than
+//! its plane). Loading every median on the way down was a cache miss per level.
 
 use super::photon::Photon;
 use crate::geometry::Aabb;
@@ -32,6 +37,35 @@ impl TreePoint for Photon {
 
 /// Ranges this small are scanned linearly.
 pub const LEAF_SIZE: usize = 16;
+
+/// The splitting plane of an inner range, in heap order: the whole tree's at 0, the two halves
+/// of range `k`'s at `2k + 1` (below the median) and `2k + 2` (above).
+#[derive(Clone, Copy, Debug, Default)]
+struct Split {
+    /// The median's coordinate along `axis`, metres.
+    value: f32,
+    axis: u32,
+}
+
+/// The planes of a balanced tree over `photons` (see [`Split`]).
+fn split_planes<P: TreePoint>(photons: &[P]) -> Vec<Split> {
+    fn fill<P: TreePoint>(photons: &[P], lo: usize, hi: usize, k: usize, out: &mut Vec<Split>) {
+        if hi - lo <= LEAF_SIZE {
+            return;
+        }
+        let m = (lo + hi) / 2;
+        let axis = photons[m].axis();
+        if out.len() <= k {
+            out.resize(k + 1, Split::default());
+        }
+        out[k] = Split { value: photons[m].pos()[axis], axis: axis as u32 };
+        fill(photons, lo, m, 2 * k + 1, out);
+        fill(photons, m + 1, hi, 2 * k + 2, out);
+    }
+    let mut out = Vec::new();
+    fill(photons, 0, photons.len(), 0, &mut out);
+    out
+}
 
 /// A bounded max-heap of `(squared distance, photon index)`: the `k` nearest so far, the
 /// farthest on top, as in Jensen's `locate_photons`.
@@ -112,6 +146,7 @@ impl NearestHeap {
 pub struct PointTree<P: TreePoint> {
     photons: Vec<P>,
     bounds: Aabb,
+    splits: Vec<Split>,
 }
 
 /// The photon map: photons in the implicit tree.
@@ -123,7 +158,8 @@ impl<P: TreePoint> PointTree<P> {
     pub fn build(mut photons: Vec<P>) -> PointTree<P> {
         let bounds = point_bounds(&photons);
         balance(&mut photons, bounds);
-        PointTree { photons, bounds }
+        let splits = split_planes(&photons);
+        PointTree { photons, bounds, splits }
     }
 
     pub fn len(&self) -> usize {
@@ -142,9 +178,9 @@ impl<P: TreePoint> PointTree<P> {
         self.bounds
     }
 
-    /// Bytes per stored point, the tree included (there is no tree beyond the points).
+    /// Bytes per stored point, the splitting planes included (rounded up).
     pub fn bytes_per_photon(&self) -> usize {
-        std::mem::size_of::<P>()
+        size_of::<P>() + (self.splits.len() * size_of::<Split>()).div_ceil(self.photons.len().max(1))
     }
 
     /// The `k` nearest photons to `q` within `max_dist`, for which `metric(point, offset,
@@ -162,9 +198,9 @@ impl<P: TreePoint> PointTree<P> {
         let qa = q.to_array();
         // Explicit stack of ranges still to visit with the squared distance to their splitting
         // plane, re-checked when popped because the radius shrinks meanwhile.
-        let mut stack: [(u32, u32, f32); 64] = [(0, 0, 0.0); 64];
+        let mut stack: [(u32, u32, f32, u32); 64] = [(0, 0, 0.0, 0); 64];
         let mut sp = 1;
-        stack[0] = (0, self.photons.len() as u32, 0.0);
+        stack[0] = (0, self.photons.len() as u32, 0.0, 0);
         let photons = &self.photons[..];
         let consider = |p: &P, i: usize, heap: &mut NearestHeap| {
             let d = Vec3::from_array(p.pos()) - q;
@@ -179,7 +215,7 @@ impl<P: TreePoint> PointTree<P> {
         };
         while sp > 0 {
             sp -= 1;
-            let (lo, hi, plane2) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2);
+            let (lo, hi, plane2, node) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2, stack[sp].3 as usize);
             if plane2 >= heap.radius2 {
                 continue;
             }
@@ -190,18 +226,19 @@ impl<P: TreePoint> PointTree<P> {
                 continue;
             }
             let m = (lo + hi) / 2;
-            let p = &photons[m];
-            let axis = p.axis();
-            let delta = qa[axis] - p.pos()[axis];
-            consider(p, m, heap);
+            let split = self.splits[node];
+            let delta = qa[split.axis as usize] - split.value;
+            if delta * delta < heap.radius2 {
+                consider(&photons[m], m, heap);
+            }
             // Push the far side first so the near side is popped next.
-            let (near, far) = if delta < 0.0 { ((lo, m), (m + 1, hi)) } else { ((m + 1, hi), (lo, m)) };
+            let (near, far) = children(lo, m, hi, node, delta);
             if delta * delta < heap.radius2 && far.1 > far.0 {
-                stack[sp] = (far.0 as u32, far.1 as u32, delta * delta);
+                stack[sp] = (far.0, far.1, delta * delta, far.2);
                 sp += 1;
             }
             if near.1 > near.0 {
-                stack[sp] = (near.0 as u32, near.1 as u32, 0.0);
+                stack[sp] = (near.0, near.1, 0.0, near.2);
                 sp += 1;
             }
         }
@@ -228,12 +265,12 @@ impl<P: TreePoint> PointTree<P> {
             consider(&photons[i as usize], i as usize, &mut best, &mut radius2);
         }
         let qa = q.to_array();
-        let mut stack: [(u32, u32, f32); 64] = [(0, 0, 0.0); 64];
+        let mut stack: [(u32, u32, f32, u32); 64] = [(0, 0, 0.0, 0); 64];
         let mut sp = usize::from(!photons.is_empty());
-        stack[0] = (0, photons.len() as u32, 0.0);
+        stack[0] = (0, photons.len() as u32, 0.0, 0);
         while sp > 0 {
             sp -= 1;
-            let (lo, hi, plane2) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2);
+            let (lo, hi, plane2, node) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2, stack[sp].3 as usize);
             if plane2 >= radius2 {
                 continue;
             }
@@ -244,16 +281,18 @@ impl<P: TreePoint> PointTree<P> {
                 continue;
             }
             let m = (lo + hi) / 2;
-            let p = &photons[m];
-            let delta = qa[p.axis()] - p.pos()[p.axis()];
-            consider(p, m, &mut best, &mut radius2);
-            let (near, far) = if delta < 0.0 { ((lo, m), (m + 1, hi)) } else { ((m + 1, hi), (lo, m)) };
+            let split = self.splits[node];
+            let delta = qa[split.axis as usize] - split.value;
+            if delta * delta < radius2 {
+                consider(&photons[m], m, &mut best, &mut radius2);
+            }
+            let (near, far) = children(lo, m, hi, node, delta);
             if delta * delta < radius2 && far.1 > far.0 {
-                stack[sp] = (far.0 as u32, far.1 as u32, delta * delta);
+                stack[sp] = (far.0, far.1, delta * delta, far.2);
                 sp += 1;
             }
             if near.1 > near.0 {
-                stack[sp] = (near.0 as u32, near.1 as u32, 0.0);
+                stack[sp] = (near.0, near.1, 0.0, near.2);
                 sp += 1;
             }
         }
@@ -270,12 +309,12 @@ impl<P: TreePoint> PointTree<P> {
         let (qa, r2) = (q.to_array(), radius * radius);
         let photons = &self.photons[..];
         let hit = |p: &P| (Vec3::from_array(p.pos()) - q).length_squared() <= r2 && accept(p);
-        let mut stack: [(u32, u32); 64] = [(0, 0); 64];
+        let mut stack: [(u32, u32, u32); 64] = [(0, 0, 0); 64];
         let mut sp = usize::from(!photons.is_empty());
-        stack[0] = (0, photons.len() as u32);
+        stack[0] = (0, photons.len() as u32, 0);
         while sp > 0 {
             sp -= 1;
-            let (lo, hi) = (stack[sp].0 as usize, stack[sp].1 as usize);
+            let (lo, hi, node) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2 as usize);
             if hi - lo <= LEAF_SIZE {
                 if photons[lo..hi].iter().any(hit) {
                     return true;
@@ -283,18 +322,18 @@ impl<P: TreePoint> PointTree<P> {
                 continue;
             }
             let m = (lo + hi) / 2;
-            let p = &photons[m];
-            if hit(p) {
+            let split = self.splits[node];
+            let delta = qa[split.axis as usize] - split.value;
+            if delta * delta <= r2 && hit(&photons[m]) {
                 return true;
             }
-            let delta = qa[p.axis()] - p.pos()[p.axis()];
-            let (near, far) = if delta < 0.0 { ((lo, m), (m + 1, hi)) } else { ((m + 1, hi), (lo, m)) };
+            let (near, far) = children(lo, m, hi, node, delta);
             if delta * delta <= r2 && far.1 > far.0 {
-                stack[sp] = (far.0 as u32, far.1 as u32);
+                stack[sp] = (far.0, far.1, far.2);
                 sp += 1;
             }
             if near.1 > near.0 {
-                stack[sp] = (near.0 as u32, near.1 as u32);
+                stack[sp] = (near.0, near.1, near.2);
                 sp += 1;
             }
         }
@@ -305,6 +344,15 @@ impl<P: TreePoint> PointTree<P> {
     pub fn knn_euclidean(&self, q: Vec3, k: usize, max_dist: f32, heap: &mut NearestHeap) {
         self.knn(q, k, max_dist, heap, |_, _, d2| Some(d2))
     }
+}
+
+/// The two halves of range `node` = `[lo, hi)` split at `m`, each as `(lo, hi, node)`: the one on
+/// the query's side of the plane (`delta` = query − plane) first.
+#[inline(always)]
+fn children(lo: usize, m: usize, hi: usize, node: usize, delta: f32) -> ((u32, u32, u32), (u32, u32, u32)) {
+    let below = (lo as u32, m as u32, (2 * node + 1) as u32);
+    let above = ((m + 1) as u32, hi as u32, (2 * node + 2) as u32);
+    if delta < 0.0 { (below, above) } else { (above, below) }
 }
 
 /// Slices at least this long are balanced (and bounded) on two threads.
@@ -466,6 +514,20 @@ mod tests {
             check(&ph[m + 1..]);
         }
         check(map.photons());
-        assert_eq!(map.bytes_per_photon(), 20);
+        // Every inner range's plane is its median's.
+        fn planes(ph: &[Photon], lo: usize, hi: usize, k: usize, splits: &[Split]) {
+            if hi - lo <= LEAF_SIZE {
+                return;
+            }
+            let m = (lo + hi) / 2;
+            assert_eq!((splits[k].axis as usize, splits[k].value), (ph[m].axis(), ph[m].pos[ph[m].axis()]));
+            planes(ph, lo, m, 2 * k + 1, splits);
+            planes(ph, m + 1, hi, 2 * k + 2, splits);
+        }
+        planes(map.photons(), 0, map.len(), 0, &map.splits);
+        // 20-byte photons; the planes add under 2 bytes each (5000 photons, 512 ranges at most
+        // deep in a tree of 9 levels).
+        assert_eq!(map.bytes_per_photon(), 20 + (map.splits.len() * 8).div_ceil(5000));
+        assert!(map.bytes_per_photon() <= 22, "{}", map.bytes_per_photon());
     }
 }
