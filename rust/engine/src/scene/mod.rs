@@ -124,9 +124,12 @@ pub(crate) fn bilinear_taps(width: u32, height: u32, uv: Vec2, clamp_rows: bool)
     }
     let (x0, y0) = (x.floor(), y.floor());
     let (xi, yi) = (x0 as i64, y0 as i64);
-    let row = |r: i64| if clamp_rows { r.clamp(0, h - 1) } else { r.rem_euclid(h) };
-    let at = |c: i64, r: i64| (row(r) * w + c.rem_euclid(w)) as usize;
-    Some(([at(xi, yi), at(xi + 1, yi), at(xi, yi + 1), at(xi + 1, yi + 1)], x - x0, y - y0))
+    // One wrap per axis (a division); the next column or row wraps by comparison.
+    let (c0, r0) = (xi.rem_euclid(w), if clamp_rows { yi.clamp(0, h - 1) } else { yi.rem_euclid(h) });
+    let c1 = if c0 + 1 == w { 0 } else { c0 + 1 };
+    let r1 = if clamp_rows { (yi + 1).clamp(0, h - 1) } else if r0 + 1 == h { 0 } else { r0 + 1 };
+    let at = |c: i64, r: i64| (r * w + c) as usize;
+    Some(([at(c0, r0), at(c1, r0), at(c0, r1), at(c1, r1)], x - x0, y - y0))
 }
 
 impl Texture {
