@@ -343,7 +343,7 @@ fn gather_stage(
     } else {
         indirect_every_texel(&ctx, layout, &gp, settings.seed, progress)?
     };
-    Ok((e, CacheReport { records: stats.records, gathers: stats.gathers, gather_rays: stats.rays }))
+    Ok((e, CacheReport { records: stats.records, gathers: stats.gathers, gather_rays: stats.rays, passes: stats.passes }))
 }
 
 /// Caustic irradiance per sample point, straight from the caustic map; `None` without one.

@@ -20,6 +20,8 @@ pub struct CacheReport {
     pub records: usize,
     pub gathers: usize,
     pub gather_rays: u64,
+    /// The schedule's passes, coarse to fine (empty without the cache).
+    pub passes: Vec<crate::gather::PassStats>,
 }
 
 #[derive(Clone, Debug, Serialize)]

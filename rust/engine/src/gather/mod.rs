@@ -10,3 +10,5 @@ pub mod irradiance_points;
 pub mod photon_density;
 pub mod record;
 pub mod schedule;
+
+pub use schedule::PassStats;

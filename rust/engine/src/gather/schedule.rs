@@ -15,6 +15,8 @@ use crate::render_scene::RenderScene;
 use crate::sampling::Rng;
 use glam::Vec3;
 use rayon::prelude::*;
+use serde::Serialize;
+use std::time::Instant;
 
 /// Points checked, and gathered where needed, between insertions.
 const BATCH: usize = 1024;
@@ -30,6 +32,77 @@ pub struct CacheStats {
     pub records: usize,
     pub gathers: usize,
     pub rays: u64,
+    /// Each pass of the schedule, in order.
+    pub passes: Vec<PassStats>,
+}
+
+/// One pass of the schedule: what it checked, what it gathered, how long it took.
+#[derive(Clone, Debug, Serialize)]
+pub struct PassStats {
+    /// `coarse-to-fine` (every `stride`-th texel centre not checked before), `re-cover` (the
+    /// rounds over every centre, together) or `sample points` (every point interpolates).
+    pub pass: &'static str,
+    pub stride: u32,
+    pub points: usize,
+    pub gathers: usize,
+    pub seconds: f64,
+}
+
+/// Shares of the gather's progress bar taken by the re-cover rounds and by the sample points'
+/// interpolation, after the coarse-to-fine pass (Sponza production at 4 texels/m: 5 % and 4 %
+/// of the gather's time).
+const RECOVER_SHARE: f32 = 0.05;
+const INTERPOLATE_SHARE: f32 = 0.04;
+/// The gathers per point checked fall by about this from one coarse-to-fine level to the next
+/// where most of the work is: Sponza production at 4 texels/m gathers at 94, 94, 87, 76, 57
+/// and 30 % of the points of its six levels, and the last two levels take 80 % of the time.
+const RATE_DECAY: f64 = 0.5;
+
+/// The share of the coarse-to-fine pass done, for the progress bar's ETA. Gathers are what take
+/// the time, and the share of points that gather falls from level to level, so the share done
+/// is the gathers made over those plus the gathers estimated ahead: the current level's rate so
+/// far for its points left, and that rate falling by [`RATE_DECAY`] per level for the levels
+/// after it (the coarsest level starts from every point gathering).
+struct GatherEta {
+    level_points: Vec<usize>,
+    level: usize,
+    checked: usize,
+    level_gathers: usize,
+    gathers: usize,
+    rate: f64,
+}
+
+impl GatherEta {
+    fn new(level_points: Vec<usize>) -> GatherEta {
+        GatherEta { level_points, level: 0, checked: 0, level_gathers: 0, gathers: 0, rate: 1.0 }
+    }
+
+    fn checked(&mut self, points: usize, gathers: usize) {
+        self.checked += points;
+        self.level_gathers += gathers;
+        self.gathers += gathers;
+    }
+
+    fn next_level(&mut self) {
+        if self.checked > 0 {
+            self.rate = self.level_gathers as f64 / self.checked as f64;
+        }
+        self.rate *= RATE_DECAY;
+        (self.level, self.checked, self.level_gathers) = (self.level + 1, 0, 0);
+    }
+
+    fn fraction(&self) -> f32 {
+        let Some(&points) = self.level_points.get(self.level) else { return 1.0 };
+        let rate = if self.checked > 0 { self.level_gathers as f64 / self.checked as f64 } else { self.rate };
+        let mut ahead = points.saturating_sub(self.checked) as f64 * rate;
+        let mut r = rate;
+        for &p in &self.level_points[self.level + 1..] {
+            r *= RATE_DECAY;
+            ahead += p as f64 * r;
+        }
+        let done = self.gathers as f64;
+        if done + ahead > 0.0 { (done / (done + ahead)) as f32 } else { self.level as f32 / self.level_points.len() as f32 }
+    }
 }
 
 fn record_from(s: &SamplePoint, g: &super::final_gather::Gather) -> Record {
@@ -72,7 +145,8 @@ fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<
         .map(|(e, _)| e)
 }
 
-/// One step of the schedule: points (with their seeds) the cache must cover.
+/// One step of the schedule: points (with their seeds) the cache must cover. `checked(points,
+/// gathers)` hears of every batch done.
 fn cover(
     ctx: &GatherContext,
     params: &GatherParams,
@@ -80,7 +154,8 @@ fn cover(
     points: &[(u64, SamplePoint)],
     seed: u64,
     stats: &mut CacheStats,
-) {
+    checked: &mut dyn FnMut(usize, usize) -> Result<()>,
+) -> Result<()> {
     for chunk in points.chunks(BATCH) {
         let needed: Vec<&(u64, SamplePoint)> =
             chunk.par_iter().filter(|(_, s)| !s.sealed && lookup(ctx.rs, cache, s).is_none()).collect();
@@ -92,12 +167,15 @@ fn cover(
                 (record_from(s, &g), g.rays, MIN_RADIUS_TEXELS * s.texel_world)
             })
             .collect();
+        let gathers = made.len();
         for (rec, rays, min_r) in made {
             stats.gathers += 1;
             stats.rays += rays as u64;
             cache.insert_clamped(rec, min_r);
         }
+        checked(chunk.len(), gathers)?;
     }
+    Ok(())
 }
 
 /// Indirect irradiance (W/m²) at every sample point of `layout`.
@@ -116,8 +194,6 @@ pub fn indirect_cached(
     while stride * 16 <= max_res {
         stride *= 2;
     }
-    let levels = stride.trailing_zeros() + 2;
-    let mut level = 0;
     // Representative point of a texel: the middle of its points (its centre when covered).
     let mut texel_key = 0u64;
     let mut texel_points: Vec<(u32, u32, u64, SamplePoint)> = Vec::new();
@@ -128,34 +204,53 @@ pub fn indirect_cached(
             texel_key += 1;
         }
     }
-    let mut s = stride;
-    loop {
-        let pts: Vec<(u64, SamplePoint)> = texel_points
+    let strides: Vec<u32> = std::iter::successors(Some(stride), |&s| (s > 1).then_some(s / 2)).collect();
+    let level_of = |s: u32| -> Vec<(u64, SamplePoint)> {
+        texel_points
             .iter()
             .filter(|(x, y, _, _)| x % s == 0 && y % s == 0 && (s == stride || x % (2 * s) != 0 || y % (2 * s) != 0))
             .map(|(_, _, k, p)| (*k, *p))
-            .collect();
-        cover(ctx, params, &mut cache, &pts, seed, &mut stats);
-        level += 1;
-        progress.update("gather", level as f32 / levels as f32)?;
-        if s == 1 {
-            break;
-        }
-        s /= 2;
+            .collect()
+    };
+    let mut eta = GatherEta::new(strides.iter().map(|&s| level_of(s).len()).collect());
+    let levels_share = 1.0 - RECOVER_SHARE - INTERPOLATE_SHARE;
+    for &s in &strides {
+        let (start, gathers_before) = (Instant::now(), stats.gathers);
+        let pts = level_of(s);
+        cover(ctx, params, &mut cache, &pts, seed, &mut stats, &mut |points, gathers| {
+            eta.checked(points, gathers);
+            progress.update("gather", levels_share * eta.fraction())
+        })?;
+        eta.next_level();
+        let seconds = start.elapsed().as_secs_f64();
+        stats.passes.push(PassStats { pass: "coarse-to-fine", stride: s, points: pts.len(), gathers: stats.gathers - gathers_before, seconds });
     }
     // Neighbour clamping may have shrunk records that covered texels at a coarser level: cover
     // every texel again until nothing is left uncovered. This ends: a gathered centre keeps its
     // own record, which serves it at any radius, so every round that gathers covers points for
     // good. (Four rounds left black holes where clamping kept uncovering texels.)
     let centres: Vec<(u64, SamplePoint)> = texel_points.iter().map(|(_, _, k, p)| (*k, *p)).collect();
-    for _ in 0..MAX_COVER_ROUNDS {
+    let (start, gathers_before, mut checked) = (Instant::now(), stats.gathers, 0);
+    for round in 0..MAX_COVER_ROUNDS {
         let before = stats.gathers;
-        cover(ctx, params, &mut cache, &centres, seed ^ 0x5EED_u64.wrapping_mul(stats.gathers as u64 + 1), &mut stats);
+        let mut done = 0;
+        cover(ctx, params, &mut cache, &centres, seed ^ 0x5EED_u64.wrapping_mul(stats.gathers as u64 + 1), &mut stats, &mut |points, _| {
+            done += points;
+            // Each round is a share of what is left of the re-cover's share (most end in one).
+            let round_share = RECOVER_SHARE * 0.5f32.powi(round as i32 + 1);
+            let base = levels_share + RECOVER_SHARE - 2.0 * round_share;
+            progress.update("gather", base + round_share * done as f32 / centres.len().max(1) as f32)
+        })?;
+        checked += centres.len();
         if stats.gathers == before {
             break;
         }
     }
+    let seconds = start.elapsed().as_secs_f64();
+    stats.passes.push(PassStats { pass: "re-cover", stride: 1, points: checked, gathers: stats.gathers - gathers_before, seconds });
     stats.records = cache.len();
+    let start = Instant::now();
+    let interpolate_from = 1.0 - INTERPOLATE_SHARE;
     // Every sample point interpolates; one that lies just beyond the records' reach (they lie
     // within a quarter texel of a covered centre) takes its texel centre's value instead of
     // gathering: the centre's records are the right ones at this resolution.
@@ -174,7 +269,9 @@ pub fn indirect_cached(
             })
             .collect();
         out.extend(part);
+        progress.update("gather", interpolate_from + INTERPOLATE_SHARE * out.len() as f32 / layout.samples.len().max(1) as f32)?;
     }
+    stats.passes.push(PassStats { pass: "sample points", stride: 1, points: out.len(), gathers: 0, seconds: start.elapsed().as_secs_f64() });
     progress.update("gather", 1.0)?;
     Ok((out, stats, cache))
 }
