@@ -122,8 +122,10 @@ impl IrradianceCache {
     /// the records around it are limited to the other's radius plus their distance, so a record
     /// that sees a nearby occluder only at a grazing angle (a large harmonic mean distance)
     /// cannot reach past a neighbour that sees it closely. Radii never drop below `min_r`.
-    /// Clamping can shrink records that already covered points; the schedule re-checks.
-    pub fn insert_clamped(&mut self, mut rec: Record, min_r: f32) {
+    /// Clamping can shrink records that already covered points; the schedule re-checks. Each
+    /// record shrunk is pushed to `shrunk` as its position and the reach it had (a·Rᵢ before):
+    /// only points that close can have lost it.
+    pub fn insert_clamped(&mut self, mut rec: Record, min_r: f32, shrunk: &mut Vec<(Vec3, f32)>) {
         rec.r = rec.r.max(min_r);
         for j in self.neighbours(rec.p, rec.r) {
             let floor = self.min_r[j as usize];
@@ -133,9 +135,18 @@ impl IrradianceCache {
             }
             let d = (other.p - rec.p).length();
             rec.r = rec.r.min(other.r + d).max(min_r);
+            let before = other.r;
             other.r = other.r.min(rec.r + d).max(floor);
+            if other.r < before {
+                shrunk.push((other.p, self.params.a * before));
+            }
         }
         self.insert_unclamped(rec, min_r);
+    }
+
+    /// Ward's a (a record serves only points nearer than a·Rᵢ).
+    pub fn max_error(&self) -> f32 {
+        self.params.a
     }
 
     /// Records that could interact with one at `p` of radius `radius` (|pⱼ − p| < Rⱼ + radius).

@@ -13,9 +13,10 @@ use crate::lightmap::{LightmapLayout, SamplePoint};
 use crate::progress::Progress;
 use crate::render_scene::RenderScene;
 use crate::sampling::Rng;
-use glam::Vec3;
+use glam::{IVec3, Vec3};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::collections::HashMap;
 use std::time::Instant;
 
 /// Points checked, and gathered where needed, between insertions.
@@ -145,8 +146,54 @@ fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<
         .map(|(e, _)| e)
 }
 
+/// Which of a fixed list of points the cache is known to serve, for the re-cover rounds that
+/// check the same texel centres again and again. A point found served stays served until a
+/// record that could serve it shrinks (records added only add weight, and a record serves only
+/// points nearer than a·Rᵢ), so only the points around a shrunk record are checked again: the
+/// rounds gather exactly what checking every point would, without the lookups.
+struct KnownCovered {
+    served: Vec<bool>,
+    /// The points' indices by cell of a grid `cell` metres wide.
+    grid: HashMap<IVec3, Vec<u32>>,
+    cell: f32,
+}
+
+impl KnownCovered {
+    fn new(points: &[(u64, SamplePoint)]) -> KnownCovered {
+        // Cells of a few texels: a clamped record's reach is ~1 texel, the widest ~14.
+        let mut widths: Vec<f32> = points.iter().map(|(_, s)| s.texel_world).filter(|w| *w > 0.0 && w.is_finite()).collect();
+        let mid = widths.len() / 2;
+        let cell = if widths.is_empty() { 1.0 } else { 4.0 * *widths.select_nth_unstable_by(mid, f32::total_cmp).1 };
+        let mut grid: HashMap<IVec3, Vec<u32>> = HashMap::new();
+        for (i, (_, s)) in points.iter().enumerate() {
+            grid.entry((s.p / cell).floor().as_ivec3()).or_default().push(i as u32);
+        }
+        KnownCovered { served: vec![false; points.len()], grid, cell }
+    }
+
+    /// Forgets what was known of the points a record at `p` of reach `reach` could have served.
+    fn shrunk(&mut self, p: Vec3, reach: f32, points: &[(u64, SamplePoint)]) {
+        // A margin over the reach for the rounding of Ward's weight.
+        let r = reach * 1.01 + 1e-6;
+        let (lo, hi) = (((p - r) / self.cell).floor().as_ivec3(), ((p + r) / self.cell).floor().as_ivec3());
+        for x in lo.x..=hi.x {
+            for y in lo.y..=hi.y {
+                for z in lo.z..=hi.z {
+                    for &i in self.grid.get(&IVec3::new(x, y, z)).map_or(&[][..], |v| &v[..]) {
+                        if points[i as usize].1.p.distance_squared(p) <= r * r {
+                            self.served[i as usize] = false;
+                        }
+                    }
+                }
+            }
+        }
+    }
+}
+
 /// One step of the schedule: points (with their seeds) the cache must cover. `checked(points,
-/// gathers)` hears of every batch done.
+/// gathers)` hears of every batch done. With `known`, points known to be served are not looked
+/// up again.
+#[allow(clippy::too_many_arguments)]
 fn cover(
     ctx: &GatherContext,
     params: &GatherParams,
@@ -154,11 +201,33 @@ fn cover(
     points: &[(u64, SamplePoint)],
     seed: u64,
     stats: &mut CacheStats,
+    mut known: Option<&mut KnownCovered>,
     checked: &mut dyn FnMut(usize, usize) -> Result<()>,
 ) -> Result<()> {
-    for chunk in points.chunks(BATCH) {
-        let needed: Vec<&(u64, SamplePoint)> =
-            chunk.par_iter().filter(|(_, s)| !s.sealed && lookup(ctx.rs, cache, s).is_none()).collect();
+    let mut shrunk = Vec::new();
+    for (ci, chunk) in points.chunks(BATCH).enumerate() {
+        let first = ci * BATCH;
+        let served = known.as_deref().map(|k| &k.served[first..first + chunk.len()]);
+        // Per point: whether it needs a gather, and whether it was looked up (and found served).
+        let status: Vec<(bool, bool)> = chunk
+            .par_iter()
+            .enumerate()
+            .map(|(i, (_, s))| {
+                if s.sealed || served.is_some_and(|k| k[i]) {
+                    return (false, false);
+                }
+                let miss = lookup(ctx.rs, cache, s).is_none();
+                (miss, !miss)
+            })
+            .collect();
+        if let Some(k) = known.as_deref_mut() {
+            for (i, &(_, found)) in status.iter().enumerate() {
+                if found {
+                    k.served[first + i] = true;
+                }
+            }
+        }
+        let needed: Vec<&(u64, SamplePoint)> = chunk.iter().zip(&status).filter(|(_, st)| st.0).map(|(p, _)| p).collect();
         let made: Vec<(Record, u32, f32)> = needed
             .par_iter()
             .map(|(key, s)| {
@@ -171,8 +240,14 @@ fn cover(
         for (rec, rays, min_r) in made {
             stats.gathers += 1;
             stats.rays += rays as u64;
-            cache.insert_clamped(rec, min_r);
+            cache.insert_clamped(rec, min_r, &mut shrunk);
         }
+        if let Some(k) = known.as_deref_mut() {
+            for (p, reach) in shrunk.drain(..) {
+                k.shrunk(p, reach, points);
+            }
+        }
+        shrunk.clear();
         checked(chunk.len(), gathers)?;
     }
     Ok(())
@@ -217,7 +292,7 @@ pub fn indirect_cached(
     for &s in &strides {
         let (start, gathers_before) = (Instant::now(), stats.gathers);
         let pts = level_of(s);
-        cover(ctx, params, &mut cache, &pts, seed, &mut stats, &mut |points, gathers| {
+        cover(ctx, params, &mut cache, &pts, seed, &mut stats, None, &mut |points, gathers| {
             eta.checked(points, gathers);
             progress.update("gather", levels_share * eta.fraction())
         })?;
@@ -231,10 +306,12 @@ pub fn indirect_cached(
     // good. (Four rounds left black holes where clamping kept uncovering texels.)
     let centres: Vec<(u64, SamplePoint)> = texel_points.iter().map(|(_, _, k, p)| (*k, *p)).collect();
     let (start, gathers_before, mut checked) = (Instant::now(), stats.gathers, 0);
+    let mut known = KnownCovered::new(&centres);
     for round in 0..MAX_COVER_ROUNDS {
         let before = stats.gathers;
         let mut done = 0;
-        cover(ctx, params, &mut cache, &centres, seed ^ 0x5EED_u64.wrapping_mul(stats.gathers as u64 + 1), &mut stats, &mut |points, _| {
+        let round_seed = seed ^ 0x5EED_u64.wrapping_mul(stats.gathers as u64 + 1);
+        cover(ctx, params, &mut cache, &centres, round_seed, &mut stats, Some(&mut known), &mut |points, _| {
             done += points;
             // Each round is a share of what is left of the re-cover's share (most end in one).
             let round_share = RECOVER_SHARE * 0.5f32.powi(round as i32 + 1);
@@ -261,11 +338,13 @@ pub fn indirect_cached(
             .par_iter()
             .flat_map_iter(|t| {
                 let centre = &layout.samples[(t.first + t.count / 2) as usize];
-                let fallback = if centre.sealed { Vec3::ZERO } else { lookup(ctx.rs, &cache, centre).unwrap_or(Vec3::ZERO) };
                 let cache = &cache;
+                // Looked up only for a point that needs it (most never do).
+                let fallback = std::cell::OnceCell::new();
+                let fallback = move || *fallback.get_or_init(|| if centre.sealed { Vec3::ZERO } else { lookup(ctx.rs, cache, centre).unwrap_or(Vec3::ZERO) });
                 layout.samples[t.first as usize..(t.first + t.count) as usize]
                     .iter()
-                    .map(move |s| if s.sealed { Vec3::ZERO } else { lookup(ctx.rs, cache, s).unwrap_or(fallback) })
+                    .map(move |s| if s.sealed { Vec3::ZERO } else { lookup(ctx.rs, cache, s).unwrap_or_else(&fallback) })
             })
             .collect();
         out.extend(part);
@@ -319,6 +398,35 @@ pub fn indirect_every_texel(
 mod tests {
     use super::*;
     use crate::geometry::Aabb;
+
+    /// A shrunk record forgets exactly the points within its old reach (a brute-force check over
+    /// points scattered at several texel sizes), and nothing else.
+    #[test]
+    fn a_shrunk_record_forgets_the_points_it_could_serve() {
+        let mut rng = Rng::new(9, 4);
+        let points: Vec<(u64, SamplePoint)> = (0..5000)
+            .map(|i| {
+                let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 4.0 - 2.0;
+                let texel_world = [0.01, 0.05, 0.2][i % 3];
+                (i as u64, SamplePoint { p, ns: Vec3::Z, ng: Vec3::Z, offset: 1e-4, prim: 0, texel_world, sealed: false })
+            })
+            .collect();
+        let mut known = KnownCovered::new(&points);
+        for _ in 0..50 {
+            known.served.fill(true);
+            let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 4.0 - 2.0;
+            let reach = rng.next_f32() * 0.8;
+            known.shrunk(p, reach, &points);
+            for (i, (_, s)) in points.iter().enumerate() {
+                let d = s.p.distance(p);
+                if d < reach {
+                    assert!(!known.served[i], "point {i} at {d} m inside the reach {reach} is still known");
+                } else if d > reach * 1.02 + 1e-5 {
+                    assert!(known.served[i], "point {i} at {d} m, beyond the reach {reach}, was forgotten");
+                }
+            }
+        }
+    }
 
     /// A floor laid twice: a second layer of it a few offsets above the first (as Sponza's
     /// floors are, 9 mm apart). A record made at a floor point serves that point, even though
