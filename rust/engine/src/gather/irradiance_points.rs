@@ -59,6 +59,11 @@ impl IrradiancePoint {
 /// The precomputed points, in one tree per [`NormalBin`] of the lookup's normal.
 pub struct IrradianceMap {
     bins: [PointTree<IrradiancePoint>; NormalBin::COUNT],
+    /// Per bin and point (in its tree's order), the squared radius around the point within
+    /// which no other point of the bin can be nearer (just under half the distance to its
+    /// nearest neighbour in the bin, 0 where another point shares its position): a lookup that
+    /// falls there has its answer without a search.
+    clear2: [Vec<f32>; NormalBin::COUNT],
     /// Distinct precomputed points (a point may sit in several bins' trees).
     points: usize,
     /// Largest distance a lookup searches, metres.
@@ -108,7 +113,8 @@ impl IrradianceMap {
             let bin = NormalBin(b as u8);
             PointTree::build(points.iter().filter(|ip| bin.may_accept(ip.normal())).copied().collect())
         });
-        IrradianceMap { bins, points: count, max_dist }
+        let clear2 = std::array::from_fn(|b| clearances(&bins[b], max_dist));
+        IrradianceMap { bins, clear2, points: count, max_dist }
     }
 
     /// The tree that holds every point a lookup whose normal lies in `bin` can accept.
@@ -164,10 +170,37 @@ impl IrradianceMap {
         let bin = NormalBin::of(n);
         let tree = self.tree(bin);
         let start = hint.0.filter(|h| h.0 == bin).map(|h| h.1);
-        let (i, _) = tree.nearest(p, self.max_dist, start, |ip| ip.normal().dot(n) >= NORMAL_AGREEMENT)?;
+        let accept = |ip: &IrradiancePoint| ip.normal().dot(n) >= NORMAL_AGREEMENT;
+        // Within the hint's clearance every other point is farther than the hint: it is the
+        // answer, found without a search.
+        if let Some(h) = start {
+            let ip = &tree.photons()[h as usize];
+            let d2 = Vec3::from_array(ip.pos).distance_squared(p);
+            if d2 < self.clear2[bin.0 as usize][h as usize] && d2 < self.max_dist * self.max_dist && accept(ip) {
+                return Some(Vec3::from_array(ip.e));
+            }
+        }
+        let (i, _) = tree.nearest(p, self.max_dist, start, accept)?;
         hint.0 = Some((bin, i));
         Some(Vec3::from_array(tree.photons()[i as usize].e))
     }
+}
+
+/// Per point of `tree`, the squared radius within which it is nearer than every other point of
+/// the tree: under half the distance to its nearest neighbour (`max_dist` stands for one beyond
+/// it), by a relative margin far above the rounding of the distances compared, so that any other
+/// point is farther by the triangle inequality, strictly.
+fn clearances(tree: &PointTree<IrradiancePoint>, max_dist: f32) -> Vec<f32> {
+    tree.photons()
+        .par_iter()
+        .map_init(NearestHeap::new, |heap, ip| {
+            // The two nearest: the point itself and its neighbour (at 0 when they coincide).
+            tree.knn_euclidean(Vec3::from_array(ip.pos), 2, max_dist, heap);
+            let neighbour = if heap.len() == 2 { heap.items().iter().map(|it| it.0).fold(0.0f32, f32::max).sqrt() } else { max_dist };
+            let r = 0.4999 * neighbour;
+            r * r
+        })
+        .collect()
 }
 
 /// The last answer of [`IrradianceMap::lookup`] (its bin and point), to start the next from.
