@@ -192,6 +192,7 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
     // Every ray leaves on the normal's side (those below the geometric horizon are not cast).
     let origin = RenderScene::spawn(s.p, s.ng, s.offset, s.ng).origin;
     let order = bundle_order(m, n);
+    let mut stratum_hints = vec![LookupHint::default(); per_batch];
     loop {
         // The jitter in stratum order from the gather's stream.
         for j in 0..m {
@@ -214,9 +215,12 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
             record::batch(origin, cast.iter().map(|c| c.1));
         }
         // Each ray has its own stream, so they can be traced in any order.
-        let trace_rays = |rays_in: &[(usize, Vec3)], out: &mut [(Vec3, f32)]| {
+        // Each ray's lookups start from the last answer of its stratum in the previous batch
+        // (the nearest ray before it: the same cell of the hemisphere), or in the first batch
+        // from the ray before it in its bundle. Both are fixed before the batch is traced, so the
+        // answers do not depend on how the work was split between threads.
+        let trace_rays = |rays_in: &[(usize, Vec3)], out: &mut [(Vec3, f32, LookupHint)]| {
             for (bundle, out) in rays_in.chunks(BUNDLE_LANES).zip(out.chunks_mut(BUNDLE_LANES)) {
-                // Bundles are the same on any thread count; the hint starts afresh in each.
                 let mut hint = LookupHint::default();
                 let mut lane_dirs = [Vec3::ZERO; BUNDLE_LANES];
                 for (d, &(_, dir)) in lane_dirs.iter_mut().zip(bundle) {
@@ -227,11 +231,15 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
                 for ((&(idx, dir), hit), o) in bundle.iter().zip(hits).zip(out.iter_mut()) {
                     let mut path_rng = Rng::new(path_seed, (rays + idx as u32) as u64);
                     let spread = stratum_spread(per_batch, dir.dot(s.ns));
-                    *o = incoming(ctx, &Ray::new(origin, dir), spread, hit, &mut path_rng, &mut hint);
+                    if stratum_hints[idx].is_set() {
+                        hint = stratum_hints[idx];
+                    }
+                    let (li, ri) = incoming(ctx, &Ray::new(origin, dir), spread, hit, &mut path_rng, &mut hint);
+                    *o = (li, ri, hint);
                 }
             }
         };
-        let mut traced = vec![(Vec3::ZERO, f32::INFINITY); cast.len()];
+        let mut traced = vec![(Vec3::ZERO, f32::INFINITY, LookupHint::default()); cast.len()];
         if rayon::current_num_threads() > 1 {
             // Split so that a thread done with its own gathers helps with another's batch:
             // the last gathers before the cache's insertions would otherwise run alone.
@@ -241,8 +249,8 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
         }
         l.fill(Vec3::ZERO);
         r.fill(f32::INFINITY);
-        for (&(idx, _), &(li, ri)) in cast.iter().zip(&traced) {
-            (l[idx], r[idx]) = (li, ri);
+        for (&(idx, _), &(li, ri, hi)) in cast.iter().zip(&traced) {
+            (l[idx], r[idx], stratum_hints[idx]) = (li, ri, hi);
         }
         // Sums in stratum order: the same bits however the rays were traced.
         for (idx, &d) in r.iter().enumerate() {

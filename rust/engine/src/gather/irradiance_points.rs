@@ -209,6 +209,13 @@ fn clearances(tree: &PointTree<IrradiancePoint>, max_dist: f32) -> Vec<f32> {
 #[derive(Clone, Copy, Debug, Default)]
 pub struct LookupHint(Option<(NormalBin, u32)>);
 
+impl LookupHint {
+    /// Whether it holds an answer.
+    pub fn is_set(&self) -> bool {
+        self.0.is_some()
+    }
+}
+
 /// One of the six regions of the sphere of normals around ±x, ±y, ±z (a normal's bin is its
 /// component of largest magnitude, and that component's sign). A lookup searches only its own
 /// normal's bin, so the points it would reject for facing away (the other side of a wall, the
