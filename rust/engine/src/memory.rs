@@ -75,14 +75,16 @@ impl MemoryEstimate {
         let color_bytes = if colored { size_of::<[Vec3; 3]>() } else { 0 };
         e.kdtree = (tris * (size_of::<TriangleAttributes>() + color_bytes + KD_BUILD_BYTES_PER_TRIANGLE)) as u64;
 
-        // Traced photons are kept (for the irradiance precomputation) beside the 20-byte map,
-        // with an index per photon while the map is built. (Measured: 53 B per photon.)
-        let per_traced = size_of::<TracedPhoton>() + size_of::<Photon>() + 8;
+        // Traced photons are kept (for the irradiance precomputation) beside the 20-byte map
+        // and its splitting planes (under 2 B per photon), with an index per photon while the
+        // map is built. (Measured: 53 B per photon.)
+        let per_traced = size_of::<TracedPhoton>() + size_of::<Photon>() + 2 + 8;
         let specular = scene.materials.iter().any(|m| m.metallic > 0.0 || m.transmission > 0.0);
         let caustic = if specular { settings.caustic_photons } else { 0 };
         let mut photons = settings.photons * per_traced + caustic * per_traced;
         if settings.indirect == IndirectMethod::FinalGather {
-            photons += settings.photons / crate::gather::irradiance_points::PRECOMPUTE_EVERY * 2 * size_of::<IrradiancePoint>();
+            // Each point with its clearance (4 B), in two bins' trees on average.
+            photons += settings.photons / crate::gather::irradiance_points::PRECOMPUTE_EVERY * 2 * (size_of::<IrradiancePoint>() + 4);
         }
         e.photons = photons as u64;
 
