@@ -5,7 +5,7 @@
 
 use super::charts::Charts;
 use super::drop::{drop_pack, Dropped, Profile};
-use super::pack::{pack, pack_pages, Rect};
+use super::pack::{pack_into, pack_pages, Rect};
 use glam::{Vec2, Vec3};
 
 /// Smallest map side texel density gives an object (texels).
@@ -359,22 +359,27 @@ pub fn place_objects(objects: &[(Vec2, Vec2, u32)], size: u32) -> (Vec<AtlasPlac
             footprint(extent, k)
         })
         .collect();
-    let mut placed = pack_pages(&rects, size, false);
-    // The last page shrinks to the smallest side (a multiple of 4) that holds its content.
-    let last = placed.iter().flatten().map(|p| p.0).max().unwrap_or(0);
-    let on_last: Vec<usize> = (0..rects.len()).filter(|&i| placed[i].is_some_and(|p| p.0 == last)).collect();
-    let sub: Vec<Rect> = on_last.iter().map(|&i| rects[i]).collect();
+    // As many pages as first fit needs; then the last one as small as it can be (a multiple of
+    // 4 texels). The small page is offered every rectangle first, biggest first, and the full
+    // pages take what it cannot hold: filling the full pages first would leave the last page
+    // the rectangles that no longer fitted there, often big ones, which set its size.
+    let last = pack_pages(&rects, size, false).iter().flatten().map(|p| p.0).max().unwrap_or(0);
+    let with_last = |side: u32| {
+        let sides: Vec<(u32, u32)> = std::iter::once((side, side)).chain(std::iter::repeat_n((size, size), last as usize)).collect();
+        // Bin 0 is the small page, the last page; bin k the full page k − 1.
+        pack_into(&rects, &sides, false).map(|p| p.into_iter().map(|(b, pl)| Some((if b == 0 { last } else { b - 1 }, pl))).collect::<Vec<_>>())
+    };
+    // With the small page at full size this is first fit over `last + 1` pages, which fits.
+    let mut placed = with_last(size).unwrap_or_else(|| pack_pages(&rects, size, false));
     let (mut lo, mut hi) = (MIN_MAP_SIZE / 4, size / 4);
     let mut last_size = size;
     while lo < hi {
         let mid = (lo + hi) / 2;
-        match pack(&sub, mid * 4, mid * 4, false) {
+        match with_last(mid * 4) {
             Some(p) => {
                 hi = mid;
                 last_size = mid * 4;
-                for (&i, pl) in on_last.iter().zip(p) {
-                    placed[i] = Some((last, pl));
-                }
+                placed = p;
             }
             None => lo = mid + 1,
         }

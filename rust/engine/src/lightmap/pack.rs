@@ -132,10 +132,16 @@ fn order(rects: &[Rect]) -> Vec<usize> {
 /// Packs every rectangle into one `width × height` bin, or `None` when they do not all fit.
 /// `turn` allows turning rectangles by 90°.
 pub fn pack(rects: &[Rect], width: u32, height: u32, turn: bool) -> Option<Vec<Placement>> {
-    let mut sky = Skyline::new(width, height);
-    let mut out = vec![Placement { x: 0, y: 0, turned: false }; rects.len()];
+    pack_into(rects, &[(width, height)], turn).map(|p| p.into_iter().map(|(_, pl)| pl).collect())
+}
+
+/// Packs every rectangle into the given bins (width, height), first fit in the bins' order, or
+/// `None` when one does not fit any. Returns per rectangle its bin and placement.
+pub fn pack_into(rects: &[Rect], bins: &[(u32, u32)], turn: bool) -> Option<Vec<(u32, Placement)>> {
+    let mut bins: Vec<Skyline> = bins.iter().map(|&(w, h)| Skyline::new(w, h)).collect();
+    let mut out = vec![(0, Placement { x: 0, y: 0, turned: false }); rects.len()];
     for i in order(rects) {
-        out[i] = sky.place(rects[i], turn)?;
+        out[i] = bins.iter_mut().enumerate().find_map(|(b, sky)| sky.place(rects[i], turn).map(|pl| (b as u32, pl)))?;
     }
     Some(out)
 }
