@@ -144,11 +144,6 @@ impl IrradianceCache {
         self.insert_unclamped(rec, min_r);
     }
 
-    /// Ward's a (a record serves only points nearer than a·Rᵢ).
-    pub fn max_error(&self) -> f32 {
-        self.params.a
-    }
-
     /// Records that could interact with one at `p` of radius `radius` (|pⱼ − p| < Rⱼ + radius).
     fn neighbours(&self, p: Vec3, radius: f32) -> Vec<u32> {
         let mut out = Vec::new();

@@ -176,7 +176,8 @@ impl IrradianceMap {
         if let Some(h) = start {
             let ip = &tree.photons()[h as usize];
             let d2 = Vec3::from_array(ip.pos).distance_squared(p);
-            if d2 < self.clear2[bin.0 as usize][h as usize] && d2 < self.max_dist * self.max_dist && accept(ip) {
+            // (A clearance is under half of `max_dist`, so the hint is within reach too.)
+            if d2 < self.clear2[bin.0 as usize][h as usize] && accept(ip) {
                 return Some(Vec3::from_array(ip.e));
             }
         }

@@ -208,26 +208,19 @@ fn cover(
     for (ci, chunk) in points.chunks(BATCH).enumerate() {
         let first = ci * BATCH;
         let served = known.as_deref().map(|k| &k.served[first..first + chunk.len()]);
-        // Per point: whether it needs a gather, and whether it was looked up (and found served).
-        let status: Vec<(bool, bool)> = chunk
+        // Per point: whether the cache serves it, `None` where it was not looked up (sealed, or
+        // known to be served).
+        let served_now: Vec<Option<bool>> = chunk
             .par_iter()
             .enumerate()
-            .map(|(i, (_, s))| {
-                if s.sealed || served.is_some_and(|k| k[i]) {
-                    return (false, false);
-                }
-                let miss = lookup(ctx.rs, cache, s).is_none();
-                (miss, !miss)
-            })
+            .map(|(i, (_, s))| (!s.sealed && !served.is_some_and(|k| k[i])).then(|| lookup(ctx.rs, cache, s).is_some()))
             .collect();
         if let Some(k) = known.as_deref_mut() {
-            for (i, &(_, found)) in status.iter().enumerate() {
-                if found {
-                    k.served[first + i] = true;
-                }
+            for (i, _) in served_now.iter().enumerate().filter(|(_, v)| **v == Some(true)) {
+                k.served[first + i] = true;
             }
         }
-        let needed: Vec<&(u64, SamplePoint)> = chunk.iter().zip(&status).filter(|(_, st)| st.0).map(|(p, _)| p).collect();
+        let needed: Vec<&(u64, SamplePoint)> = chunk.iter().zip(&served_now).filter(|(_, v)| **v == Some(false)).map(|(p, _)| p).collect();
         let made: Vec<(Record, u32, f32)> = needed
             .par_iter()
             .map(|(key, s)| {
@@ -242,12 +235,11 @@ fn cover(
             stats.rays += rays as u64;
             cache.insert_clamped(rec, min_r, &mut shrunk);
         }
-        if let Some(k) = known.as_deref_mut() {
-            for (p, reach) in shrunk.drain(..) {
+        for (p, reach) in shrunk.drain(..) {
+            if let Some(k) = known.as_deref_mut() {
                 k.shrunk(p, reach, points);
             }
         }
-        shrunk.clear();
         checked(chunk.len(), gathers)?;
     }
     Ok(())
@@ -280,14 +272,10 @@ pub fn indirect_cached(
         }
     }
     let strides: Vec<u32> = std::iter::successors(Some(stride), |&s| (s > 1).then_some(s / 2)).collect();
-    let level_of = |s: u32| -> Vec<(u64, SamplePoint)> {
-        texel_points
-            .iter()
-            .filter(|(x, y, _, _)| x % s == 0 && y % s == 0 && (s == stride || x % (2 * s) != 0 || y % (2 * s) != 0))
-            .map(|(_, _, k, p)| (*k, *p))
-            .collect()
-    };
-    let mut eta = GatherEta::new(strides.iter().map(|&s| level_of(s).len()).collect());
+    // The texel centres first checked at level `s`.
+    let in_level = |s: u32, x: u32, y: u32| x % s == 0 && y % s == 0 && (s == stride || x % (2 * s) != 0 || y % (2 * s) != 0);
+    let level_of = |s: u32| -> Vec<(u64, SamplePoint)> { texel_points.iter().filter(|(x, y, _, _)| in_level(s, *x, *y)).map(|(_, _, k, p)| (*k, *p)).collect() };
+    let mut eta = GatherEta::new(strides.iter().map(|&s| texel_points.iter().filter(|(x, y, _, _)| in_level(s, *x, *y)).count()).collect());
     let levels_share = 1.0 - RECOVER_SHARE - INTERPOLATE_SHARE;
     for &s in &strides {
         let (start, gathers_before) = (Instant::now(), stats.gathers);

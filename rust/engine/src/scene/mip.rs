@@ -4,7 +4,7 @@
 //! the one texel under its centre. Reading a small level there is also what keeps the lookups
 //! of a gather in the cache: a level's point samples jump across a whole image.
 
-use super::{bilinear_taps, Texture};
+use super::{bilinear_rgb, Texture};
 use glam::{Vec2, Vec3};
 
 /// A texture's levels below the full-resolution image (which the [`Texture`] holds): each
@@ -72,9 +72,7 @@ impl MipChain {
     /// else trilinear between the two levels around `lod`, the smallest level beyond the last.
     /// A non-finite `lod` reads the full image when it is NaN or −∞, the smallest level at +∞.
     pub fn sample(&self, texture: &Texture, uv: Vec2, lod: f32) -> Vec3 {
-        if texture.texels.is_empty() {
-            return Vec3::ONE;
-        }
+        // A coverage-only texture has no levels, and reads white from `Texture::sample`.
         if !(lod > 0.0) || self.levels.is_empty() {
             return texture.sample(uv);
         }
@@ -94,9 +92,7 @@ impl MipChain {
             return texture.sample(uv);
         }
         let l = &self.levels[i - 1];
-        let Some(([a, b, c, d], fx, fy)) = bilinear_taps(l.width, l.height, uv, false) else { return Vec3::ZERO };
-        let t = &l.texels;
-        t[a].lerp(t[b], fx).lerp(t[c].lerp(t[d], fx), fy)
+        bilinear_rgb(&l.texels, l.width, l.height, uv)
     }
 }
 

@@ -132,6 +132,14 @@ pub(crate) fn bilinear_taps(width: u32, height: u32, uv: Vec2, clamp_rows: bool)
     Some(([at(c0, r0), at(c1, r0), at(c0, r1), at(c1, r1)], x - x0, y - y0))
 }
 
+/// Bilinear lookup with repeat wrapping at image-convention `uv` in the `width × height`
+/// colours `texels` (row 0 at the top); black at a non-finite `uv`.
+#[inline]
+pub(crate) fn bilinear_rgb(texels: &[Vec3], width: u32, height: u32, uv: Vec2) -> Vec3 {
+    let Some(([a, b, c, d], fx, fy)) = bilinear_taps(width, height, uv, false) else { return Vec3::ZERO };
+    texels[a].lerp(texels[b], fx).lerp(texels[c].lerp(texels[d], fx), fy)
+}
+
 impl Texture {
     /// Bilinear lookup with repeat wrapping at image-convention `uv`.
     #[inline]
@@ -140,9 +148,7 @@ impl Texture {
         if self.texels.is_empty() {
             return Vec3::ONE;
         }
-        let Some(([a, b, c, d], fx, fy)) = bilinear_taps(self.width, self.height, uv, false) else { return Vec3::ZERO };
-        let t = &self.texels;
-        t[a].lerp(t[b], fx).lerp(t[c].lerp(t[d], fx), fy)
+        bilinear_rgb(&self.texels, self.width, self.height, uv)
     }
 
     /// Bilinear coverage at `uv` (repeat wrapping), 1 without an alpha channel; 0 at a
