@@ -108,7 +108,8 @@ fn atlas_pages_hold_every_object_and_never_let_two_share_a_texel() {
     for o in &out.objects {
         let r = out.report.objects.get(&o.name).unwrap();
         assert_eq!(r.page, Some(out.images[o.image].page.unwrap()));
-        assert!(r.uv_scale.is_some() && r.uv_offset.is_some());
+        // Objects with their own UVs move whole (one transform); the bake's charts one by one.
+        assert_eq!(r.uv_scale.is_some() && r.uv_offset.is_some(), !o.unwrapped, "{}", o.name);
         assert!(owned[o.image].iter().any(|c| *c == Some(o.object)), "{} has no texel", o.name);
     }
     // Every page's fill is what the report says.

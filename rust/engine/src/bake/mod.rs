@@ -62,8 +62,8 @@ pub struct BakedObject {
     pub image: usize,
     /// Texels with at least one sample point.
     pub texels: usize,
-    /// Where its map went on its atlas page (page UV = own UV × scale + offset).
-    pub atlas: Option<crate::lightmap::layout::AtlasPlacement>,
+    /// Where it went on the atlas pages.
+    pub atlas: Option<crate::lightmap::atlas::AtlasPlacement>,
     /// Its lightmap UVs per triangle corner (image convention, in its image), when the bake
     /// made or moved them: xatlas unwrapped it (the scene's mesh was re-indexed to match), or
     /// the atlas placed it. `None`: the mesh's own UVs, unchanged.
@@ -415,8 +415,8 @@ fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &
                 resolution: planned.resolution,
                 texel_density: planned.texel_density,
                 page: planned.atlas.map(|a| a.page),
-                uv_scale: planned.atlas.map(|a| a.scale),
-                uv_offset: planned.atlas.map(|a| a.offset.to_array()),
+                uv_scale: planned.atlas.and_then(|a| a.transform).map(|t| t.scale),
+                uv_offset: planned.atlas.and_then(|a| a.transform).map(|t| t.offset.to_array()),
                 file: None,
                 caustics_file: None,
                 seams: SeamReport::default(),

@@ -31,7 +31,9 @@ pub struct ObjectReport {
     pub resolution: u32,
     /// Texels per metre it got, in its image.
     pub texel_density: f32,
-    /// With an atlas: its page, and page UV = own UV × `uv_scale` + `uv_offset`.
+    /// With an atlas: its page and, for an object moved whole (its own lightmap UVs), page UV
+    /// = own UV × `uv_scale` + `uv_offset`. Charts the bake made are placed one by one, so
+    /// their objects have neither.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub page: Option<u32>,
     #[serde(skip_serializing_if = "Option::is_none")]

@@ -12,7 +12,8 @@ pub struct Profile {
 }
 
 impl Profile {
-    fn area(&self) -> u64 {
+    /// Texels it covers.
+    pub fn area(&self) -> u64 {
         self.columns.iter().flatten().map(|(b, t)| (t - b + 1) as u64).sum()
     }
 }
@@ -26,42 +27,89 @@ pub struct Dropped {
     pub orientation: u8,
 }
 
-/// Drops every shape (its profiles in up to four orientations) into a `width × height` bin,
-/// largest first; `None` when one does not fit. Deterministic: ties go to less waste under
-/// the shape, then the leftmost column, then the lower orientation.
-pub fn drop_pack(shapes: &[Vec<Profile>], width: u32, height: u32) -> Option<Vec<Dropped>> {
-    let mut order: Vec<usize> = (0..shapes.len()).collect();
-    order.sort_by_key(|&i| (std::cmp::Reverse(shapes[i].first().map_or(0, Profile::area)), i));
-    let mut top = vec![0u32; width as usize];
-    let mut out = vec![Dropped { x: 0, y: 0, orientation: 0 }; shapes.len()];
-    for i in order {
+/// A bin being filled: per column, the first free row above what was dropped in.
+#[derive(Clone, Debug)]
+pub struct Bin {
+    top: Vec<u32>,
+    height: u32,
+    /// Texels the dropped profiles cover (gutters included).
+    used: u64,
+}
+
+impl Bin {
+    pub fn new(width: u32, height: u32) -> Self {
+        Bin { top: vec![0; width as usize], height, used: 0 }
+    }
+
+    /// Texels not yet covered by a dropped profile: no more than this can still go in.
+    pub fn room(&self) -> u64 {
+        (self.top.len() as u64 * self.height as u64).saturating_sub(self.used)
+    }
+
+    /// Drops one shape (its profiles in up to four orientations) where its top ends lowest;
+    /// `None`, with the bin unchanged, when it does not fit. Ties go to less waste under the
+    /// shape, then the leftmost column, then the lower orientation.
+    pub fn drop(&mut self, shape: &[Profile]) -> Option<Dropped> {
+        let width = self.top.len();
         let mut best: Option<((u32, u64, u32, u8), u32)> = None;
-        for (o, p) in shapes[i].iter().enumerate() {
+        for (o, p) in shape.iter().enumerate() {
             let w = p.columns.len();
-            if w == 0 || w > width as usize {
+            if w == 0 || w > width {
                 continue;
             }
-            for x in 0..=(width as usize - w) {
-                let y = p.columns.iter().enumerate().filter_map(|(c, col)| col.map(|(b, _)| top[x + c].saturating_sub(b))).max().unwrap_or(0);
-                let end = p.columns.iter().filter_map(|col| col.map(|(_, t)| y + t + 1)).max().unwrap_or(y);
-                if end > height {
-                    continue;
+            let rows = p.columns.iter().flatten().map(|(_, t)| t + 1).max().unwrap_or(0);
+            'columns: for x in 0..=(width - w) {
+                // A position whose top would end above the best one (or the bin) cannot win:
+                // stop adding columns as soon as it does. Nor can one that ends level with a
+                // best of no waste from a column no further left.
+                let limit = match best {
+                    None => self.height,
+                    Some(((end, 0, bx, _), _)) if x as u32 >= bx => end.saturating_sub(1),
+                    Some(((end, ..), _)) => end,
+                };
+                let mut y = 0u32;
+                for (c, col) in p.columns.iter().enumerate() {
+                    if let Some((b, _)) = col {
+                        y = y.max(self.top[x + c].saturating_sub(*b));
+                        if y + rows > limit {
+                            continue 'columns;
+                        }
+                    }
                 }
                 // The area left empty under the shape.
-                let waste: u64 = p.columns.iter().enumerate().filter_map(|(c, col)| col.map(|(b, _)| (y + b - top[x + c].min(y + b)) as u64)).sum();
-                let key = (end, waste, x as u32, o as u8);
+                let waste: u64 = p.columns.iter().enumerate().filter_map(|(c, col)| col.map(|(b, _)| (y + b - self.top[x + c].min(y + b)) as u64)).sum();
+                let key = (y + rows, waste, x as u32, o as u8);
                 if best.is_none_or(|b| key < b.0) {
                     best = Some((key, y));
                 }
             }
         }
         let ((_, _, x, o), y) = best?;
-        for (c, col) in shapes[i][o as usize].columns.iter().enumerate() {
+        let p = &shape[o as usize];
+        for (c, col) in p.columns.iter().enumerate() {
             if let Some((_, t)) = col {
-                top[x as usize + c] = top[x as usize + c].max(y + t + 1);
+                self.top[x as usize + c] = self.top[x as usize + c].max(y + t + 1);
             }
         }
-        out[i] = Dropped { x, y, orientation: o };
+        self.used += p.area();
+        Some(Dropped { x, y, orientation: o })
+    }
+}
+
+/// The order shapes are dropped in: largest (first orientation's area) first, then by index.
+pub fn largest_first(shapes: &[Vec<Profile>]) -> Vec<usize> {
+    let mut order: Vec<usize> = (0..shapes.len()).collect();
+    order.sort_by_key(|&i| (std::cmp::Reverse(shapes[i].first().map_or(0, Profile::area)), i));
+    order
+}
+
+/// Drops every shape (its profiles in up to four orientations) into a `width × height` bin,
+/// largest first; `None` when one does not fit. Deterministic (see [`Bin::drop`]).
+pub fn drop_pack(shapes: &[Vec<Profile>], width: u32, height: u32) -> Option<Vec<Dropped>> {
+    let mut bin = Bin::new(width, height);
+    let mut out = vec![Dropped { x: 0, y: 0, orientation: 0 }; shapes.len()];
+    for i in largest_first(shapes) {
+        out[i] = bin.drop(&shapes[i])?;
     }
     Some(out)
 }

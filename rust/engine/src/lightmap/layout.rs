@@ -1,11 +1,9 @@
 //! Map sizes and placement: how big each object's lightmap is (from its texel density, or
-//! forced), where its charts go in it, and, with an atlas, where each object's map goes in a
-//! page. Nothing here fails: charts that do not fit make the map grow (or the object shrink
-//! onto a page), and the caller reports it.
+//! forced) and where its charts go in it ([`super::atlas`] puts them on atlas pages). Nothing
+//! here fails: charts that do not fit make the map grow, and the caller reports it.
 
 use super::charts::Charts;
 use super::drop::{drop_pack, Dropped, Profile};
-use super::pack::{pack_into, pack_pages, Rect};
 use glam::{Vec2, Vec3};
 
 /// Smallest map side texel density gives an object (texels).
@@ -14,9 +12,6 @@ pub const MIN_MAP_SIZE: u32 = 16;
 pub const MAX_MAP_SIZE: u32 = 4096;
 /// Empty texels kept between charts, so that dilation and bilinear filtering never mix them.
 pub const GUTTER_TEXELS: u32 = 2;
-/// An object's distance from the edge of its footprint on an atlas page: half the gutter plus
-/// half a texel, so that the texels two objects touch are `GUTTER_TEXELS` apart.
-const PAD: f32 = (GUTTER_TEXELS as f32 + 1.0) / 2.0;
 /// Fill a first guess of the map side assumes (the packer typically reaches 85–90 %).
 const FIRST_GUESS_FILL: f32 = 0.8;
 
@@ -70,11 +65,19 @@ pub fn uv_area(uvs: &[Vec2], indices: &[[u32; 3]]) -> f64 {
 
 /// One chart ready to place: its vertices turned to their smallest bounding rectangle, moved
 /// to start at 0, that rectangle's extent (texels), and its triangles over the local vertices.
-struct ChartShape {
-    vertices: Vec<u32>,
-    local: Vec<Vec2>,
-    extent: Vec2,
-    triangles: Vec<[u32; 3]>,
+pub(super) struct ChartShape {
+    pub(super) vertices: Vec<u32>,
+    pub(super) local: Vec<Vec2>,
+    pub(super) extent: Vec2,
+    pub(super) triangles: Vec<[u32; 3]>,
+}
+
+impl ChartShape {
+    /// Where vertex `k` of the chart lands (texels of its bin) when the chart, at `scale`, was
+    /// dropped at `d`.
+    pub(super) fn placed(&self, k: usize, scale: f32, d: Dropped) -> Vec2 {
+        Vec2::new(d.x as f32, d.y as f32) + (orient(self.local[k] * scale, self.extent * scale, d.orientation) + Vec2::ONE)
+    }
 }
 
 /// A chart vertex `q` (local, scaled) in quarter-turn orientation `o` of a chart whose scaled
@@ -113,7 +116,7 @@ fn slab_rows(t: [Vec2; 3], x0: f32, x1: f32) -> Option<(f32, f32)> {
 /// A chart's column profile in orientation `o` at `scale`: the texels its triangles touch,
 /// grown by one texel all round (the gutter: two charts' covered texels stay two apart), on
 /// a grid whose texel (1, 1) starts at the oriented chart's origin.
-fn profile(c: &ChartShape, scale: f32, o: u8) -> Profile {
+pub(super) fn profile(c: &ChartShape, scale: f32, o: u8) -> Profile {
     let e = c.extent * scale;
     let e = if o % 2 == 1 { Vec2::new(e.y, e.x) } else { e };
     let w = e.x.ceil() as usize + 3;
@@ -140,7 +143,7 @@ fn profile(c: &ChartShape, scale: f32, o: u8) -> Profile {
     Profile { columns: grown }
 }
 
-fn profiles(shapes: &[ChartShape], scale: f32) -> Vec<Vec<Profile>> {
+pub(super) fn profiles(shapes: &[ChartShape], scale: f32) -> Vec<Vec<Profile>> {
     shapes.iter().map(|c| (0..4).map(|o| profile(c, scale, o)).collect()).collect()
 }
 
@@ -220,11 +223,6 @@ fn chart_shapes(charts: &Charts) -> Vec<ChartShape> {
         .collect()
 }
 
-fn footprint(extent: Vec2, scale: f32) -> Rect {
-    let e = extent * scale + Vec2::splat(2.0 * PAD);
-    Rect { w: e.x.ceil().max(1.0) as u32, h: e.y.ceil().max(1.0) as u32 }
-}
-
 /// An object's charts placed in its map.
 #[derive(Clone, Debug)]
 pub struct PlacedCharts {
@@ -281,9 +279,8 @@ pub fn place_charts(charts: &Charts, size: Size, tight: bool) -> PlacedCharts {
     };
     let mut uvs = vec![Vec2::ZERO; charts.uvs.len()];
     for (c, d) in shapes.iter().zip(&placed) {
-        for (&v, q) in c.vertices.iter().zip(&c.local) {
-            let q = orient(*q * scale, c.extent * scale, d.orientation) + Vec2::ONE;
-            uvs[v as usize] = (Vec2::new(d.x as f32, d.y as f32) + q) / side as f32;
+        for (k, &v) in c.vertices.iter().enumerate() {
+            uvs[v as usize] = c.placed(k, scale, *d) / side as f32;
         }
     }
     PlacedCharts { uvs, resolution: side, scale }
@@ -329,78 +326,6 @@ fn fit(shapes: &[ChartShape], n: u32) -> (f32, u32, Vec<Dropped>) {
     }
 }
 
-/// Where an object's map went in an atlas.
-#[derive(Clone, Copy, Debug, PartialEq)]
-pub struct AtlasPlacement {
-    pub page: u32,
-    /// page UV = object UV × scale + offset (both image convention, [0, 1]).
-    pub scale: f32,
-    pub offset: Vec2,
-}
-
-/// Packs objects into `size × size` pages (the last one as small as its content allows). Each
-/// object is its used UV rectangle (`uv_min..uv_max` of its own `resolution`-texel map), kept
-/// upright and whole; one larger than a page is scaled down to fit (its index comes back in
-/// the second list). The third list is every page's side.
-pub fn place_objects(objects: &[(Vec2, Vec2, u32)], size: u32) -> (Vec<AtlasPlacement>, Vec<usize>, Vec<u32>) {
-    let mut shrunk = Vec::new();
-    let mut scales = Vec::with_capacity(objects.len());
-    let rects: Vec<Rect> = objects
-        .iter()
-        .enumerate()
-        .map(|(i, &(lo, hi, res))| {
-            let extent = (hi - lo).max(Vec2::ZERO) * res as f32;
-            let room = size as f32 - 2.0 * PAD - 1.0;
-            let k = if extent.max_element() > room { room / extent.max_element() } else { 1.0 };
-            if k < 1.0 {
-                shrunk.push(i);
-            }
-            scales.push(k * res as f32);
-            footprint(extent, k)
-        })
-        .collect();
-    // As many pages as first fit needs; then the last one as small as it can be (a multiple of
-    // 4 texels). The small page is offered every rectangle first, biggest first, and the full
-    // pages take what it cannot hold: filling the full pages first would leave the last page
-    // the rectangles that no longer fitted there, often big ones, which set its size.
-    let last = pack_pages(&rects, size, false).iter().flatten().map(|p| p.0).max().unwrap_or(0);
-    let with_last = |side: u32| {
-        let sides: Vec<(u32, u32)> = std::iter::once((side, side)).chain(std::iter::repeat_n((size, size), last as usize)).collect();
-        // Bin 0 is the small page, the last page; bin k the full page k − 1.
-        pack_into(&rects, &sides, false).map(|p| p.into_iter().map(|(b, pl)| Some((if b == 0 { last } else { b - 1 }, pl))).collect::<Vec<_>>())
-    };
-    // With the small page at full size this is first fit over `last + 1` pages, which fits.
-    let mut placed = with_last(size).unwrap_or_else(|| pack_pages(&rects, size, false));
-    let (mut lo, mut hi) = (MIN_MAP_SIZE / 4, size / 4);
-    let mut last_size = size;
-    while lo < hi {
-        let mid = (lo + hi) / 2;
-        match with_last(mid * 4) {
-            Some(p) => {
-                hi = mid;
-                last_size = mid * 4;
-                placed = p;
-            }
-            None => lo = mid + 1,
-        }
-    }
-    let page_size = |page: u32| if page == last { last_size } else { size };
-    let out = objects
-        .iter()
-        .zip(&placed)
-        .zip(&scales)
-        .map(|((&(lo, _, _), p), &texels)| {
-            // Every rectangle fits a page after the shrink, so the packer placed it.
-            let (page, pl) = p.expect("a rectangle no larger than the page is always placed");
-            let s = page_size(page) as f32;
-            let corner = Vec2::new(pl.x as f32, pl.y as f32) + Vec2::splat(PAD);
-            let scale = texels / s;
-            AtlasPlacement { page, scale, offset: corner / s - lo * scale }
-        })
-        .collect();
-    (out, shrunk, (0..=last).map(page_size).collect())
-}
-
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -427,31 +352,5 @@ mod tests {
         let lo = q.iter().fold(Vec2::splat(9.0), |a, p| a.min(*p));
         let hi = q.iter().fold(Vec2::splat(-9.0), |a, p| a.max(*p));
         assert!(((hi - lo).x * (hi - lo).y - 2.0).abs() < 1e-4, "{lo} {hi}");
-    }
-
-    #[test]
-    fn objects_on_pages_never_overlap_and_big_ones_shrink() {
-        let objects = vec![(Vec2::ZERO, Vec2::ONE, 100), (Vec2::new(0.0, 0.0), Vec2::new(1.0, 0.5), 60), (Vec2::ZERO, Vec2::ONE, 500), (Vec2::splat(0.25), Vec2::splat(0.75), 80)];
-        let (placed, shrunk, sizes) = place_objects(&objects, 128);
-        assert_eq!(sizes.len() as u32, placed.iter().map(|p| p.page).max().unwrap() + 1);
-        assert_eq!(shrunk, vec![2]);
-        // Boxes in texels of their page.
-        let boxes: Vec<(u32, Vec2, Vec2)> = objects
-            .iter()
-            .zip(&placed)
-            .map(|(&(lo, hi, _), p)| {
-                let s = sizes[p.page as usize] as f32;
-                (p.page, (lo * p.scale + p.offset) * s, (hi * p.scale + p.offset) * s)
-            })
-            .collect();
-        for (i, a) in boxes.iter().enumerate() {
-            let s = sizes[a.0 as usize] as f32;
-            assert!(a.1.min_element() >= 0.0 && a.2.max_element() <= s, "{i}: {a:?}");
-            for b in &boxes[i + 1..] {
-                let g = GUTTER_TEXELS as f32 - 1e-3;
-                let apart = a.0 != b.0 || a.2.x + g <= b.1.x || b.2.x + g <= a.1.x || a.2.y + g <= b.1.y || b.2.y + g <= a.1.y;
-                assert!(apart, "{a:?} {b:?}");
-            }
-        }
     }
 }

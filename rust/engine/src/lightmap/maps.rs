@@ -3,7 +3,8 @@
 //! lightmap UVs are unwrapped here, in parallel. Nothing here stops a bake for lack of room:
 //! a map grows, or an object shrinks onto its page, with one warning naming it.
 
-use super::layout::{self, AtlasPlacement, Size, MAX_MAP_SIZE};
+use super::atlas::{self, AtlasInput, AtlasPlacement};
+use super::layout::{self, Size, MAX_MAP_SIZE};
 use super::unwrap;
 use crate::error::Result;
 use crate::progress::Progress;
@@ -185,38 +186,33 @@ fn unwrap_all(scene: &mut Scene, baked: &[usize], settings: &BakeSettings, progr
     Ok(unwrapped)
 }
 
-/// Packs every object's map into pages of `size`: each object's used UV rectangle is scaled
-/// into its page, its lightmap UVs rewritten in page space. Returns the pages.
+/// Packs every object's charts into pages of `size` (see [`atlas`]), its lightmap UVs
+/// rewritten in page space. Returns the pages.
 fn pack_atlas(scene: &mut Scene, objects: &mut [PlannedObject], size: u32, warnings: &mut Vec<String>) -> Vec<ImageSpec> {
-    let rects: Vec<(Vec2, Vec2, u32)> = objects
+    let inputs: Vec<AtlasInput> = objects
         .iter()
         .map(|o| {
             let m = &scene.meshes[o.mesh as usize];
-            let uv = m.lightmap_uvs.as_ref().unwrap();
-            let (lo, hi) = m.indices.iter().flatten().fold((Vec2::splat(f32::INFINITY), Vec2::splat(f32::NEG_INFINITY)), |(lo, hi), &i| (lo.min(uv[i as usize]), hi.max(uv[i as usize])));
-            (lo.max(Vec2::ZERO), hi.min(Vec2::ONE).max(lo.max(Vec2::ZERO)), o.resolution)
+            AtlasInput { uvs: m.lightmap_uvs.as_ref().unwrap(), indices: &m.indices, resolution: o.resolution, loose_charts: o.generated }
         })
         .collect();
-    let (placed, shrunk, sizes) = layout::place_objects(&rects, size);
-    for k in shrunk {
+    let pages = atlas::place_on_pages(&inputs, size);
+    for &k in &pages.shrunk {
         let o = &objects[k];
-        let texels = (rects[k].1 - rects[k].0).max_element() * o.resolution as f32;
         warnings.push(format!(
-            "mesh '{}': its {:.0}-texel map is larger than a {size}×{size} atlas page; scaled onto one ({:.1} texels/m)",
+            "mesh '{}': its charts at {:.1} texels/m do not fit a {size}×{size} atlas page; scaled onto one ({:.1} texels/m)",
             scene.meshes[o.mesh as usize].name,
-            texels,
-            o.texel_density * placed[k].scale * sizes[placed[k].page as usize] as f32 / o.resolution as f32
+            o.texel_density,
+            o.texel_density * pages.objects[k].texel_scale
         ));
     }
-    for ((o, p), r) in objects.iter_mut().zip(&placed).zip(&rects) {
-        let m = &mut scene.meshes[o.mesh as usize];
-        o.uv_bounds = [r.0 * p.scale + p.offset, r.1 * p.scale + p.offset];
-        for uv in m.lightmap_uvs.as_mut().unwrap() {
-            *uv = *uv * p.scale + p.offset;
-        }
-        o.texel_density *= p.scale * sizes[p.page as usize] as f32 / o.resolution as f32;
+    for (k, o) in objects.iter_mut().enumerate() {
+        let p = pages.objects[k];
+        scene.meshes[o.mesh as usize].lightmap_uvs = Some(pages.uvs[k].clone());
+        o.uv_bounds = pages.bounds[k];
+        o.texel_density *= p.texel_scale;
         o.image = p.page;
-        o.atlas = Some(*p);
+        o.atlas = Some(p);
     }
-    sizes.iter().enumerate().map(|(k, &s)| ImageSpec { name: format!("atlas_{k}"), resolution: s, page: Some(k as u32) }).collect()
+    pages.sides.iter().enumerate().map(|(k, &s)| ImageSpec { name: format!("atlas_{k}"), resolution: s, page: Some(k as u32) }).collect()
 }

@@ -1,9 +1,10 @@
 //! Lightmaps from planning to sample points: which image every object's texels go to and how
 //! big it is ([`maps`], with [`unwrap`] and [`charts`] for meshes without lightmap UVs,
-//! [`layout`] and [`pack`] for sizes and placement), texels to surface sample points
+//! [`layout`] and [`drop`] for sizes and placement, [`atlas`] for pages), texels to surface sample points
 //! ([`raster`]), the leak guard that moves sample points out of nearby geometry ([`leak`]),
 //! dilation into the gutter ([`dilate`]) and seam stitching ([`seams`]).
 
+pub mod atlas;
 pub mod charts;
 pub mod denoise;
 pub mod dilate;
@@ -11,7 +12,6 @@ pub mod drop;
 pub mod layout;
 pub mod leak;
 pub mod maps;
-pub mod pack;
 pub mod raster;
 pub mod seams;
 pub mod unwrap;
