@@ -123,17 +123,16 @@ fn charts_of(input: &AtlasInput) -> Vec<ChartShape> {
         join(&mut parent, first, v as u32);
     }
     // Charts in the order of their first triangle.
-    let mut chart_of_root = std::collections::HashMap::new();
+    let mut chart_of_root = vec![u32::MAX; input.uvs.len()];
     let mut members: Vec<(Vec<[u32; 3]>, Vec<u32>)> = Vec::new();
     let mut local_of = vec![u32::MAX; input.uvs.len()];
     for t in input.indices {
-        let root = find(&mut parent, t[0]);
-        let next = members.len();
-        let c = *chart_of_root.entry(root).or_insert(next);
-        if c == members.len() {
+        let root = find(&mut parent, t[0]) as usize;
+        if chart_of_root[root] == u32::MAX {
+            chart_of_root[root] = members.len() as u32;
             members.push((Vec::new(), Vec::new()));
         }
-        let (tris, verts) = &mut members[c];
+        let (tris, verts) = &mut members[chart_of_root[root] as usize];
         let local = t.map(|v| {
             if local_of[v as usize] == u32::MAX {
                 local_of[v as usize] = verts.len() as u32;
@@ -231,23 +230,24 @@ fn last_page_alone(pieces: &[Pieces], order: &[usize], mut placed: Vec<(u32, Vec
         let mut bin = Bin::new(side, side);
         on_last.iter().map(|&i| pieces[i].drop_into(&mut bin)).collect::<Option<Vec<_>>>()
     };
+    // None smaller: they stay as the first fit dropped them onto a full-size page.
     let (mut lo, mut hi) = (MIN_MAP_SIZE / 4, size / 4);
+    let mut smallest = None;
     while lo < hi {
         let mid = (lo + hi) / 2;
-        if alone(mid * 4).is_some() {
-            hi = mid;
-        } else {
-            lo = mid + 1;
+        match alone(mid * 4) {
+            Some(drops) => (hi, smallest) = (mid, Some(drops)),
+            None => lo = mid + 1,
         }
     }
-    // At full size they drop as the first fit dropped them onto a fresh page.
-    if let Some(drops) = alone(hi * 4) {
-        for (&i, d) in on_last.iter().zip(drops) {
-            placed[i].1 = d;
+    match smallest {
+        Some(drops) => {
+            for (&i, d) in on_last.iter().zip(drops) {
+                placed[i].1 = d;
+            }
+            (placed, hi * 4)
         }
-        (placed, hi * 4)
-    } else {
-        (placed, size)
+        None => (placed, size),
     }
 }
 

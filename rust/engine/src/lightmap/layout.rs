@@ -63,8 +63,9 @@ pub fn uv_area(uvs: &[Vec2], indices: &[[u32; 3]]) -> f64 {
         .sum()
 }
 
-/// One chart ready to place: its vertices turned to their smallest bounding rectangle, moved
-/// to start at 0, that rectangle's extent (texels), and its triangles over the local vertices.
+/// One chart ready to place: its vertices (turned to their smallest bounding rectangle by the
+/// unwrap; kept as they lie by the atlas) moved to start at 0, their extent (texels), and its
+/// triangles over the local vertices.
 pub(super) struct ChartShape {
     pub(super) vertices: Vec<u32>,
     pub(super) local: Vec<Vec2>,

@@ -196,23 +196,22 @@ fn pack_atlas(scene: &mut Scene, objects: &mut [PlannedObject], size: u32, warni
             AtlasInput { uvs: m.lightmap_uvs.as_ref().unwrap(), indices: &m.indices, resolution: o.resolution, loose_charts: o.generated }
         })
         .collect();
-    let pages = atlas::place_on_pages(&inputs, size);
-    for &k in &pages.shrunk {
+    let atlas::AtlasLayout { objects: placements, uvs, bounds, shrunk, sides } = atlas::place_on_pages(&inputs, size);
+    for &k in &shrunk {
         let o = &objects[k];
         warnings.push(format!(
             "mesh '{}': its charts at {:.1} texels/m do not fit a {size}×{size} atlas page; scaled onto one ({:.1} texels/m)",
             scene.meshes[o.mesh as usize].name,
             o.texel_density,
-            o.texel_density * pages.objects[k].texel_scale
+            o.texel_density * placements[k].texel_scale
         ));
     }
-    for (k, o) in objects.iter_mut().enumerate() {
-        let p = pages.objects[k];
-        scene.meshes[o.mesh as usize].lightmap_uvs = Some(pages.uvs[k].clone());
-        o.uv_bounds = pages.bounds[k];
+    for (((o, p), uvs), bounds) in objects.iter_mut().zip(placements).zip(uvs).zip(bounds) {
+        scene.meshes[o.mesh as usize].lightmap_uvs = Some(uvs);
+        o.uv_bounds = bounds;
         o.texel_density *= p.texel_scale;
         o.image = p.page;
         o.atlas = Some(p);
     }
-    pages.sides.iter().enumerate().map(|(k, &s)| ImageSpec { name: format!("atlas_{k}"), resolution: s, page: Some(k as u32) }).collect()
+    sides.iter().enumerate().map(|(k, &s)| ImageSpec { name: format!("atlas_{k}"), resolution: s, page: Some(k as u32) }).collect()
 }
