@@ -146,7 +146,8 @@ def area_light_area(m: np.ndarray, shape: str, size: float, size_y: float) -> fl
 PHASE_SPANS = {
     "prepare": (0.0, 0.02),
     "unwrap": (0.02, 0.20),
-    "photons": (0.20, 0.28),
+    "kdtree": (0.20, 0.22),
+    "photons": (0.22, 0.28),
     "caustic photons": (0.28, 0.33),
     "texels": (0.33, 0.40),
     "direct": (0.40, 0.50),
@@ -159,6 +160,7 @@ PHASE_SPANS = {
 PHASE_LABELS = {
     "prepare": "Preparing",
     "unwrap": "Unwrapping",
+    "kdtree": "Building the kd-tree",
     "photons": "Tracing photons",
     "caustic photons": "Tracing caustic photons",
     "texels": "Lightmap texels",

@@ -50,8 +50,9 @@ def test_progress_reports_phases_and_can_cancel():
     assert "photons" in phases and "direct" in phases and phases[-1] == "done"
     # Every phase a bake spends time in reports, in the engine's order, each ending at 1.
     order = list(dict.fromkeys(phases))
-    assert order == ["prepare", "photons", "texels", "direct", "indirect", "done"], order
+    assert order == ["prepare", "kdtree", "photons", "texels", "direct", "indirect", "done"], order
     assert [f for p, f in seen if p == "texels"][-1] == 1.0
+    assert [f for p, f in seen if p == "kdtree"][-1] == 1.0
     assert all(0.0 <= f <= 1.0 for _, f in seen)
     calls = []
 
@@ -175,3 +176,4 @@ def test_colours_alpha_and_world_images_are_checked_where_they_enter():
     sky.set_world((1, 1, 1), 2.0, image=np.full((16, 32, 3), 0.25, np.float32))
     lm = photonbake.bake(sky, preset="preview").lightmaps["Plane"]
     assert abs(float(lm[2:6, 2:6].mean()) - 0.5) < 0.02
+

@@ -108,6 +108,12 @@ fn local_origin(scene: &Scene) -> Vec3 {
 impl RenderScene {
     /// Flattens a validated scene. Warnings from the material reduction are appended.
     pub fn build(scene: &Scene, params: &KdTreeParams, warnings: &mut Vec<String>) -> RenderScene {
+        Self::build_reporting(scene, params, warnings, &|_| {})
+    }
+
+    /// [`RenderScene::build`], with the kd-tree build's finished fraction sent to `report`
+    /// (see [`KdTree::build_reporting`]).
+    pub fn build_reporting(scene: &Scene, params: &KdTreeParams, warnings: &mut Vec<String>, report: &(dyn Fn(f32) + Sync)) -> RenderScene {
         let materials = reduce_materials(scene, warnings);
         let n: usize = scene.triangle_count();
         let origin = local_origin(scene);
@@ -160,7 +166,7 @@ impl RenderScene {
         } else {
             Vec::new()
         };
-        let tree = KdTree::build(verts, params);
+        let tree = KdTree::build_reporting(verts, params, report);
         let bounds = tree.bounds();
         let sphere_center = bounds.center();
         let sphere_radius = (bounds.diagonal() * 0.5).max(1e-6);

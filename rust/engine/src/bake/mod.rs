@@ -165,7 +165,7 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     if plan.objects.iter().any(|o| o.generated) {
         timer.lap(&mut report, "unwrap");
     }
-    let (rs, lights) = kdtree_stage(scene, &mut report);
+    let (rs, lights) = kdtree_stage(scene, progress, &mut report)?;
     timer.lap(&mut report, "kdtree");
     let estimates = Estimates::new(settings, &rs);
     let maps = photon_stage(&rs, &lights, settings, &estimates, progress, &mut report)?;
@@ -227,12 +227,17 @@ fn plan_stage(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, r
 }
 
 /// The render scene (per-triangle data and the kd-tree) and the emitters.
-fn kdtree_stage(scene: &Scene, report: &mut Report) -> (RenderScene, LightSet) {
-    let rs = RenderScene::build(scene, &Default::default(), &mut report.warnings);
+fn kdtree_stage(scene: &Scene, progress: &Progress, report: &mut Report) -> Result<(RenderScene, LightSet)> {
+    progress.update("kdtree", 0.0)?;
+    // The build cannot stop midway; a cancel during it shows in the update after it.
+    let tree_progress = |f: f32| {
+        let _ = progress.update("kdtree", f);
+    };
+    let rs = RenderScene::build_reporting(scene, &Default::default(), &mut report.warnings, &tree_progress);
     report.triangles = rs.tris.len();
     let lights = LightSet::build(scene, &rs);
     report.warnings.extend(crate::lights::enclosure_warnings(&lights, scene, &rs));
-    (rs, lights)
+    Ok((rs, lights))
 }
 
 /// Traces the global and caustic photon maps.

@@ -17,6 +17,7 @@ use super::KdTreeParams;
 use crate::geometry::Aabb;
 use glam::Vec3;
 use std::ops::Range;
+use std::sync::atomic::{AtomicU32, AtomicU64, Ordering};
 
 const END: u64 = 0;
 const PLANAR: u64 = 1;
@@ -104,6 +105,46 @@ struct Split {
 
 type Lists = [Range<usize>; 3];
 
+/// The share of a build that is finished, for progress reports: a node's share is split
+/// between its children by their triangle counts, and a leaf's share is done when it is made,
+/// so the shares add up to the whole tree whatever its shape.
+pub(super) struct BuildProgress<'a> {
+    /// Finished share in fixed point, [`BuildProgress::WHOLE`] being the whole tree.
+    done: AtomicU64,
+    /// The last whole percent reported.
+    percent: AtomicU32,
+    report: &'a (dyn Fn(f32) + Sync),
+}
+
+impl<'a> BuildProgress<'a> {
+    const WHOLE: f64 = (1u64 << 40) as f64;
+
+    /// `report` receives the finished fraction in steps of 1 %, from the building threads.
+    pub(super) fn new(report: &'a (dyn Fn(f32) + Sync)) -> Self {
+        BuildProgress { done: AtomicU64::new(0), percent: AtomicU32::new(0), report }
+    }
+
+    fn finish(&self, share: f64) {
+        let add = (share * Self::WHOLE) as u64;
+        let done = self.done.fetch_add(add, Ordering::Relaxed) + add;
+        // The shares' truncations to fixed point lose at most one unit per leaf.
+        let percent = ((done as f64 / Self::WHOLE * 100.0 + 1e-4) as u32).min(100);
+        self.reach(percent);
+    }
+
+    /// Reports `percent` unless it or more was reported already.
+    fn reach(&self, percent: u32) {
+        if self.percent.fetch_max(percent, Ordering::Relaxed) < percent {
+            (self.report)(percent as f32 / 100.0);
+        }
+    }
+
+    /// Reports the whole build as done.
+    pub(super) fn done(&self) {
+        self.reach(100);
+    }
+}
+
 struct Builder<'a> {
     tris: &'a [[Vec3; 3]],
     params: &'a KdTreeParams,
@@ -120,9 +161,10 @@ struct Builder<'a> {
     parts: [Vec<Event>; 2],
     max_depth: u32,
     max_depth_reached: u32,
+    progress: &'a BuildProgress<'a>,
 }
 
-pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) -> BuiltTree {
+pub(super) fn build<'a>(tris: &'a [[Vec3; 3]], bounds: &Aabb, params: &'a KdTreeParams, progress: &'a BuildProgress<'a>) -> BuiltTree {
     let n = tris.len();
     assert!(n < MAX_TRIANGLES, "kd-tree: at most 2^30 triangles");
     let max_depth = params
@@ -163,10 +205,12 @@ pub(super) fn build(tris: &[[Vec3; 3]], bounds: &Aabb, params: &KdTreeParams) ->
         parts: Default::default(),
         max_depth,
         max_depth_reached: 0,
+        progress,
     };
     b.nodes.push(KdNode::PLACEHOLDER);
     b.nodes.push(KdNode::leaf(0, 0)); // padding after the root, never reached
-    b.build_node(0, lists, live, *bounds, 0);
+    b.build_node(0, lists, live, *bounds, 0, 1.0);
+    progress.done();
     BuiltTree { nodes: b.nodes, prims: b.prims, max_depth_reached: b.max_depth_reached }
 }
 
@@ -213,8 +257,9 @@ fn push_events(list: &mut Vec<Event>, tri: u32, b: &Aabb, k: usize) {
 }
 
 impl<'a> Builder<'a> {
-    /// Builds the subtree of `lists` into the (already allocated) node `slot`.
-    fn build_node(&mut self, slot: usize, lists: Lists, n: usize, bounds: Aabb, depth: u32) {
+    /// Builds the subtree of `lists` into the (already allocated) node `slot`; `share` is its
+    /// part of the whole build, for progress.
+    fn build_node(&mut self, slot: usize, lists: Lists, n: usize, bounds: Aabb, depth: u32, share: f64) {
         self.max_depth_reached = self.max_depth_reached.max(depth);
         let leaf_cost = self.params.intersection_cost * n as f32;
         // No split can cost less than λ·K_T: below that, a leaf needs no sweep.
@@ -224,11 +269,14 @@ impl<'a> Builder<'a> {
             Some(s) if s.cost < leaf_cost => s,
             _ => {
                 self.nodes[slot] = self.make_leaf(&lists);
+                self.progress.finish(share);
                 return;
             }
         };
         let mark = self.arena.len();
         let (left, right, n_left, n_right) = self.split_events(&lists, n, &split, &bounds);
+        let share_left = share * n_left as f64 / (n_left + n_right).max(1) as f64;
+        let share_right = share - share_left;
         let mut left_bounds = bounds;
         left_bounds.max[split.axis] = split.pos;
         let mut right_bounds = bounds;
@@ -250,14 +298,14 @@ impl<'a> Builder<'a> {
             let (own_left, own_right) = (sub_left.own_lists(&left), sub_right.own_lists(&right));
             self.arena.truncate(mark);
             let ((), ()) = rayon::join(
-                || sub_left.build_node(0, own_left, n_left, left_bounds, depth + 1),
-                || sub_right.build_node(0, own_right, n_right, right_bounds, depth + 1),
+                || sub_left.build_node(0, own_left, n_left, left_bounds, depth + 1, share_left),
+                || sub_right.build_node(0, own_right, n_right, right_bounds, depth + 1, share_right),
             );
             self.append_subtree(children, sub_left);
             self.append_subtree(children + 1, sub_right);
         } else {
-            self.build_node(children, left, n_left, left_bounds, depth + 1);
-            self.build_node(children + 1, right, n_right, right_bounds, depth + 1);
+            self.build_node(children, left, n_left, left_bounds, depth + 1, share_left);
+            self.build_node(children + 1, right, n_right, right_bounds, depth + 1, share_right);
         }
         self.arena.truncate(mark);
     }
@@ -283,6 +331,7 @@ impl<'a> Builder<'a> {
             parts: Default::default(),
             max_depth: self.max_depth,
             max_depth_reached: 0,
+            progress: self.progress,
         }
     }
 

@@ -97,6 +97,12 @@ impl KdTree {
     /// Builds the tree. Triangles with non-finite vertices must be removed by the caller
     /// (scene validation does); zero-area triangles are harmless but never hit.
     pub fn build(tris: Vec<[Vec3; 3]>, params: &KdTreeParams) -> KdTree {
+        Self::build_reporting(tris, params, &|_| {})
+    }
+
+    /// [`KdTree::build`], calling `report` with the finished fraction of the build (0 to 1, in
+    /// steps of 1 %) from the threads that build it.
+    pub fn build_reporting(tris: Vec<[Vec3; 3]>, params: &KdTreeParams, report: &(dyn Fn(f32) + Sync)) -> KdTree {
         let mut bounds = Aabb::EMPTY;
         for t in &tris {
             for v in t {
@@ -106,7 +112,8 @@ impl KdTree {
         if tris.is_empty() {
             return KdTree { nodes: vec![KdNode::leaf(0, 0)], tris, leaf_packets: vec![], bounds, max_depth: 0 };
         }
-        let built = build::build(&tris, &bounds, params);
+        let progress = build::BuildProgress::new(report);
+        let built = build::build(&tris, &bounds, params, &progress);
         // Sized once: grown by doubling, the packets (about a tenth of a kilobyte per leaf)
         // were copied over and over.
         let packets: usize = built.nodes.iter().filter(|n| n.is_leaf()).map(|n| (n.prim_count() as usize).div_ceil(packet::LANES)).sum();

@@ -186,6 +186,27 @@ fn a_tree_built_on_two_threads_is_the_tree_built_on_one() {
 }
 
 #[test]
+fn a_build_reports_its_progress_up_to_the_whole_tree() {
+    // On one thread and on two (the top children built in parallel): the reports climb by
+    // whole percents to 1, and the tree is the one built without them.
+    let mut tris = random_soup(12, 40_000);
+    tris.extend(closed_box(Vec3::ZERO, 6.0, 40));
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        let seen = std::sync::Mutex::new(Vec::new());
+        let report = |f: f32| seen.lock().unwrap().push(f);
+        let tree = pool.install(|| KdTree::build_reporting(tris.clone(), &KdTreeParams::default(), &report));
+        let mut seen = seen.into_inner().unwrap();
+        assert_eq!(seen.last(), Some(&1.0), "{threads} thread(s): {seen:?}");
+        assert!(seen.len() >= 50, "{threads} thread(s): only {} reports", seen.len());
+        // Two threads may deliver their reports out of order, never the same percent twice.
+        seen.sort_by(f32::total_cmp);
+        assert!(seen.windows(2).all(|w| w[0] < w[1]) && seen[0] > 0.0);
+        assert!(tree.nodes == KdTree::build(tris.clone(), &KdTreeParams::default()).nodes);
+    }
+}
+
+#[test]
 fn validate_finds_a_leaf_that_lost_its_triangles() {
     let mut tree = KdTree::build(closed_box(Vec3::ZERO, 1.0, 8), &KdTreeParams::default());
     tree.validate().unwrap();
