@@ -177,3 +177,28 @@ def test_colours_alpha_and_world_images_are_checked_where_they_enter():
     lm = photonbake.bake(sky, preset="preview").lightmaps["Plane"]
     assert abs(float(lm[2:6, 2:6].mean()) - 0.5) < 0.02
 
+
+def test_materials_sharing_an_image_keep_one_copy_of_it():
+    """Blender materials that use one image pass equal pixels; the engine keeps one texture, so
+    the scene's memory does not grow with the number of materials, and the bake is the same."""
+    rng = np.random.default_rng(3)
+    image = rng.random((256, 256, 3), dtype=np.float32)
+
+    def scene(materials, same):
+        s = photonbake.Scene()
+        for k in range(materials):
+            px = image.copy() if same else (image * (1.0 - 0.01 * k)).astype(np.float32)
+            s.add_material(base_color_texture=px, name=f"m{k}")
+        pos = np.array([[-2, -2, 0], [2, -2, 0], [2, 2, 0], [-2, 2, 0]], np.float32)
+        uv = np.array([[0, 0], [1, 0], [1, 1], [0, 1]], np.float32)
+        s.add_mesh("Plane", pos, np.array([[0, 1, 2], [0, 2, 3]], np.uint32), uv=uv, lightmap_uv=uv,
+                   material_indices=np.array([0, materials - 1], np.uint32), resolution=16)
+        s.add_point_light((0, 0, 1), 100.0)
+        return photonbake.bake(s, preset="draft", photons=2000)
+
+    one, shared, distinct = scene(1, True), scene(6, True), scene(6, False)
+    size = lambda r: r.report["memory"]["estimate"]["scene"]
+    texture_bytes = 256 * 256 * 12
+    assert size(shared) - size(one) < texture_bytes // 4, (size(one), size(shared))
+    assert size(distinct) - size(one) >= 5 * texture_bytes, (size(one), size(distinct))
+    assert np.array_equal(shared.lightmaps["Plane"], scene(6, True).lightmaps["Plane"])

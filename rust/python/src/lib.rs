@@ -17,7 +17,7 @@ use photonbake::BakeSettings;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use std::collections::HashSet;
+use std::collections::{HashMap, HashSet};
 use std::sync::Mutex;
 
 /// A scene to bake, built from plain arrays. Positions are world space in metres; UVs are in
@@ -26,13 +26,15 @@ use std::sync::Mutex;
 struct Scene {
     inner: EngineScene,
     names: HashSet<String>,
+    /// Indices of the textures added so far, by a hash of their content (see `add_texture`).
+    textures_by_content: HashMap<u64, Vec<usize>>,
 }
 
 #[pymethods]
 impl Scene {
     #[new]
     fn new() -> Self {
-        Scene { inner: EngineScene::new("python scene"), names: HashSet::new() }
+        Scene { inner: EngineScene::new("python scene"), names: HashSet::new(), textures_by_content: HashMap::new() }
     }
 
     /// Adds a material (Principled BSDF inputs) and returns its index.
@@ -86,17 +88,16 @@ impl Scene {
             let texels = px.chunks_exact(channels).map(|c| Vec3::new(c[0], c[1], c[2])).collect();
             let alpha = (reads_alpha && own_alpha.is_none() && channels == 4).then(|| px.chunks_exact(4).map(|c| c[3].clamp(0.0, 1.0)).collect::<Vec<f32>>());
             let has_alpha = alpha.is_some();
-            self.inner.textures.push(Texture { name: name.clone(), width: w, height: h, texels, alpha });
+            let index = self.add_texture(Texture { name: name.clone(), width: w, height: h, texels, alpha });
             if has_alpha {
-                alpha_texture = Some(self.inner.textures.len() - 1);
+                alpha_texture = Some(index);
             }
-            self.inner.textures.len() - 1
+            index
         });
         if let Some((w, h, values)) = own_alpha {
             // A coverage-only texture: no colour texels (only its alpha is ever sampled).
             let alpha = values.into_iter().map(|a| a.clamp(0.0, 1.0)).collect();
-            self.inner.textures.push(Texture { name: format!("{name} (alpha)"), width: w, height: h, texels: Vec::new(), alpha: Some(alpha) });
-            alpha_texture = Some(self.inner.textures.len() - 1);
+            alpha_texture = Some(self.add_texture(Texture { name: format!("{name} (alpha)"), width: w, height: h, texels: Vec::new(), alpha: Some(alpha) }));
         }
         let mut metallic = finite(&owner, "metallic", metallic)?;
         let mut roughness = finite(&owner, "roughness", roughness)?;
@@ -334,6 +335,32 @@ impl Scene {
 }
 
 impl Scene {
+    /// Adds `texture` and returns its index, or the index of an equal texture added before:
+    /// materials that share an image (Blender's often do, Sponza's 103 share 69) pass the same
+    /// pixels, and the engine keeps one copy of them instead of one per material.
+    fn add_texture(&mut self, texture: Texture) -> usize {
+        let bits = |v: Vec3| v.to_array().map(f32::to_bits);
+        let same = |a: &Texture, b: &Texture| {
+            a.width == b.width
+                && a.height == b.height
+                && a.texels.len() == b.texels.len()
+                && a.texels.iter().zip(&b.texels).all(|(x, y)| bits(*x) == bits(*y))
+                && match (&a.alpha, &b.alpha) {
+                    (Some(x), Some(y)) => x.len() == y.len() && x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    (None, None) => true,
+                    _ => false,
+                }
+        };
+        let key = content_hash(&texture);
+        let candidates = self.textures_by_content.entry(key).or_default();
+        if let Some(&i) = candidates.iter().find(|&&i| same(&self.inner.textures[i], &texture)) {
+            return i;
+        }
+        candidates.push(self.inner.textures.len());
+        self.inner.textures.push(texture);
+        self.inner.textures.len() - 1
+    }
+
     fn push_light(&mut self, name: String, kind: LightKind, color: Option<&Bound<'_, PyAny>>, power: f64) -> PyResult<()> {
         let owner = format!("light '{name}'");
         let color = Vec3::from_array(floats_or::<3>(&owner, "color", color, [1.0; 3])?);
@@ -341,6 +368,19 @@ impl Scene {
         self.inner.lights.push(Light { name, kind, color, power });
         Ok(())
     }
+}
+
+/// A 64-bit hash of a texture's size and of about 4096 of its texels, evenly spread: cheap
+/// next to reading the pixels, and textures with equal hashes are compared in full.
+fn content_hash(t: &Texture) -> u64 {
+    const K: u64 = 0x9E37_79B9_7F4A_7C15;
+    let mix = |h: u64, x: u32| (h ^ x as u64).wrapping_mul(K).rotate_left(29);
+    let mut h = mix(mix(mix(0, t.width), t.height), t.alpha.is_some() as u32);
+    let step = (t.texels.len().max(t.alpha.as_ref().map_or(0, Vec::len)) / 4096).max(1);
+    for v in t.texels.iter().step_by(step) {
+        h = v.to_array().iter().fold(h, |h, c| mix(h, c.to_bits()));
+    }
+    t.alpha.iter().flat_map(|a| a.iter().step_by(step)).fold(h, |h, a| mix(h, a.to_bits()))
 }
 
 /// What `bake()` returns: per object name, `(H, W, 3)` float32 images (row 0 at the top).
