@@ -101,6 +101,12 @@ def run(args) -> int:
         entry = objects.setdefault(name, {})
         entry["file"] = os.path.basename(files["lightmap"])
         entry["caustics_file"] = os.path.basename(files["caustics"]) if files["caustics"] else None
+    # An atlas page's files are those of the objects on it.
+    for page in report.get("atlas", {}).get("pages", []):
+        files = next((info.files[o] for o in page["objects"] if o in info.files), None)
+        if files:
+            page["file"] = os.path.basename(files["lightmap"])
+            page["caustics_file"] = os.path.basename(files["caustics"]) if files["caustics"] else None
     report["warnings"] = info.warnings
     report["blend"] = bpy.data.filepath
     report["preset"] = info.preset

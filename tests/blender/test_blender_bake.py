@@ -55,6 +55,17 @@ def test_blender_style_invocation_writes_cli_names_and_a_report(small_blend, tmp
     assert not os.path.exists(os.path.join(os.path.dirname(small_blend), "lightmaps"))
 
 
+def test_atlas_pages_in_the_report_name_their_files(small_blend, tmp_path):
+    out = tmp_path / "out"
+    assert _script().main([small_blend, "--preset", "draft", "--out", str(out), "--set", "atlas=64",
+                           "--set", "texel_density=4", *FAST_SET]) == 0
+    report = json.load(open(out / "report.json"))
+    pages = report["atlas"]["pages"]
+    assert pages and all(p["file"] == f"{p['name']}.lightmap.exr" for p in pages), pages
+    assert sorted(os.listdir(out)) == sorted([p["file"] for p in pages] + ["report.json"])
+    assert {report["objects"][o]["file"] for p in pages for o in p["objects"]} == {p["file"] for p in pages}
+
+
 def test_bpy_module_invocation_from_a_checkout_without_the_extension(small_blend, tmp_path):
     out = tmp_path / "out"
     empty_user = tmp_path / "user"
