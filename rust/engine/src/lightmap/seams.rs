@@ -209,11 +209,19 @@ impl TexelKind {
 /// Conjugate-gradient iterations, at most, and the residual (relative) at which they stop.
 const MAX_ITERATIONS: usize = 400;
 const TOLERANCE: f32 = 1e-6;
+/// Solves, at most, while texels that left their range are pinned to it (see [`stitch`]).
+const MAX_PIN_ROUNDS: usize = 8;
 
 /// Closes the step across `seams` in `image` (`n` wide): the texels that the lookups along
 /// the seams read take the values that minimise the squared difference of the two sides'
 /// lookups plus, per texel, its squared change times its hold ([`TexelKind::hold`], from
-/// `kinds`). Every other texel keeps its value. Deterministic: one sequential solve.
+/// `kinds`). Every other texel keeps its value. Deterministic: sequential solves.
+///
+/// Each texel stays within the range of the measured values (covered and partial texels) that
+/// the lookups reading it read: a texel a lookup weights lightly (a gutter texel at a chart's
+/// edge) would otherwise take whatever value closes the step, many times the light around it
+/// or below zero. A texel that leaves its range is pinned to its bound and the rest solved
+/// again.
 pub fn stitch(image: &mut [Vec3], n: usize, kinds: &[TexelKind], seams: &[Seam]) {
     // One row per matching point: side a's weights minus side b's, on the free texels.
     let mut free: Vec<usize> = Vec::new();
@@ -233,18 +241,65 @@ pub fn stitch(image: &mut [Vec3], n: usize, kinds: &[TexelKind], seams: &[Seam])
     free.sort_unstable();
     free.dedup();
     let var = |texel: usize| free.binary_search(&texel).unwrap();
+    let (lo, hi) = ranges(&rows, image, kinds, free.len(), var);
     let rows: Vec<[(usize, f32); 8]> = rows.iter().map(|r| r.map(|(t, w)| (var(t), w))).collect();
     let hold: Vec<f32> = free.iter().map(|&t| kinds[t].hold()).collect();
     let baked_values: Vec<Vec3> = free.iter().map(|&t| image[t]).collect();
-    let x = solve(&rows, &hold, &baked_values);
+    // 1 where a texel's channel is still free, 0 where it is pinned to its range.
+    let mut unpinned = vec![Vec3::ONE; free.len()];
+    let mut x = baked_values.clone();
+    for _ in 0..MAX_PIN_ROUNDS {
+        x = solve(&rows, &hold, &baked_values, &x, &unpinned);
+        let mut pinned_any = false;
+        for k in 0..x.len() {
+            let outside = (x[k].cmplt(lo[k]) | x[k].cmpgt(hi[k])) & unpinned[k].cmpgt(Vec3::ZERO);
+            if outside.any() {
+                x[k] = x[k].clamp(lo[k], hi[k]);
+                unpinned[k] = Vec3::select(outside, Vec3::ZERO, unpinned[k]);
+                pinned_any = true;
+            }
+        }
+        if !pinned_any {
+            break;
+        }
+    }
     for (k, &t) in free.iter().enumerate() {
-        image[t] = x[k];
+        image[t] = x[k].clamp(lo[k], hi[k]);
     }
 }
 
-/// Solves (RᵀR + H) x = H x₀ by conjugate gradients from x₀, for R, G and B at once (three
+/// Per free texel (numbered by `var`), the smallest and largest value, per channel, of the
+/// measured texels (covered or partial) in the rows that read it; where a row reads none, of
+/// all the texels it reads.
+fn ranges(rows: &[[(usize, f32); 8]], image: &[Vec3], kinds: &[TexelKind], vars: usize, var: impl Fn(usize) -> usize) -> (Vec<Vec3>, Vec<Vec3>) {
+    let (mut lo, mut hi) = (vec![Vec3::splat(f32::INFINITY); vars], vec![Vec3::splat(f32::NEG_INFINITY); vars]);
+    for row in rows {
+        let measured = |t: usize| matches!(kinds[t], TexelKind::Covered | TexelKind::Partial);
+        let any_measured = row.iter().any(|&(t, w)| w != 0.0 && measured(t));
+        let (mut row_lo, mut row_hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
+        for &(t, w) in row {
+            if w != 0.0 && (measured(t) || !any_measured) {
+                (row_lo, row_hi) = (row_lo.min(image[t]), row_hi.max(image[t]));
+            }
+        }
+        for &(t, _) in row {
+            let k = var(t);
+            (lo[k], hi[k]) = (lo[k].min(row_lo), hi[k].max(row_hi));
+        }
+    }
+    // A texel only zero weights read keeps its value.
+    for k in 0..vars {
+        if lo[k].x > hi[k].x {
+            (lo[k], hi[k]) = (Vec3::splat(f32::NEG_INFINITY), Vec3::splat(f32::INFINITY));
+        }
+    }
+    (lo, hi)
+}
+
+/// Solves (RᵀR + H) x = H x₀ by conjugate gradients from `start`, over the channels that
+/// `unpinned` marks 1 (the others keep `start`'s value), for R, G and B at once (three
 /// independent solves in step), where R has `rows` and H = diag(`hold`).
-fn solve(rows: &[[(usize, f32); 8]], hold: &[f32], x0: &[Vec3]) -> Vec<Vec3> {
+fn solve(rows: &[[(usize, f32); 8]], hold: &[f32], x0: &[Vec3], start: &[Vec3], unpinned: &[Vec3]) -> Vec<Vec3> {
     let apply = |x: &[Vec3]| -> Vec<Vec3> {
         let mut out: Vec<Vec3> = x.iter().zip(hold).map(|(v, h)| *v * *h).collect();
         for row in rows {
@@ -256,11 +311,11 @@ fn solve(rows: &[[(usize, f32); 8]], hold: &[f32], x0: &[Vec3]) -> Vec<Vec3> {
         out
     };
     let dot = |a: &[Vec3], b: &[Vec3]| -> Vec3 { a.iter().zip(b).map(|(p, q)| *p * *q).sum() };
-    let mut x = x0.to_vec();
-    // b = H x₀, so the residual at x₀ is b − (RᵀR + H) x₀ = −RᵀR x₀.
+    let mut x = start.to_vec();
     let b: Vec<Vec3> = x0.iter().zip(hold).map(|(v, h)| *v * *h).collect();
     let ax = apply(&x);
-    let mut r: Vec<Vec3> = b.iter().zip(&ax).map(|(p, q)| *p - *q).collect();
+    // Residuals and directions live on the unpinned channels only.
+    let mut r: Vec<Vec3> = b.iter().zip(&ax).zip(unpinned).map(|((p, q), m)| (*p - *q) * *m).collect();
     let mut p = r.clone();
     let mut rr = dot(&r, &r);
     let stop = dot(&b, &b) * TOLERANCE * TOLERANCE;
@@ -268,7 +323,7 @@ fn solve(rows: &[[(usize, f32); 8]], hold: &[f32], x0: &[Vec3]) -> Vec<Vec3> {
         if rr.cmple(stop).all() {
             break;
         }
-        let ap = apply(&p);
+        let ap: Vec<Vec3> = apply(&p).iter().zip(unpinned).map(|(v, m)| *v * *m).collect();
         let pap = dot(&p, &ap);
         // A channel that has converged (or is all zero) stops moving.
         let alpha = Vec3::select(pap.cmpgt(Vec3::ZERO) & rr.cmpgt(stop), rr / pap, Vec3::ZERO);
@@ -351,5 +406,31 @@ mod tests {
                 assert_eq!(image[i], original[i], "texel {i}");
             }
         }
+    }
+
+    #[test]
+    fn a_lightly_read_gutter_texel_stays_within_the_light_around_it() {
+        // The left chart's edge at x = 4.55: its lookups read covered texel 4 at 0.95 and gutter
+        // texel 5 at 0.05; the right chart's read gutter texel 8 and covered texel 9 at 0.5.
+        // Closing the step from gutter texels alone would take texel 8 to −1 (or texel 5 to 41).
+        let n = 16;
+        let mut mesh = split_strip();
+        let uvs = mesh.lightmap_uvs.as_mut().unwrap();
+        uvs[1].x = 4.55 / 16.0;
+        uvs[2].x = 4.55 / 16.0;
+        let seams = find(&mesh, n as u32);
+        assert_eq!(seams.len(), 1);
+        let mut image: Vec<Vec3> = (0..n * n).map(|i| Vec3::splat(if i % n < 8 { 1.0 } else { 3.0 })).collect();
+        let kinds: Vec<TexelKind> = (0..n * n)
+            .map(|i| (1..5).contains(&(i / n)) && ((1..5).contains(&(i % n)) || (9..13).contains(&(i % n))))
+            .map(|baked| if baked { TexelKind::Covered } else { TexelKind::Gutter })
+            .collect();
+        let before = discontinuity(&image, n, &kinds, &seams);
+        stitch(&mut image, n, &kinds, &seams);
+        let after = discontinuity(&image, n, &kinds, &seams);
+        for (i, v) in image.iter().enumerate() {
+            assert!(v.min_element() >= 1.0 && v.max_element() <= 3.0, "texel {i}: {v}");
+        }
+        assert!(after < 0.5 * before, "{before} -> {after}");
     }
 }
