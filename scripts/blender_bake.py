@@ -97,16 +97,17 @@ def run(args) -> int:
         return 1
     report = dict(info.report)
     objects = report.setdefault("objects", {})
+    def file_names(files):
+        return {"file": os.path.basename(files["lightmap"]),
+                "caustics_file": os.path.basename(files["caustics"]) if files["caustics"] else None}
+
     for name, files in info.files.items():
-        entry = objects.setdefault(name, {})
-        entry["file"] = os.path.basename(files["lightmap"])
-        entry["caustics_file"] = os.path.basename(files["caustics"]) if files["caustics"] else None
+        objects.setdefault(name, {}).update(file_names(files))
     # An atlas page's files are those of the objects on it.
     for page in report.get("atlas", {}).get("pages", []):
         files = next((info.files[o] for o in page["objects"] if o in info.files), None)
         if files:
-            page["file"] = os.path.basename(files["lightmap"])
-            page["caustics_file"] = os.path.basename(files["caustics"]) if files["caustics"] else None
+            page.update(file_names(files))
     report["warnings"] = info.warnings
     report["blend"] = bpy.data.filepath
     report["preset"] = info.preset

@@ -202,3 +202,4 @@ def test_materials_sharing_an_image_keep_one_copy_of_it():
     assert size(shared) - size(one) < texture_bytes // 4, (size(one), size(shared))
     assert size(distinct) - size(one) >= 5 * texture_bytes, (size(one), size(distinct))
     assert np.array_equal(shared.lightmaps["Plane"], scene(6, True).lightmaps["Plane"])
+    assert np.array_equal(shared.lightmaps["Plane"], one.lightmaps["Plane"])

@@ -273,8 +273,8 @@ pub fn stitch(image: &mut [Vec3], n: usize, kinds: &[TexelKind], seams: &[Seam])
 /// all the texels it reads.
 fn ranges(rows: &[[(usize, f32); 8]], image: &[Vec3], kinds: &[TexelKind], vars: usize, var: impl Fn(usize) -> usize) -> (Vec<Vec3>, Vec<Vec3>) {
     let (mut lo, mut hi) = (vec![Vec3::splat(f32::INFINITY); vars], vec![Vec3::splat(f32::NEG_INFINITY); vars]);
+    let measured = |t: usize| matches!(kinds[t], TexelKind::Covered | TexelKind::Partial);
     for row in rows {
-        let measured = |t: usize| matches!(kinds[t], TexelKind::Covered | TexelKind::Partial);
         let any_measured = row.iter().any(|&(t, w)| w != 0.0 && measured(t));
         let (mut row_lo, mut row_hi) = (Vec3::splat(f32::INFINITY), Vec3::splat(f32::NEG_INFINITY));
         for &(t, w) in row {
@@ -363,6 +363,17 @@ mod tests {
         }
     }
 
+    /// An `n × n` image for [`split_strip`]: the left chart 1.0 and the right one 3.0, dilated
+    /// over the whole image; texels in y ∈ 1..5 and x ∈ 1..5 or 9..13 covered, the rest gutter.
+    fn strip_image(n: usize) -> (Vec<Vec3>, Vec<TexelKind>) {
+        let image = (0..n * n).map(|i| Vec3::splat(if i % n < 8 { 1.0 } else { 3.0 })).collect();
+        let kinds = (0..n * n)
+            .map(|i| (1..5).contains(&(i / n)) && ((1..5).contains(&(i % n)) || (9..13).contains(&(i % n))))
+            .map(|baked| if baked { TexelKind::Covered } else { TexelKind::Gutter })
+            .collect();
+        (image, kinds)
+    }
+
     #[test]
     fn the_split_edge_is_the_one_seam_with_its_ends_matched() {
         let seams = find(&split_strip(), 16);
@@ -387,12 +398,7 @@ mod tests {
     fn stitching_closes_the_step_and_leaves_the_interior() {
         let n = 16;
         let seams = find(&split_strip(), n as u32);
-        // Left chart 1.0, right chart 3.0, everything dilated over the whole image.
-        let mut image: Vec<Vec3> = (0..n * n).map(|i| Vec3::splat(if i % n < 8 { 1.0 } else { 3.0 })).collect();
-        let kinds: Vec<TexelKind> = (0..n * n)
-            .map(|i| (1..5).contains(&(i / n)) && ((1..5).contains(&(i % n)) || (9..13).contains(&(i % n))))
-            .map(|baked| if baked { TexelKind::Covered } else { TexelKind::Gutter })
-            .collect();
+        let (mut image, kinds) = strip_image(n);
         let before = discontinuity(&image, n, &kinds, &seams);
         assert!((before - 1.0).abs() < 1e-6, "{before}");
         let original = image.clone();
@@ -420,11 +426,7 @@ mod tests {
         uvs[2].x = 4.55 / 16.0;
         let seams = find(&mesh, n as u32);
         assert_eq!(seams.len(), 1);
-        let mut image: Vec<Vec3> = (0..n * n).map(|i| Vec3::splat(if i % n < 8 { 1.0 } else { 3.0 })).collect();
-        let kinds: Vec<TexelKind> = (0..n * n)
-            .map(|i| (1..5).contains(&(i / n)) && ((1..5).contains(&(i % n)) || (9..13).contains(&(i % n))))
-            .map(|baked| if baked { TexelKind::Covered } else { TexelKind::Gutter })
-            .collect();
+        let (mut image, kinds) = strip_image(n);
         let before = discontinuity(&image, n, &kinds, &seams);
         stitch(&mut image, n, &kinds, &seams);
         let after = discontinuity(&image, n, &kinds, &seams);
