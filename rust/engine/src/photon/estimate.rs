@@ -1,7 +1,8 @@
 //! Density estimates from a photon map: irradiance E = ΣΦ / (π r²) over the k nearest photons
 //! that lie on a surface facing like this one, on the same side (not a wall meeting the floor,
-//! nor the sunlit outside of a thin wall), in a disc flattened along the normal (not a shelf
-//! just above it); and Jensen's cone filter for caustics, which sharpens their edges.
+//! nor the sunlit outside of a thin wall), in a disc flattened along the normal and no farther off
+//! its plane than along it (not a shelf above it, nor a floor below a ledge);
+//! and Jensen's cone filter for caustics, which sharpens their edges.
 
 use super::map::{NearestHeap, PhotonMap};
 use super::photon::{PathKind, Photon};
@@ -16,6 +17,11 @@ pub const DISC_FLATTENING: f32 = 2.0;
 /// keep their photons over a whole disc; a wall meeting the floor (cos 0) and the far side of a
 /// thin wall (cos −1) do not.
 pub const NORMAL_AGREEMENT: f32 = 0.5;
+
+/// Height (a fraction of `max_dist`) above or below the plane that a photon at the estimate's
+/// own point may lie and still count: the surface's photons sit on it, up to the offsets of
+/// hits and sample points.
+pub const PLANE_SLACK: f32 = 0.01;
 
 /// Cone filter constant k ≥ 1 (Jensen 2001, eq. 7.9 and 7.10): weights 1 − d/(k r).
 pub const CONE_K: f32 = 1.1;
@@ -100,6 +106,7 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
         return (Vec3::ZERO, 0.0);
     }
     let flat = DISC_FLATTENING * DISC_FLATTENING - 1.0;
+    let slack = PLANE_SLACK * est.max_dist;
     let kinds = est.kinds;
     map.knn(p, est.k, est.max_dist, heap, |ph: &Photon, d: Vec3, d2: f32| {
         // Only photons of the wanted kinds, on a surface facing like this one.
@@ -111,7 +118,18 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
         if c <= 0.0 || c * c < NORMAL_AGREEMENT * NORMAL_AGREEMENT * pn.length_squared() {
             return None;
         }
+        // A photon of this surface lies no farther off its plane than along it (a curved
+        // surface rises s²/2R within s while s < 2R), which is also what the boundary's probes
+        // take for the surface going on (a step no higher than it is far). One farther off
+        // lies on another surface facing the same way, a floor below or a shelf above. The
+        // flattened disc alone admitted those up to r/2 off the plane, and where the boundary
+        // cuts the region to a sliver, such a photon inside the sliver's outline read as one
+        // photon over the sliver's tiny area (Sponza's hottest texels).
         let dn = d.dot(n);
+        let off = dn.abs() - slack;
+        if off > 0.0 && off * off > d2 - dn * dn {
+            return None;
+        }
         Some(d2 + flat * dn * dn)
     });
     if heap.is_empty() {
@@ -295,5 +313,81 @@ mod tests {
         // And the wall's own side reads the wall, not the outside.
         let e = irradiance(&lit, Vec3::new(0.0, 0.5, 0.5), Vec3::NEG_X, &est, &mut heap).x;
         assert!((e / 5.0 - 1.0).abs() < 0.1, "wall {e}, want 5");
+    }
+}
+
+#[cfg(test)]
+mod off_plane_tests {
+    use super::*;
+    use crate::sampling::Rng;
+
+    /// Photons of `density` W/m² in a jittered grid of `cell`-metre cells over x ∈ [x0, x1],
+    /// y ∈ [0, 1] at height `z`, facing up.
+    fn sheet(photons: &mut Vec<Photon>, rng: &mut Rng, (x0, x1): (f32, f32), z: f32, cell: f32, density: f32) {
+        let (nx, ny) = (((x1 - x0) / cell).round() as usize, (1.0 / cell).round() as usize);
+        for i in 0..nx {
+            for j in 0..ny {
+                let p = Vec3::new(x0 + (i as f32 + rng.next_f32()) * cell, (j as f32 + rng.next_f32()) * cell, z);
+                photons.push(Photon::new(p, Vec3::splat(density * cell * cell), Vec3::Z, PathKind::Indirect, 0));
+            }
+        }
+    }
+
+    /// A post's top, 4 cm square and 0.3 m above a floor, both facing up and both lit at
+    /// 1 W/m². The top's region is the square between its edges; the floor's photons under it
+    /// lie in the square's outline and within the flattened disc, but on another surface.
+    #[test]
+    fn a_post_top_does_not_count_the_floor_below_it() {
+        let mut rng = Rng::new(5, 5);
+        let mut photons = Vec::new();
+        sheet(&mut photons, &mut rng, (-0.5, 0.5), 0.0, 0.005, 1.0);
+        for i in 0..20 {
+            for j in 0..20 {
+                let p = Vec3::new(-0.02 + (i as f32 + rng.next_f32()) * 0.002, 0.48 + (j as f32 + rng.next_f32()) * 0.002, 0.3);
+                photons.push(Photon::new(p, Vec3::splat(0.002 * 0.002), Vec3::Z, PathKind::Indirect, 0));
+            }
+        }
+        let map = PhotonMap::build(photons);
+        struct Square;
+        impl Boundary for Square {
+            fn distance(&self, p: Vec3, _: Vec3, dir: Vec3, reach: f32) -> f32 {
+                let to = |x: f32, d: f32, lo: f32, hi: f32| if d > 0.0 { (hi - x) / d } else if d < 0.0 { (lo - x) / d } else { f32::INFINITY };
+                to(p.x, dir.x, -0.02, 0.02).min(to(p.y, dir.y, 0.48, 0.52)).clamp(0.0, reach)
+            }
+        }
+        let est = Estimate { k: 100_000, max_dist: 1.0, kinds: KindMask::ALL, cone_filter: false };
+        let mut heap = NearestHeap::new();
+        let points: Vec<Vec3> = (0..25).map(|i| Vec3::new(-0.015 + 0.0075 * (i % 5) as f32, 0.485 + 0.0075 * (i / 5) as f32, 0.3)).collect();
+        let mean = points.iter().map(|&p| irradiance_within(&map, p, Vec3::Z, &est, &mut heap, &Square).0.x).sum::<f32>() / points.len() as f32;
+        // Counting the floor's photons too read 2.0.
+        assert!((mean - 1.0).abs() < 0.1, "post top reads {mean}, want 1");
+        // The floor itself still reads its own photons.
+        let floor = irradiance_within(&map, Vec3::new(0.2, 0.2, 0.0), Vec3::Z, &Estimate { k: 400, ..est }, &mut heap, &Unbounded).0.x;
+        assert!((floor - 1.0).abs() < 0.15, "floor reads {floor}, want 1");
+    }
+
+    /// Photons on a cylinder (radius 0.15 m, 1 W/m²) lie off the tangent plane by as much as
+    /// the surface turns; they all still count.
+    #[test]
+    fn a_curved_surface_keeps_its_photons() {
+        let mut rng = Rng::new(7, 7);
+        let radius = 0.15f32;
+        let cell = 0.002f32;
+        let mut photons = Vec::new();
+        for i in 0..((std::f32::consts::PI * radius / cell) as usize) {
+            for j in 0..((1.0 / cell) as usize) {
+                let a = (i as f32 + rng.next_f32()) * cell / radius;
+                let n = Vec3::new(a.cos(), 0.0, a.sin());
+                let p = n * radius + Vec3::Y * (j as f32 + rng.next_f32()) * cell;
+                photons.push(Photon::new(p, Vec3::splat(cell * cell), n, PathKind::Indirect, 0));
+            }
+        }
+        let map = PhotonMap::build(photons);
+        let mut heap = NearestHeap::new();
+        let est = Estimate { k: 2000, max_dist: 0.3, kinds: KindMask::ALL, cone_filter: false };
+        let (e, r) = irradiance_within(&map, Vec3::new(0.0, 0.5, radius), Vec3::Z, &est, &mut heap, &Unbounded);
+        assert!(r > 0.04, "radius {r}");
+        // Within r of the point the cylinder holds a little more than πr² (about 1 + r²/6R²).
+        assert!(e.x > 0.97 && e.x < 1.1, "cylinder reads {}, want 1", e.x);
     }
 }
