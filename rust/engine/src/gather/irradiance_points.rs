@@ -21,12 +21,15 @@ pub const PRECOMPUTE_BUDGET: usize = 40_000_000;
 /// A precomputed point serves a hit only if their normals agree this well (cos 37°).
 pub const NORMAL_AGREEMENT: f32 = 0.8;
 /// Every stored photon has a precomputed point facing like it within this fraction of
-/// `max_dist` (where the strided points leave a gap, the photon becomes one), so a lookup that
+/// `max_dist`, whose own disc holds the photon (where the strided points leave a gap, the
+/// photon becomes one), so a lookup that
 /// finds none within `max_dist` is a surface the photons did not reach, not a gap between
 /// points. (Without this, a gather ray hitting such a gap fell back to a density estimate over
 /// every photon within `max_dist`, and beside a sunlit floor that scans thousands of photons
 /// facing the other way: 70 % of a Sponza bake.)
 pub const COVERAGE_RADIUS: f32 = 0.5;
+/// Passes that add points for the photons no point's disc covers yet.
+const COVERAGE_ROUNDS: usize = 3;
 
 #[derive(Clone, Copy, Debug)]
 pub struct IrradiancePoint {
@@ -34,6 +37,8 @@ pub struct IrradiancePoint {
     normal: [i16; 3],
     axis: u8,
     e: [f32; 3],
+    /// Radius (metres) of the disc its estimate averaged over: it speaks for hits within it.
+    radius: f32,
 }
 
 impl TreePoint for IrradiancePoint {
@@ -51,6 +56,11 @@ impl TreePoint for IrradiancePoint {
 }
 
 impl IrradiancePoint {
+    /// Whether `p` lies within the disc this point's estimate averaged over.
+    fn covers(&self, p: Vec3) -> bool {
+        Vec3::from_array(self.pos).distance_squared(p) <= self.radius * self.radius
+    }
+
     fn normal(&self) -> Vec3 {
         Vec3::new(self.normal[0] as f32, self.normal[1] as f32, self.normal[2] as f32) / 32767.0
     }
@@ -88,22 +98,28 @@ impl IrradianceMap {
                 .par_iter()
                 .map_init(NearestHeap::new, |heap, ph| {
                     let n = ph.normal();
-                    let e = irradiance_within(global, ph.pos, n, est, heap, boundary).0;
+                    let (e, radius) = irradiance_within(global, ph.pos, n, est, heap, boundary);
                     let q = |x: f32| (x.clamp(-1.0, 1.0) * 32767.0).round() as i16;
-                    IrradiancePoint { pos: ph.pos.to_array(), normal: [q(n.x), q(n.y), q(n.z)], axis: 3, e: e.to_array() }
+                    IrradiancePoint { pos: ph.pos.to_array(), normal: [q(n.x), q(n.y), q(n.z)], axis: 3, e: e.to_array(), radius }
                 })
                 .collect()
         };
         let strided: Vec<&TracedPhoton> = traced.iter().step_by(stride(traced.len(), est.k)).collect();
         let mut points = precompute(&strided);
-        let first = IrradianceMap::from_points(points.clone(), max_dist);
-        let uncovered = first.uncovered(traced, COVERAGE_RADIUS * max_dist, points.len());
-        if uncovered.is_empty() {
-            return first;
+        let limit = points.len();
+        let mut map = IrradianceMap::from_points(points.clone(), max_dist);
+        // A new point's disc may be smaller than the spacing the thinning left, so the photons
+        // between new points are looked at again.
+        for _ in 0..COVERAGE_ROUNDS {
+            let uncovered = map.uncovered(traced, COVERAGE_RADIUS * max_dist, limit);
+            if uncovered.is_empty() {
+                break;
+            }
+            drop(map);
+            points.extend(precompute(&uncovered));
+            map = IrradianceMap::from_points(points.clone(), max_dist);
         }
-        drop(first);
-        points.extend(precompute(&uncovered));
-        IrradianceMap::from_points(points, max_dist)
+        map
     }
 
     /// Files each point in the tree of every normal bin holding a normal that accepts it.
@@ -130,7 +146,7 @@ impl IrradianceMap {
             .par_iter()
             .filter(|ph| {
                 let n = ph.normal();
-                !self.tree(NormalBin::of(n)).any_within(ph.pos, radius, |ip| ip.normal().dot(n) >= NORMAL_AGREEMENT)
+                !self.tree(NormalBin::of(n)).any_within(ph.pos, radius, |ip| ip.normal().dot(n) >= NORMAL_AGREEMENT && ip.covers(ph.pos))
             })
             .collect();
         let cell_of = |p: Vec3| (p / radius).floor().as_ivec3();
@@ -162,15 +178,19 @@ impl IrradianceMap {
         self.points == 0
     }
 
-    /// Irradiance at the nearest precomputed point facing like `n`, if one lies within
-    /// `max_dist`. `hint` carries the previous lookup's answer, which bounds this search from
+    /// Irradiance at the nearest precomputed point facing like `n` whose disc (the one its
+    /// estimate averaged over) holds `p`, within `max_dist`. Past its disc a point's estimate
+    /// says nothing of the hit: a gather ray that meets the floor under a pot found its nearest
+    /// point out on the sunlit floor beside it, and read that light as if it lay under the pot
+    /// (Sponza's pots read 1.9× Cycles). Every photon lies in some point's disc, so a hit that
+    /// none holds has no photons near it: none reached it. `hint` carries the previous lookup's answer, which bounds this search from
     /// the start when it is near (neighbouring gather rays hit neighbouring points); the answer
     /// is the same except between points at exactly the same distance.
     pub fn lookup(&self, p: Vec3, n: Vec3, hint: &mut LookupHint) -> Option<Vec3> {
         let bin = NormalBin::of(n);
         let tree = self.tree(bin);
         let start = hint.0.filter(|h| h.0 == bin).map(|h| h.1);
-        let accept = |ip: &IrradiancePoint| ip.normal().dot(n) >= NORMAL_AGREEMENT;
+        let accept = |ip: &IrradiancePoint| ip.normal().dot(n) >= NORMAL_AGREEMENT && ip.covers(p);
         // Within the hint's clearance every other point is farther than the hint: it is the
         // answer, found without a search.
         if let Some(h) = start {
@@ -358,7 +378,7 @@ mod tests {
             .map(|i| {
                 let n = if i % 3 == 0 { axes[i % axes.len()] } else { random_unit(&mut rng) };
                 let pos = [rng.next_f32(), rng.next_f32(), rng.next_f32()];
-                IrradiancePoint { pos, normal: [q(n.x), q(n.y), q(n.z)], axis: 3, e: [i as f32, 0.0, 0.0] }
+                IrradiancePoint { pos, normal: [q(n.x), q(n.y), q(n.z)], axis: 3, e: [i as f32, 0.0, 0.0], radius: 1.0 }
             })
             .collect();
         let map = IrradianceMap::from_points(points.clone(), 0.15);
@@ -376,6 +396,22 @@ mod tests {
             // Fresh, and from the previous query's answer.
             assert_eq!(map.lookup(p, n, &mut LookupHint::default()).map(|e| e.x), expected, "query {p} facing {n}");
             assert_eq!(map.lookup(p, n, &mut hint).map(|e| e.x), expected, "query {p} facing {n}, with a hint");
+        }
+    }
+
+    /// A lookup reads the nearest point whose own disc holds it, with or without a hint.
+    #[test]
+    fn a_point_serves_lookups_within_its_disc_only() {
+        let q = |x: f32| (x * 32767.0).round() as i16;
+        let point = |x: f32, radius: f32, e: f32| IrradiancePoint { pos: [x, 0.0, 0.0], normal: [0, 0, q(1.0)], axis: 3, e: [e, 0.0, 0.0], radius };
+        // A sunlit floor's point with a small disc, a sparse one far off with a wide disc, and
+        // between them one whose disc is too small to reach x = 1.3, nearest as it is.
+        let map = IrradianceMap::from_points(vec![point(0.0, 0.1, 5.0), point(2.0, 0.8, 1.0), point(1.6, 0.05, 9.0)], 1.0);
+        let mut hint = LookupHint::default();
+        for (x, want) in [(0.05, Some(5.0)), (0.09, Some(5.0)), (0.3, None), (0.95, None), (1.3, Some(1.0)), (1.1, None)] {
+            let p = Vec3::new(x, 0.0, 0.0);
+            assert_eq!(map.lookup(p, Vec3::Z, &mut LookupHint::default()).map(|e| e.x), want, "at x = {x}");
+            assert_eq!(map.lookup(p, Vec3::Z, &mut hint).map(|e| e.x), want, "at x = {x}, with a hint");
         }
     }
 }
