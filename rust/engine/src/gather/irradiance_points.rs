@@ -22,9 +22,8 @@ pub const PRECOMPUTE_BUDGET: usize = 40_000_000;
 pub const NORMAL_AGREEMENT: f32 = 0.8;
 /// Every stored photon has a precomputed point facing like it within this fraction of
 /// `max_dist`, whose own disc holds the photon (where the strided points leave a gap, the
-/// photon becomes one), so a lookup that
-/// finds none within `max_dist` is a surface the photons did not reach, not a gap between
-/// points. (Without this, a gather ray hitting such a gap fell back to a density estimate over
+/// photon becomes one), so a lookup that finds none within `max_dist` is a surface the photons
+/// did not reach, not a gap between points. (Without this, a gather ray hitting such a gap fell back to a density estimate over
 /// every photon within `max_dist`, and beside a sunlit floor that scans thousands of photons
 /// facing the other way: 70 % of a Sponza bake.)
 pub const COVERAGE_RADIUS: f32 = 0.5;
@@ -106,24 +105,27 @@ impl IrradianceMap {
         };
         let strided: Vec<&TracedPhoton> = traced.iter().step_by(stride(traced.len(), est.k)).collect();
         let mut points = precompute(&strided);
-        let limit = points.len();
-        let mut map = IrradianceMap::from_points(points.clone(), max_dist);
+        // The coverage rounds add at most as many points as the strided ones, all rounds
+        // together (the memory estimate counts twice the strided points).
+        let mut budget = points.len();
+        let mut map = IrradianceMap::from_points(&points, max_dist);
         // A new point's disc may be smaller than the spacing the thinning left, so the photons
         // between new points are looked at again.
         for _ in 0..COVERAGE_ROUNDS {
-            let uncovered = map.uncovered(traced, COVERAGE_RADIUS * max_dist, limit);
+            let uncovered = map.uncovered(traced, COVERAGE_RADIUS * max_dist, budget);
             if uncovered.is_empty() {
                 break;
             }
+            budget -= uncovered.len();
             drop(map);
             points.extend(precompute(&uncovered));
-            map = IrradianceMap::from_points(points.clone(), max_dist);
+            map = IrradianceMap::from_points(&points, max_dist);
         }
         map
     }
 
     /// Files each point in the tree of every normal bin holding a normal that accepts it.
-    fn from_points(points: Vec<IrradiancePoint>, max_dist: f32) -> IrradianceMap {
+    fn from_points(points: &[IrradiancePoint], max_dist: f32) -> IrradianceMap {
         let count = points.len();
         let bins = std::array::from_fn(|b| {
             let bin = NormalBin(b as u8);
@@ -138,9 +140,10 @@ impl IrradianceMap {
         &self.bins[bin.0 as usize]
     }
 
-    /// Photons with no precomputed point within `radius` facing like them, thinned so that
-    /// none of those returned has another within `radius` facing like it either (greedily, in
-    /// photon order, so the choice is the same on any thread count); at most `limit` of them.
+    /// Photons with no precomputed point within `radius` facing like them whose disc holds
+    /// them, thinned so that none of those returned has another within `radius` facing like it
+    /// either (greedily, in photon order, so the choice is the same on any thread count); at
+    /// most `limit` of them.
     fn uncovered<'t>(&self, traced: &'t [TracedPhoton], radius: f32, limit: usize) -> Vec<&'t TracedPhoton> {
         let lonely: Vec<&TracedPhoton> = traced
             .par_iter()
@@ -183,9 +186,10 @@ impl IrradianceMap {
     /// says nothing of the hit: a gather ray that meets the floor under a pot found its nearest
     /// point out on the sunlit floor beside it, and read that light as if it lay under the pot
     /// (Sponza's pots read 1.9× Cycles). Every photon lies in some point's disc, so a hit that
-    /// none holds has no photons near it: none reached it. `hint` carries the previous lookup's answer, which bounds this search from
-    /// the start when it is near (neighbouring gather rays hit neighbouring points); the answer
-    /// is the same except between points at exactly the same distance.
+    /// none holds has no photons near it: none reached it. `hint` carries the previous lookup's
+    /// answer, which bounds this search from the start when it is near (neighbouring gather rays
+    /// hit neighbouring points); the answer is the same except between points at exactly the
+    /// same distance.
     pub fn lookup(&self, p: Vec3, n: Vec3, hint: &mut LookupHint) -> Option<Vec3> {
         let bin = NormalBin::of(n);
         let tree = self.tree(bin);
@@ -381,7 +385,7 @@ mod tests {
                 IrradiancePoint { pos, normal: [q(n.x), q(n.y), q(n.z)], axis: 3, e: [i as f32, 0.0, 0.0], radius: 1.0 }
             })
             .collect();
-        let map = IrradianceMap::from_points(points.clone(), 0.15);
+        let map = IrradianceMap::from_points(&points, 0.15);
         let mut hint = LookupHint::default();
         for i in 0..3000 {
             let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32());
@@ -406,7 +410,7 @@ mod tests {
         let point = |x: f32, radius: f32, e: f32| IrradiancePoint { pos: [x, 0.0, 0.0], normal: [0, 0, q(1.0)], axis: 3, e: [e, 0.0, 0.0], radius };
         // A sunlit floor's point with a small disc, a sparse one far off with a wide disc, and
         // between them one whose disc is too small to reach x = 1.3, nearest as it is.
-        let map = IrradianceMap::from_points(vec![point(0.0, 0.1, 5.0), point(2.0, 0.8, 1.0), point(1.6, 0.05, 9.0)], 1.0);
+        let map = IrradianceMap::from_points(&[point(0.0, 0.1, 5.0), point(2.0, 0.8, 1.0), point(1.6, 0.05, 9.0)], 1.0);
         let mut hint = LookupHint::default();
         for (x, want) in [(0.05, Some(5.0)), (0.09, Some(5.0)), (0.3, None), (0.95, None), (1.3, Some(1.0)), (1.1, None)] {
             let p = Vec3::new(x, 0.0, 0.0);

@@ -1,8 +1,8 @@
 //! Density estimates from a photon map: irradiance E = ΣΦ / (π r²) over the k nearest photons
 //! that lie on a surface facing like this one, on the same side (not a wall meeting the floor,
-//! nor the sunlit outside of a thin wall), in a disc flattened along the normal and no farther off
-//! its plane than along it (not a shelf above it, nor a floor below a ledge);
-//! and Jensen's cone filter for caustics, which sharpens their edges.
+//! nor the sunlit outside of a thin wall), in a disc flattened along the normal and no farther
+//! off its plane than along it (not a shelf above it, nor a floor below a ledge); and Jensen's
+//! cone filter for caustics, which sharpens their edges.
 
 use super::map::{NearestHeap, PhotonMap};
 use super::photon::{PathKind, Photon};
@@ -314,12 +314,6 @@ mod tests {
         let e = irradiance(&lit, Vec3::new(0.0, 0.5, 0.5), Vec3::NEG_X, &est, &mut heap).x;
         assert!((e / 5.0 - 1.0).abs() < 0.1, "wall {e}, want 5");
     }
-}
-
-#[cfg(test)]
-mod off_plane_tests {
-    use super::*;
-    use crate::sampling::Rng;
 
     /// Photons of `density` W/m² in a jittered grid of `cell`-metre cells over x ∈ [x0, x1],
     /// y ∈ [0, 1] at height `z`, facing up.
