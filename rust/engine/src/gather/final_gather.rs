@@ -1,6 +1,7 @@
 //! The final gather: irradiance at a texel from stratified, cosine-weighted hemisphere rays
 //! whose hits read their radiance from the photon map (one bounce away), in batches of
-//! `gather_rays` until a batch changes the estimate by less than `gather_eps`. Along with the
+//! `gather_rays` until a batch changes the estimate by less than `gather_eps` (the change
+//! a batch makes, estimated from the spread of all of them). Along with the
 //! irradiance it returns what the irradiance cache needs: the harmonic mean hit distance and
 //! Ward and Heckbert's (1992) rotational and translational gradients.
 //!
@@ -185,7 +186,9 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
     let mut r_tangent = f32::INFINITY;
     let mut rays = 0u32;
     let mut batches = 0u32;
-    let mut previous = Vec3::ZERO;
+    // Sum and sum of squares of the batches' irradiance (RGB summed): their spread says how
+    // much one batch moves the estimate.
+    let (mut batch_sums, mut batch_squares) = (0.0f64, 0.0f64);
     // Specular bounces draw from a stream per ray, so a ray that rounds differently (a scaled
     // or moved scene) changes only itself, not the jitter of the rays after it.
     let path_seed = ((rng.next_u32() as u64) << 32) | rng.next_u32() as u64;
@@ -272,11 +275,11 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
             sum_gt[c] += gt[c];
             sum_gr[c] += gr[c];
         }
-        let estimate = sum_e / batches as f32;
-        let change = (estimate - previous).abs();
-        let scale = estimate.x + estimate.y + estimate.z;
-        let converged = batches >= 2 && (change.x + change.y + change.z) <= params.eps * scale.max(1e-30);
-        previous = estimate;
+        let batch_sum = (e_batch.x + e_batch.y + e_batch.z) as f64;
+        batch_sums += batch_sum;
+        batch_squares += batch_sum * batch_sum;
+        let scale = (sum_e.x + sum_e.y + sum_e.z) / batches as f32;
+        let converged = batches >= 2 && rms_change(batch_sums, batch_squares, batches) <= (params.eps * scale.max(1e-30)) as f64;
         if converged || rays + per_batch as u32 > params.max_rays || scale <= 0.0 && batches >= 2 {
             break;
         }
@@ -290,6 +293,17 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
         grad_r: sum_gr.map(|g| g / b),
         rays,
     }
+}
+
+/// The root-mean-square change that the last of `b` batches made to their mean, estimated from
+/// the spread of all of them (`sum`, `squares`: the batches' values and their squares, summed):
+/// s/√(b(b−1)) for their sample deviation s. The change one batch happened to make can be
+/// small by chance while the batches still scatter widely: a gather that stopped on it kept
+/// its noise, and the irradiance cache spread it over every texel the record serves.
+fn rms_change(sum: f64, squares: f64, b: u32) -> f64 {
+    let b = b as f64;
+    let variance = ((squares - sum * sum / b) / (b - 1.0)).max(0.0);
+    (variance / (b * (b - 1.0))).sqrt()
 }
 
 /// Ward–Heckbert gradients of one stratified batch, per colour channel. Distances below
@@ -350,6 +364,20 @@ fn gradients(l: &[Vec3], r: &[f32], theta: &[f32], phi: &[f32], m: u32, n: u32, 
 mod tests {
     use super::*;
     use crate::lights::polygon_irradiance;
+
+    fn rms_change_of(batches: &[f64]) -> f64 {
+        rms_change(batches.iter().sum(), batches.iter().map(|x| x * x).sum(), batches.len() as u32)
+    }
+
+    #[test]
+    fn a_batch_that_lands_on_the_mean_does_not_end_the_gather() {
+        // Two batches: the change the second made, exactly (means 1, then 2).
+        assert!((rms_change_of(&[1.0, 3.0]) - 1.0).abs() < 1e-12);
+        assert_eq!(rms_change_of(&[2.0, 2.0, 2.0]), 0.0);
+        // Batches 0, 2, 1: the third leaves the mean at 1, but the batches scatter by 1, so
+        // a batch moves the mean by 1/√6 (s/√(b(b−1))).
+        assert!((rms_change_of(&[0.0, 2.0, 1.0]) - (1.0f64 / 6.0).sqrt()).abs() < 1e-12);
+    }
 
     #[test]
     fn bundles_are_two_by_four_patches_of_every_stratum_once() {

@@ -149,7 +149,7 @@ parameters! {
     indirect: IndirectMethod = [IndirectMethod::PhotonDensity, IndirectMethod::PhotonDensity, IndirectMethod::FinalGather, IndirectMethod::FinalGather],
         Meta::new(Kind::Choice(INDIRECT_CHOICES), "Indirect Light", Group::Indirect);
     /// Hemisphere rays per final-gather batch (the thesis: 200).
-    gather_rays: u32 = [200, 200, 200, 400],
+    gather_rays: u32 = [200, 200, 400, 400],
         Meta::new(Kind::Count { min: 1, max: 100_000 }, "Gather Rays", Group::Indirect).soft_max(4000.0).used_when(final_gather);
     /// A gather stops when a batch changes the estimate by less than this (sum of the RGB
     /// change relative to the estimate, the thesis' criterion made scale-free).
