@@ -23,11 +23,13 @@ REFERENCE = os.path.join(os.path.dirname(ROOT), "shared", "reference")
 MAKE = os.path.join(REFERENCE, "make_scenes.py")
 EXTRA = os.path.join(ROOT, "scripts", "heldout_scenes.py")
 # Scenes whose every light and material glTF carries (no radius, no area light), with the CLI
-# arguments that give back what it drops: the world, as --sky (their .blend's Background).
+# arguments that give back what it drops: the world, as --sky (their .blend's Background), and
+# the sun's angle (heldout_scenes.sun_and_sky's 1°).
+SUN = ["--sun-angle", "1"]
 GLTF_FAITHFUL = {
     "spot_sphere": [], "glass_point": [],
-    "courtyard": ["--sky", "0.45,0.6,0.95,0.8"], "window_room": ["--sky", "0.5,0.65,0.95,1.0"],
-    "leaf_shadow": ["--sky", "0.45,0.6,0.95,0.4"],
+    "courtyard": ["--sky", "0.45,0.6,0.95,0.8", *SUN], "window_room": ["--sky", "0.5,0.65,0.95,1.0", *SUN],
+    "leaf_shadow": ["--sky", "0.45,0.6,0.95,0.4", *SUN],
     # Its world's image, written beside the scene by `sky_image` below.
     "hdr_court": ["--sky-image", "{dir}/hdr_sky.exr"],
 }

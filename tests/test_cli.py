@@ -98,3 +98,18 @@ def test_rgbm_lightmaps_decode_to_the_baked_values(cli, compare, tmp_path):
         rel = np.abs(decoded[lit] - exr[lit]).max(axis=1) / exr[lit].max(axis=1)
         assert rel.max() < 0.01, (name, rel.max())
     assert len(checked) >= 3
+
+
+def test_sun_angle_softens_the_files_suns(cli, tmp_path):
+    scene = REFERENCE / "outdoor" / "outdoor.glb"
+    hard = bake_cli(cli, scene, tmp_path / "hard", "draft", "--resolution", "32")
+    soft = bake_cli(cli, scene, tmp_path / "soft", "draft", "--resolution", "32", "--sun-angle", "20")
+    rays = [json.loads((d / "report.json").read_text())["phase_rays"]["direct"] for d in (hard, soft)]
+    # A hard sun takes one shadow ray per point; a 20° one is sampled like an area light.
+    assert rays[1] > 2 * rays[0], rays
+    assert (hard / "Ground.lightmap.exr").read_bytes() != (soft / "Ground.lightmap.exr").read_bytes()
+    r = run(cli, "bake", str(scene), "--out", str(tmp_path / "o"), "--sun-angle", "200")
+    assert r.returncode != 0 and "--sun-angle 200" in r.stderr and "0 and 180" in r.stderr
+    r = run(cli, "bake", str(REFERENCE / "point_plane" / "point_plane.glb"), "--out", str(tmp_path / "p"), "--preset", "draft", "--resolution", "16", "--sun-angle", "1")
+    assert r.returncode == 0, r.stderr
+    assert "no directional light" in r.stderr

@@ -97,6 +97,29 @@ struct BakeArgs {
     /// Multiplies --sky-image's radiance (Blender's Background Strength).
     #[arg(long, value_name = "S", default_value_t = 1.0, requires = "sky_image")]
     sky_strength: f32,
+    /// Angular diameter in degrees of the file's directional lights, as Blender's Sun Angle
+    /// (glTF carries none, so without it they are hard suns).
+    #[arg(long, value_name = "DEGREES")]
+    sun_angle: Option<f32>,
+}
+
+/// Gives every sun of the scene the angular diameter `degrees` (0..=180, as Blender allows);
+/// a warning when the scene has no sun.
+fn set_sun_angle(scene: &mut photonbake::scene::Scene, degrees: f32, warnings: &mut Vec<String>) -> Result<(), Error> {
+    if !(0.0..=180.0).contains(&degrees) {
+        return Err(Error::Settings(format!("--sun-angle {degrees}: must be between 0 and 180 degrees")));
+    }
+    let mut suns = 0;
+    for light in &mut scene.lights {
+        if let photonbake::scene::LightKind::Sun { angle, .. } = &mut light.kind {
+            *angle = degrees.to_radians();
+            suns += 1;
+        }
+    }
+    if suns == 0 {
+        warnings.push(format!("--sun-angle {degrees}: the scene has no directional light; nothing changed"));
+    }
+    Ok(())
 }
 
 /// `--sky R,G,B,STRENGTH` as the world's radiance (colour × strength), W/(m²·sr).
@@ -294,12 +317,15 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
         // The CLI bakes glTF, whose frame is Y up.
         sky = Some(photonbake::scene::World { color: Vec3::splat(args.sky_strength), image: Some(std::sync::Arc::new(image)), y_up: true });
     }
-    let (mut scene, import) = match scene_bytes {
+    let (mut scene, mut import) = match scene_bytes {
         Some(b) => gltf_import::load_bytes(b, None, &scene_path.display().to_string())?,
         None => gltf_import::load(scene_path)?,
     };
     if let Some(world) = sky {
         scene.world = Some(world);
+    }
+    if let Some(degrees) = args.sun_angle {
+        set_sun_angle(&mut scene, degrees, &mut import.warnings)?;
     }
     if let Some(r) = args.resolution {
         if !(1..=photonbake::scene::MAX_RESOLUTION).contains(&r) {
@@ -410,6 +436,7 @@ fn main() {
                 sky: None,
                 sky_image: None,
                 sky_strength: 1.0,
+                sun_angle: None,
             };
             run_bake(Some(BUNDLED_SCENE), Path::new("scenes/cornell_box.glb (bundled)"), &args, cli.quiet)
         }

@@ -38,8 +38,8 @@ pub struct GatherContext<'a> {
 #[derive(Clone, Copy, Debug)]
 pub struct GatherParams {
     pub rays_per_batch: u32,
-    /// Stop when a batch changes the estimate by less than this (sum of the RGB changes
-    /// relative to the sum of the estimate).
+    /// Stop when a batch changes the estimate by less than this, relative to it (RGB summed):
+    /// the RMS change that the batches' spread gives, see [`rms_change`].
     pub eps: f32,
     pub max_rays: u32,
 }

@@ -151,8 +151,9 @@ parameters! {
     /// Hemisphere rays per final-gather batch (the thesis: 200).
     gather_rays: u32 = [200, 200, 400, 400],
         Meta::new(Kind::Count { min: 1, max: 100_000 }, "Gather Rays", Group::Indirect).soft_max(4000.0).used_when(final_gather);
-    /// A gather stops when a batch changes the estimate by less than this (sum of the RGB
-    /// change relative to the estimate, the thesis' criterion made scale-free).
+    /// A gather stops when a batch changes the estimate by less than this, relative to the
+    /// estimate (the thesis' criterion made scale-free; the change is the RMS one that the
+    /// batches' spread gives, RGB summed, so one batch landing near the mean does not end it).
     gather_eps: f32 = [0.02, 0.02, 0.005, 0.005],
         Meta::new(Kind::Number { min: 0.0, max: f64::INFINITY, min_open: false }, "Gather Tolerance", Group::Indirect).soft_max(0.1).used_when(final_gather);
     /// Upper bound of rays per gather (at least `gather_rays`).
