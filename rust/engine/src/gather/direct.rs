@@ -3,7 +3,7 @@
 
 use crate::lightmap::SamplePoint;
 use crate::lights::mesh_importance::{self, MAX_IMPORTANCE_TRIANGLES};
-use crate::lights::environment::WorldPart;
+use crate::lights::environment::{Environment, WorldPart};
 use crate::lights::{Emitter, EmitterKind, LightSample, LightSet};
 use crate::accel::BUNDLE_LANES;
 use crate::geometry::Ray;
@@ -29,9 +29,15 @@ pub enum DirectShare {
     BroadSky,
 }
 
+/// Whether `part` of an emitter (`world`: the environment) is the broad sky: the world less
+/// its bright part.
+fn is_broad_sky(world: bool, part: WorldPart) -> bool {
+    world && part != WorldPart::Bright
+}
+
 impl DirectShare {
     fn takes(self, world: bool, part: WorldPart) -> bool {
-        let broad_sky = world && part != WorldPart::Bright;
+        let broad_sky = is_broad_sky(world, part);
         match self {
             DirectShare::All => true,
             DirectShare::WithoutBroadSky => !broad_sky,
@@ -111,20 +117,63 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
         parts.iter().filter(move |&&part| scope.share.takes(world, part)).map(move |&part| (e, part))
     });
     for (e, part) in sources {
+        let plan = SourcePlan::new(rs, e, part, points, &mut buffers.cdf);
         if e.is_delta() {
-            total += source_irradiance(rs, e, part, points, k, rng, &mut buffers).irradiance;
+            total += sample_source(rs, &plan, points, k, rng, &mut buffers).irradiance;
             continue;
         }
         let n = samples.max(k).div_ceil(k) * k;
-        let first = source_irradiance(rs, e, part, points, n, rng, &mut buffers);
-        let broad_sky = matches!(e.kind, EmitterKind::World { .. }) && part != WorldPart::Bright;
+        let first = sample_source(rs, &plan, points, n, rng, &mut buffers);
+        let broad_sky = is_broad_sky(matches!(e.kind, EmitterKind::World { .. }), part);
         total += if first.penumbra && !broad_sky {
-            source_irradiance(rs, e, part, points, n * PENUMBRA_REFINE, rng, &mut buffers).irradiance
+            sample_source(rs, &plan, points, n * PENUMBRA_REFINE, rng, &mut buffers).irradiance
         } else {
             first.irradiance
         };
     }
     total
+}
+
+/// How one source is sampled over a texel's points, worked out once for all its passes.
+struct SourcePlan<'a> {
+    emitter: &'a Emitter,
+    /// A part of the world, sampled by the environment; `None`: sampled as the emitter.
+    world_part: Option<(&'a Environment, WorldPart)>,
+    /// The points' mean unoccluded irradiance, W/m², where it is exact: then the samples only
+    /// measure the visible fraction of the light.
+    exact: Option<Vec3>,
+    /// A mesh light picks its triangles by the importance table left in the buffers' `cdf`.
+    by_importance: bool,
+}
+
+impl<'a> SourcePlan<'a> {
+    fn new(rs: &RenderScene, e: &'a Emitter, part: WorldPart, points: &[SamplePoint], cdf: &mut Vec<f32>) -> SourcePlan<'a> {
+        let world_part = match &e.kind {
+            EmitterKind::World { env } if part != WorldPart::Whole => Some((env, part)),
+            _ => None,
+        };
+        let exact: Option<Vec3> = points
+            .iter()
+            .map(|s| match world_part {
+                Some((env, part)) => Some(env.direct_irradiance(part, s.ns)),
+                None => e.unoccluded_irradiance(rs, s.p, s.ns),
+            })
+            .try_fold(Vec3::ZERO, |acc, x| x.map(|v| acc + v))
+            .map(|sum| sum / points.len() as f32);
+        // A mesh light too large for the exact irradiance picks its triangles by what each
+        // sends to this texel, not by area.
+        let by_importance = match &e.kind {
+            EmitterKind::Mesh { tris, orientation, .. } if exact.is_none() && tris.len() <= MAX_IMPORTANCE_TRIANGLES => {
+                let c = &points[points.len() / 2];
+                let margin = points.iter().map(|s| (s.p - c.p).length() + s.offset).fold(0.0f32, f32::max) * 1.01;
+                let shared_normal = points.iter().all(|s| s.ns.dot(c.ns) > 0.9999);
+                mesh_importance::importance_cdf(rs, tris, *orientation, c.p, c.ns, margin, shared_normal, cdf);
+                true
+            }
+            _ => false,
+        };
+        SourcePlan { emitter: e, world_part, exact, by_importance }
+    }
 }
 
 /// One source's estimate over a texel's points.
@@ -145,15 +194,11 @@ struct SourceBuffers {
     shadow: Vec<ShadowRay>,
 }
 
-/// The mean irradiance from `part` of emitter `e` over `points`, by `n` stratified samples
-/// (a multiple of the points; one per point for a delta light).
-fn source_irradiance(rs: &RenderScene, e: &Emitter, part: WorldPart, points: &[SamplePoint], n: u32, rng: &mut Rng, buf: &mut SourceBuffers) -> SourceEstimate {
+/// The mean irradiance from `plan`'s source over `points`, by `n` stratified samples (a
+/// multiple of the points; one per point for a delta light).
+fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n: u32, rng: &mut Rng, buf: &mut SourceBuffers) -> SourceEstimate {
     let SourceBuffers { order, cdf, drawn, shadow } = buf;
-    // A part of the world is sampled by the environment; the rest as the emitter.
-    let world_part = match &e.kind {
-        EmitterKind::World { env } if part != WorldPart::Whole => Some((env, part)),
-        _ => None,
-    };
+    let SourcePlan { emitter: e, world_part, exact, by_importance } = *plan;
     let (nx, ny) = strata_dims(n);
     order.clear();
     order.extend(0..n);
@@ -161,28 +206,6 @@ fn source_irradiance(rs: &RenderScene, e: &Emitter, part: WorldPart, points: &[S
         let j = (rng.next_u32() as usize) % (i + 1);
         order.swap(i, j);
     }
-    // Exact unoccluded irradiance where available: then the samples only measure the
-    // visible fraction of the light.
-    let exact: Option<Vec3> = points
-        .iter()
-        .map(|s| match world_part {
-            Some((env, part)) => Some(env.direct_irradiance(part, s.ns)),
-            None => e.unoccluded_irradiance(rs, s.p, s.ns),
-        })
-        .try_fold(Vec3::ZERO, |acc, x| x.map(|v| acc + v))
-        .map(|sum| sum / points.len() as f32);
-    // A mesh light too large for the exact irradiance picks its triangles by what each
-    // sends to this texel, not by area.
-    let by_importance = match &e.kind {
-        EmitterKind::Mesh { tris, orientation, .. } if exact.is_none() && tris.len() <= MAX_IMPORTANCE_TRIANGLES => {
-            let c = &points[points.len() / 2];
-            let margin = points.iter().map(|s| (s.p - c.p).length() + s.offset).fold(0.0f32, f32::max) * 1.01;
-            let shared_normal = points.iter().all(|s| s.ns.dot(c.ns) > 0.9999);
-            mesh_importance::importance_cdf(rs, tris, *orientation, c.p, c.ns, margin, shared_normal, cdf);
-            true
-        }
-        _ => false,
-    };
     // The samples in stratum order, and the shadow rays of those above the surface.
     drawn.clear();
     shadow.clear();
@@ -285,14 +308,18 @@ mod tests {
         // Wholly lit: no ray is blocked, and the sun gives its irradiance (within the cosine's
         // spread over a 10° disc).
         let mut buffers = SourceBuffers::default();
-        let lit = source_irradiance(&rs, &ls.emitters[0], WorldPart::Whole, &texel(2.0), 72, &mut Rng::new(1, 0), &mut buffers);
+        let sun = &ls.emitters[0];
+        let lit_points = texel(2.0);
+        let lit_plan = SourcePlan::new(&rs, sun, WorldPart::Whole, &lit_points, &mut buffers.cdf);
+        let lit = sample_source(&rs, &lit_plan, &lit_points, 72, &mut Rng::new(1, 0), &mut buffers);
         assert!(!lit.penumbra && (lit.irradiance.x / 3.0 - 1.0).abs() < 0.01, "{:?}", lit.irradiance);
         let exact = lit.irradiance.x;
         let points = texel(0.0);
+        let plan = SourcePlan::new(&rs, sun, WorldPart::Whole, &points, &mut buffers.cdf);
         let (mut refined, mut single) = (Vec::new(), Vec::new());
         for seed in 0..64 {
             refined.push(direct_irradiance(&rs, &ls, &points, 64, SCOPE, &mut Rng::new(seed, 0)).x / exact);
-            let first = source_irradiance(&rs, &ls.emitters[0], WorldPart::Whole, &points, 72, &mut Rng::new(seed, 0), &mut buffers);
+            let first = sample_source(&rs, &plan, &points, 72, &mut Rng::new(seed, 0), &mut buffers);
             assert!(first.penumbra);
             single.push(first.irradiance.x / exact);
         }
