@@ -199,6 +199,11 @@ impl RenderScene {
         (*coverage != Coverage::Solid).then(|| (coverage, a.uv[0] * b.x + a.uv[1] * b.y + a.uv[2] * b.z))
     }
 
+    /// Whether triangle `prim`'s material has cut-outs or partial coverage anywhere.
+    pub fn cut_away_somewhere(&self, prim: u32) -> bool {
+        self.materials[self.tris[prim as usize].material as usize].coverage != Coverage::Solid
+    }
+
     /// Whether triangle `prim`'s surface is absent (cut away) at barycentric weights `b` of its
     /// three vertices.
     pub fn absent(&self, prim: u32, b: Vec3) -> bool {

@@ -10,7 +10,7 @@ pub use report::{indexmap_like, AtlasReport, CacheReport, MemoryReport, ObjectRe
 
 use crate::error::Result;
 use crate::gather::cache::CacheParams;
-use crate::gather::direct::{direct_irradiance, DirectScope, DirectShare};
+use crate::gather::direct::{direct_irradiance, BroadSky, DirectLight, DirectScope};
 use crate::gather::final_gather::{GatherContext, GatherParams};
 use crate::gather::irradiance_points::IrradianceMap;
 use crate::gather::photon_density::indirect_density;
@@ -22,7 +22,7 @@ use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
 use crate::lights::environment::WorldPart;
 use crate::lights::LightSet;
 use crate::photon::estimate::{irradiance, Estimate, KindMask};
-use crate::photon::trace::{trace_photons, PhotonMaps, TraceParams};
+use crate::photon::trace::{trace_photons, DirectPhotons, PhotonMaps, TraceParams};
 use crate::photon::NearestHeap;
 use crate::progress::Progress;
 use crate::render_scene::{RenderScene, SurfaceBoundary};
@@ -104,7 +104,6 @@ impl Timer {
 }
 
 const DOMAIN_DIRECT: u64 = 0xD1EC;
-const DOMAIN_DIRECT_BROAD_SKY: u64 = 0xD1ED;
 
 /// Bakes `scene` with `settings`. The scene is validated (and repaired) first.
 pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> Result<BakeOutput> {
@@ -138,9 +137,11 @@ pub fn bake(scene: &mut Scene, settings: &BakeSettings, progress: &Progress) -> 
 struct Estimates {
     /// The global map, every kind of photon (the final gather's precomputed irradiance).
     global: Estimate,
-    /// The global map without the photons of direct light, which is computed exactly (photon
-    /// density at the texels).
+    /// Indirect light alone, from the photon-density presets' global map (direct light is
+    /// computed exactly, but for the broad sky where its shadow rays see little of it).
     indirect: Estimate,
+    /// The broad sky's direct photons in that map (see [`DirectPhotons::BroadSky`]).
+    sky: Estimate,
     caustic: Estimate,
 }
 
@@ -151,6 +152,7 @@ impl Estimates {
         Estimates {
             global,
             indirect: Estimate { kinds: KindMask::INDIRECT, ..global },
+            sky: Estimate { kinds: KindMask::DIRECT, ..global },
             caustic: Estimate { k: settings.caustic_num_nearest, max_dist: caustic_max_dist, kinds: KindMask::CAUSTIC, cone_filter: true },
         }
     }
@@ -172,16 +174,10 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     timer.lap(&mut report, "photons");
     let layout = texel_stage(scene, &rs, &plan, settings, progress, &mut report)?;
     timer.lap(&mut report, "texels");
-    // With the denoiser, the broad sky is computed apart, to be filtered with the indirect light.
-    let denoise = settings.denoises();
-    let share = if denoise { DirectShare::WithoutBroadSky } else { DirectShare::All };
-    let direct = direct_stage(&rs, &lights, &layout, settings, share, progress)?;
-    let broad_sky = denoise.then(|| direct_stage(&rs, &lights, &layout, settings, DirectShare::BroadSky, progress)).transpose()?;
+    let mut direct = direct_stage(&rs, &lights, &layout, settings, progress)?;
     timer.lap(&mut report, "direct");
     let mut indirect = match settings.indirect {
-        IndirectMethod::PhotonDensity => {
-            indirect_density(&maps.global, &layout, &estimates.indirect, &SurfaceBoundary { rs: &rs, edges: true }, progress)?.0
-        }
+        IndirectMethod::PhotonDensity => density_stage(&rs, &maps, &layout, &estimates, &mut direct, progress)?,
         IndirectMethod::FinalGather => {
             let irradiance = IrradianceMap::build(&maps.global, &maps.global_traced, &estimates.global, &SurfaceBoundary { rs: &rs, edges: false });
             timer.lap(&mut report, "precompute");
@@ -191,10 +187,14 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
         }
     };
     timer.lap(&mut report, "indirect");
-    if let Some(sky) = &broad_sky {
-        denoise_stage(scene, &rs, &layout, sky, &mut indirect, settings);
+    // With the denoiser, the broad sky's rays join the light that is filtered.
+    let denoise = settings.denoises();
+    if denoise {
+        spread_over_open_points(&layout, &direct, |d| d.broad_sky.rays(), &mut indirect);
+        denoise_stage(scene, &rs, &layout, &mut indirect, settings);
         timer.lap(&mut report, "denoise");
     }
+    let direct: Vec<Vec3> = direct.iter().map(|d| d.sources + if denoise { Vec3::ZERO } else { d.broad_sky.rays() }).collect();
     let caustic = caustic_stage(&maps, &estimates, &layout, progress)?;
     timer.lap(&mut report, "caustics");
     let texel_values = TexelValues { direct: &direct, indirect: &indirect, caustic: caustic.as_deref() };
@@ -247,7 +247,7 @@ fn photon_stage(rs: &RenderScene, lights: &LightSet, settings: &BakeSettings, es
         caustic_photons: if rs.has_specular { settings.caustic_photons } else { 0 },
         max_depth: settings.max_depth,
         seed: settings.seed,
-        direct_in_global_map: settings.indirect == IndirectMethod::FinalGather,
+        direct_photons: if settings.indirect == IndirectMethod::FinalGather { DirectPhotons::All } else { DirectPhotons::BroadSky },
     };
     let maps = trace_photons(rs, lights, &trace, progress)?;
     report.warnings.extend(maps.warnings.iter().cloned());
@@ -275,47 +275,83 @@ fn texel_stage(scene: &Scene, rs: &RenderScene, plan: &MapPlan, settings: &BakeS
     Ok(layout)
 }
 
-/// Direct irradiance per texel (its sample points share the strata), of `share` of the
-/// sources.
-fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, settings: &BakeSettings, share: DirectShare, progress: &Progress) -> Result<Vec<Vec3>> {
+/// Direct light per texel (its sample points share the strata). With the final gather, only
+/// the bright part of an image world is sampled (the gather sees the rest); the
+/// photon-density presets sample the broad sky too, or leave it to its photons where their
+/// rays see little of it (see [`crate::gather::direct::SkyChoice`]).
+fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, settings: &BakeSettings, progress: &Progress) -> Result<Vec<DirectLight>> {
     let gather = settings.indirect == IndirectMethod::FinalGather;
-    let world = if gather { WorldPart::Bright } else { WorldPart::Whole };
-    let scope = DirectScope { mesh_lights: settings.sample_emitters || !gather, world, share };
+    let scope = DirectScope {
+        mesh_lights: settings.sample_emitters || !gather,
+        world: if gather { WorldPart::Bright } else { WorldPart::Whole },
+        sky_photons: (!gather).then_some(settings.num_nearest),
+    };
     let texels: Vec<(usize, usize)> = layout
         .objects
         .iter()
         .flat_map(|o| o.texels.iter().map(|t| (t.first as usize, t.count as usize)))
         .collect();
-    let domain = if share == DirectShare::BroadSky { DOMAIN_DIRECT_BROAD_SKY } else { DOMAIN_DIRECT };
     for_items(texels.len(), progress, "direct", |i| {
         let (first, count) = texels[i];
-        let mut rng = Rng::for_item(settings.seed, domain, i as u64);
+        let mut rng = Rng::for_item(settings.seed, DOMAIN_DIRECT, i as u64);
         let points = &layout.samples[first..first + count];
         let open: Vec<_> = points.iter().filter(|s| !s.sealed).copied().collect();
         if open.is_empty() {
-            return Vec3::ZERO;
+            return DirectLight { sources: Vec3::ZERO, broad_sky: BroadSky::Rays(Vec3::ZERO) };
         }
         // Sealed points are dark: the texel's mean counts them as zero.
-        direct_irradiance(rs, lights, &open, settings.direct_samples, scope, &mut rng) * (open.len() as f32 / points.len() as f32)
+        let share = open.len() as f32 / points.len() as f32;
+        let light = direct_irradiance(rs, lights, &open, settings.direct_samples, scope, &mut rng);
+        DirectLight { sources: light.sources * share, broad_sky: light.broad_sky.scaled(share) }
     })
 }
 
-/// With the denoiser: the broad sky's direct light joins the indirect light that is filtered
-/// (each texel's share spread over its open points, so that its mean is unchanged), and the
-/// sum is filtered over each smooth piece of surface.
-fn denoise_stage(scene: &Scene, rs: &RenderScene, layout: &LightmapLayout, broad_sky: &[Vec3], indirect: &mut [Vec3], settings: &BakeSettings) {
-    let texels = layout.objects.iter().flat_map(|o| o.texels.iter());
-    for (t, sky) in texels.zip(broad_sky) {
+/// Indirect irradiance per sample point from the density of the global map, with the broad
+/// sky's photons at the texels whose direct stage left the sky to them and whose first rays
+/// allow what those photons claim; the others' sky becomes their second rays'.
+fn density_stage(rs: &RenderScene, maps: &PhotonMaps, layout: &LightmapLayout, estimates: &Estimates, direct: &mut [DirectLight], progress: &Progress) -> Result<Vec<Vec3>> {
+    let boundary = SurfaceBoundary { rs, edges: true };
+    let mut indirect = indirect_density(&maps.global, layout, &estimates.indirect, &boundary, "indirect", progress)?.0;
+    if !direct.iter().any(|d| matches!(d.broad_sky, BroadSky::Photons { .. })) {
+        return Ok(indirect);
+    }
+    let sky = indirect_density(&maps.global, layout, &estimates.sky, &boundary, "sky", progress)?.0;
+    for (t, d) in layout.objects.iter().flat_map(|o| o.texels.iter()).zip(direct.iter_mut()) {
+        let BroadSky::Photons { unoccluded, visible_max, fallback } = d.broad_sky else { continue };
+        let range = t.first as usize..(t.first + t.count) as usize;
+        let photons = sky[range.clone()].iter().sum::<Vec3>() / t.count as f32;
+        let sum = |v: Vec3| v.x + v.y + v.z;
+        d.broad_sky = if sum(photons) <= visible_max * sum(unoccluded) {
+            for (e, s) in indirect[range.clone()].iter_mut().zip(&sky[range]) {
+                *e += *s;
+            }
+            BroadSky::Rays(Vec3::ZERO)
+        } else {
+            BroadSky::Rays(fallback)
+        };
+    }
+    Ok(indirect)
+}
+
+/// Adds each texel's `value(direct light)` to `per_point` at its open points, spread so that
+/// the texel's mean over all its points gains exactly that.
+fn spread_over_open_points(layout: &LightmapLayout, direct: &[DirectLight], value: impl Fn(&DirectLight) -> Vec3, per_point: &mut [Vec3]) {
+    for (t, d) in layout.objects.iter().flat_map(|o| o.texels.iter()).zip(direct) {
         let range = t.first as usize..(t.first + t.count) as usize;
         let open = layout.samples[range.clone()].iter().filter(|s| !s.sealed).count();
         if open == 0 {
             continue;
         }
-        let per_point = *sky * (t.count as f32 / open as f32);
+        let share = value(d) * (t.count as f32 / open as f32);
         for i in range.filter(|&i| !layout.samples[i].sealed) {
-            indirect[i] += per_point;
+            per_point[i] += share;
         }
     }
+}
+
+/// With the denoiser: the indirect light, with the broad sky's, is filtered over each smooth
+/// piece of surface.
+fn denoise_stage(scene: &Scene, rs: &RenderScene, layout: &LightmapLayout, indirect: &mut [Vec3], settings: &BakeSettings) {
     let params = DenoiseParams::for_photon_density(settings.mean_density_radius(rs.surface_area), settings.stitch_seams);
     denoise_indirect(scene, rs, layout, indirect, &params);
 }
@@ -506,14 +542,15 @@ fn finish_image(mut image: LightmapImage, kinds: &[TexelKind], caustics: Option<
 /// Chunk of sample points between progress reports.
 const CHUNK: usize = 8192;
 
-fn for_items<F>(n: usize, progress: &Progress, phase: &str, f: F) -> Result<Vec<Vec3>>
+fn for_items<T, F>(n: usize, progress: &Progress, phase: &str, f: F) -> Result<Vec<T>>
 where
-    F: Fn(usize) -> Vec3 + Sync,
+    T: Send,
+    F: Fn(usize) -> T + Sync,
 {
     let mut out = Vec::with_capacity(n);
     for start in (0..n).step_by(CHUNK) {
         let end = (start + CHUNK).min(n);
-        let part: Vec<Vec3> = (start..end).into_par_iter().map(&f).collect();
+        let part: Vec<T> = (start..end).into_par_iter().map(&f).collect();
         out.extend(part);
         progress.update(phase, end as f32 / n.max(1) as f32)?;
     }

@@ -11,22 +11,15 @@ use crate::render_scene::RenderScene;
 use crate::sampling::{strata_dims, stratified, Rng};
 use glam::Vec3;
 
-/// Which emitters direct lighting covers (the rest reach the texel through the gather).
+/// Which emitters direct lighting covers (the rest reach the texel through the gather or the
+/// global map).
 #[derive(Clone, Copy, Debug)]
 pub struct DirectScope {
     pub mesh_lights: bool,
     pub world: WorldPart,
-    pub share: DirectShare,
-}
-
-/// Which of the covered sources one call takes. The broad sky (the world less its bright
-/// part) varies slowly over a surface, like indirect light, and the denoiser may filter it
-/// with that; every other source casts shadows that must stay sharp.
-#[derive(Clone, Copy, Debug, PartialEq, Eq)]
-pub enum DirectShare {
-    All,
-    WithoutBroadSky,
-    BroadSky,
+    /// With photon-density estimates of `num_nearest` photons at hand for the broad sky (see
+    /// [`SkyChoice`]), a texel whose shadow rays see little of it takes it from them instead.
+    pub sky_photons: Option<usize>,
 }
 
 /// Whether `part` of an emitter (`world`: the environment) is the broad sky: the world less
@@ -35,14 +28,82 @@ fn is_broad_sky(world: bool, part: WorldPart) -> bool {
     world && part != WorldPart::Bright
 }
 
-impl DirectShare {
-    fn takes(self, world: bool, part: WorldPart) -> bool {
-        let broad_sky = is_broad_sky(world, part);
+/// A texel's direct light.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DirectLight {
+    /// From every source but the broad sky, W/m².
+    pub sources: Vec3,
+    pub broad_sky: BroadSky,
+}
+
+/// A texel's light from the broad sky, as the direct stage leaves it.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub enum BroadSky {
+    /// From shadow rays (or none), W/m².
+    Rays(Vec3),
+    /// To be read from the global map's photons (see [`SkyChoice`]), unless they claim more of
+    /// the sky than the first rays allow: then the rays of a second pass, `fallback` (W/m²).
+    Photons {
+        /// The broad sky's irradiance on the texel were nothing in the way, W/m².
+        unoccluded: Vec3,
+        /// The largest share of the sky that the first rays leave likely ([`SkyChoice::visible_bound`]).
+        visible_max: f32,
+        fallback: Vec3,
+    },
+}
+
+impl BroadSky {
+    /// Scaled by `share` (of the texel's points that are open).
+    pub fn scaled(self, share: f32) -> BroadSky {
         match self {
-            DirectShare::All => true,
-            DirectShare::WithoutBroadSky => !broad_sky,
-            DirectShare::BroadSky => broad_sky,
+            BroadSky::Rays(e) => BroadSky::Rays(e * share),
+            BroadSky::Photons { unoccluded, visible_max, fallback } => BroadSky::Photons { unoccluded: unoccluded * share, visible_max, fallback: fallback * share },
         }
+    }
+
+    /// The rays' estimate, W/m²; zero where the photons are to give it.
+    pub fn rays(self) -> Vec3 {
+        match self {
+            BroadSky::Rays(e) => e,
+            BroadSky::Photons { .. } => Vec3::ZERO,
+        }
+    }
+}
+
+/// How a texel's broad sky is estimated where photon-density estimates can stand in for its
+/// shadow rays. A sky seen through a window or an arch is a small, bright part of the
+/// hemisphere that a few cosine-distributed rays rarely find: each one that does adds a
+/// spike, and most texels read none (a room lit through one window read 51 % off Cycles at
+/// `draft`, nearly all of it from its 4 sky rays). Photons come in through the opening.
+/// With n rays over a visible share V, the rays' relative variance is (1 − V)/(V n) and a
+/// k-nearest estimate's about 1/k: rays are kept where V > k/(k + n). V is measured by a first
+/// pass, and the estimate is then made afresh by the estimator it chose (a second pass of
+/// rays, or photons), independent of the first, so the choice biases neither.
+///
+/// A density estimate cannot see an overhang: under a bench, a car or a low lid beside open
+/// ground its disc reaches out into the sunlit sky's photons, and the covered surface reads as
+/// open. The first rays bound that: where the photons claim a larger share of the sky than
+/// [`SkyChoice::visible_bound`] leaves likely, the texel takes a second pass of rays instead.
+pub struct SkyChoice;
+
+impl SkyChoice {
+    /// One-sided normal quantile of the bound (99 %).
+    const Z: f32 = 2.326;
+
+    /// Whether `n` rays that measured the visible share `visible` beat a density estimate of
+    /// `num_nearest` photons.
+    pub fn rays_win(visible: f32, n: u32, num_nearest: usize) -> bool {
+        visible * (num_nearest as f32 + n as f32) > num_nearest as f32
+    }
+
+    /// The upper end of the Wilson score interval of a visible share measured as `visible` by
+    /// `n` rays: the largest share of the sky those rays leave likely (0.58 when 4 rays saw
+    /// none, 0.08 when 64 did).
+    pub fn visible_bound(visible: f32, n: u32) -> f32 {
+        let (n, z2) = (n as f32, Self::Z * Self::Z);
+        let centre = visible + z2 / (2.0 * n);
+        let spread = Self::Z * (visible * (1.0 - visible) / n + z2 / (4.0 * n * n)).max(0.0).sqrt();
+        ((centre + spread) / (1.0 + z2 / n)).min(1.0)
     }
 }
 
@@ -100,11 +161,12 @@ pub const PENUMBRA_REFINE: u32 = 8;
 /// included), however few samples each point gets. A light whose shadow rays were partly
 /// blocked is sampled again, [`PENUMBRA_REFINE`] times as densely, and that second estimate
 /// alone is kept: it is independent of the first, which only chose to take it, so the mean
-/// stays unbiased. The broad sky is not refined: nearly every texel sees part of it.
-pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePoint], samples: u32, scope: DirectScope, rng: &mut Rng) -> Vec3 {
+/// stays unbiased. The broad sky is kept apart, and chosen between rays and photons by
+/// [`SkyChoice`] where the scope has photons for it.
+pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePoint], samples: u32, scope: DirectScope, rng: &mut Rng) -> DirectLight {
     let k = points.len().max(1) as u32;
     let mut buffers = SourceBuffers::default();
-    let mut total = Vec3::ZERO;
+    let mut light = DirectLight { sources: Vec3::ZERO, broad_sky: BroadSky::Rays(Vec3::ZERO) };
     // Each emitter once; an image world split in its bright part and the rest, each sampled
     // by what suits it (by its brightness; by the cosine), when direct light covers both.
     let sources = lights.emitters.iter().flat_map(|e| {
@@ -113,25 +175,40 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
             EmitterKind::World { env } => env.direct_parts(scope.world),
             _ => &[WorldPart::Whole],
         };
-        let world = matches!(e.kind, EmitterKind::World { .. });
-        parts.iter().filter(move |&&part| scope.share.takes(world, part)).map(move |&part| (e, part))
+        parts.iter().map(move |&part| (e, part))
     });
     for (e, part) in sources {
         let plan = SourcePlan::new(rs, e, part, points, &mut buffers.cdf);
         if e.is_delta() {
-            total += sample_source(rs, &plan, points, k, rng, &mut buffers).irradiance;
+            light.sources += sample_source(rs, &plan, points, k, rng, &mut buffers).irradiance;
             continue;
         }
         let n = samples.max(k).div_ceil(k) * k;
         let first = sample_source(rs, &plan, points, n, rng, &mut buffers);
-        let broad_sky = is_broad_sky(matches!(e.kind, EmitterKind::World { .. }), part);
-        total += if first.penumbra && !broad_sky {
-            sample_source(rs, &plan, points, n * PENUMBRA_REFINE, rng, &mut buffers).irradiance
-        } else {
-            first.irradiance
+        if !is_broad_sky(matches!(e.kind, EmitterKind::World { .. }), part) {
+            light.sources += if first.penumbra {
+                sample_source(rs, &plan, points, n * PENUMBRA_REFINE, rng, &mut buffers).irradiance
+            } else {
+                first.irradiance
+            };
+            continue;
+        }
+        // The broad sky is not refined as a penumbra: nearly every texel sees part of it.
+        // Photons stand in for its rays where those see little of it, but not on a surface with
+        // cut-outs: a density estimate there divides by the holes' area too.
+        light.broad_sky = match scope.sky_photons {
+            Some(num_nearest) if !points.iter().any(|s| rs.cut_away_somewhere(s.prim)) => {
+                let second = sample_source(rs, &plan, points, n, rng, &mut buffers).irradiance;
+                if SkyChoice::rays_win(first.visible, n, num_nearest) {
+                    BroadSky::Rays(second)
+                } else {
+                    BroadSky::Photons { unoccluded: first.unoccluded, visible_max: SkyChoice::visible_bound(first.visible, n), fallback: second }
+                }
+            }
+            _ => BroadSky::Rays(first.irradiance),
         };
     }
-    total
+    light
 }
 
 /// How one source is sampled over a texel's points, worked out once for all its passes.
@@ -182,6 +259,10 @@ struct SourceEstimate {
     irradiance: Vec3,
     /// Some of its shadow rays were blocked and some were not.
     penumbra: bool,
+    /// The share of the samples' weight whose shadow rays were not blocked (1 without samples).
+    visible: f32,
+    /// The irradiance were nothing in the way (exact where known), W/m².
+    unoccluded: Vec3,
 }
 
 /// Scratch space that the sources of one texel reuse.
@@ -239,7 +320,9 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
     let blocked = trace_shadow_rays(rs, shadow, points.len());
     let (mut sum, mut unblocked_weight) = (Vec3::ZERO, 0.0f64);
     let mut unblocked = 0usize;
+    let mut drawn_sum = Vec3::ZERO;
     for &(irradiance, w, shadow_ray) in drawn.iter() {
+        drawn_sum += irradiance;
         if !shadow_ray.is_some_and(|k| blocked[k]) {
             sum += irradiance;
             unblocked_weight += w;
@@ -251,7 +334,9 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
         Some(_) => Vec3::ZERO,
         None => sum / n as f32,
     };
-    SourceEstimate { irradiance, penumbra: unblocked > 0 && unblocked < drawn.len() }
+    let visible = if total_weight > 0.0 { (unblocked_weight / total_weight) as f32 } else { 1.0 };
+    let unoccluded = exact.unwrap_or(drawn_sum / n as f32);
+    SourceEstimate { irradiance, penumbra: unblocked > 0 && unblocked < drawn.len(), visible, unoccluded }
 }
 
 #[cfg(test)]
@@ -263,8 +348,15 @@ mod tests {
     /// A floor at y = 0 under a sun straight overhead, 10° across, and a roof at y = 1 over the
     /// half x < 0: a point at x = 0 sees exactly half of the sun's disc.
     fn half_roofed() -> (RenderScene, LightSet) {
+        half_roofed_with(None, Material::default())
+    }
+
+    /// [`half_roofed`] with a uniform world of radiance `sky` too, and the floor of `floor`.
+    fn half_roofed_with(sky: Option<f32>, floor: Material) -> (RenderScene, LightSet) {
         let mut s = Scene::new("test");
         s.materials.push(Material::default());
+        s.materials.push(floor);
+        s.world = sky.map(|l| crate::scene::World::uniform(Vec3::splat(l)));
         let quad = |name: &str, y: f32, x0: f32, x1: f32| Mesh {
             name: name.into(),
             positions: vec![Vec3::new(x0, y, -4.0), Vec3::new(x1, y, -4.0), Vec3::new(x1, y, 4.0), Vec3::new(x0, y, 4.0)],
@@ -274,7 +366,7 @@ mod tests {
             bake: true,
             ..Default::default()
         };
-        s.meshes.push(quad("Floor", 0.0, -4.0, 4.0));
+        s.meshes.push(Mesh { material_indices: vec![1, 1], ..quad("Floor", 0.0, -4.0, 4.0) });
         s.meshes.push(quad("Roof", 1.0, -8.0, 0.0));
         s.lights.push(Light { name: "Sun".into(), kind: LightKind::Sun { direction: Vec3::NEG_Y, angle: 10f32.to_radians() }, color: Vec3::ONE, power: 3.0 });
         s.validate().unwrap();
@@ -295,7 +387,7 @@ mod tests {
         v
     }
 
-    const SCOPE: DirectScope = DirectScope { mesh_lights: true, world: WorldPart::Whole, share: DirectShare::All };
+    const SCOPE: DirectScope = DirectScope { mesh_lights: true, world: WorldPart::Whole, sky_photons: None };
 
     fn mean_and_spread(v: &[f32]) -> (f32, f32) {
         let m = v.iter().sum::<f32>() / v.len() as f32;
@@ -318,7 +410,7 @@ mod tests {
         let plan = SourcePlan::new(&rs, sun, WorldPart::Whole, &points, &mut buffers.cdf);
         let (mut refined, mut single) = (Vec::new(), Vec::new());
         for seed in 0..64 {
-            refined.push(direct_irradiance(&rs, &ls, &points, 64, SCOPE, &mut Rng::new(seed, 0)).x / exact);
+            refined.push(direct_irradiance(&rs, &ls, &points, 64, SCOPE, &mut Rng::new(seed, 0)).sources.x / exact);
             let first = sample_source(&rs, &plan, &points, 72, &mut Rng::new(seed, 0), &mut buffers);
             assert!(first.penumbra);
             single.push(first.irradiance.x / exact);
@@ -330,5 +422,53 @@ mod tests {
         assert!((m1 - 0.5).abs() < 4.0 * s1 / 8.0 + 1e-4, "single mean {m1} ± {s1}");
         // Eight times the samples: at most half the spread (1/√8 = 0.35 for independent ones).
         assert!(s < 0.5 * s1, "spread refined {s}, single pass {s1}");
+    }
+
+    /// Under a uniform sky, the texels of [`half_roofed`]'s floor: one under the roof, 3 m in,
+    /// sees the sky only low down between floor and roof; one 3 m out from under it sees all
+    /// but the roof's few per cent.
+    #[test]
+    fn a_sky_the_rays_see_little_of_is_left_to_photons() {
+        let (rs, ls) = half_roofed_with(Some(0.5), Material::default());
+        let with_photons = DirectScope { sky_photons: Some(300), ..SCOPE };
+        let (mut open, mut rays) = (Vec::new(), Vec::new());
+        for seed in 0..16 {
+            let light = direct_irradiance(&rs, &ls, &texel(-3.0), 64, with_photons, &mut Rng::new(seed, 0));
+            assert!(matches!(light.broad_sky, BroadSky::Photons { .. }), "under the roof, seed {seed}");
+            // The sun is not the broad sky: it keeps its rays.
+            assert!(light.sources.x == 0.0, "the roofed texel is in the sun's shadow");
+            let light = direct_irradiance(&rs, &ls, &texel(3.0), 64, with_photons, &mut Rng::new(seed, 0));
+            let BroadSky::Rays(e) = light.broad_sky else { panic!("in the open, the rays win") };
+            open.push(e.x);
+            assert!((light.sources.x / 3.0 - 1.0).abs() < 0.02, "the sun: {}", light.sources.x);
+            let light = direct_irradiance(&rs, &ls, &texel(3.0), 64, SCOPE, &mut Rng::new(seed, 0));
+            let BroadSky::Rays(e) = light.broad_sky else { panic!("without photons, always rays") };
+            rays.push(e.x);
+        }
+        // Both are unbiased estimates of the open texel's sky (at most its π·0.5 unoccluded).
+        let ((m, s), (m1, s1)) = (mean_and_spread(&open), mean_and_spread(&rays));
+        assert!(m < std::f32::consts::PI * 0.5 && m > 0.85 * std::f32::consts::PI * 0.5, "open sky {m}");
+        assert!((m - m1).abs() < 4.0 * (s * s + s1 * s1).sqrt() / 4.0 + 1e-4, "second pass {m} ± {s} against one pass {m1} ± {s1}");
+        // A floor with cut-outs keeps its rays: a density estimate over it would count its holes.
+        let cut = Material { alpha: 0.3, alpha_mode: crate::scene::AlphaMode::Mask { cutoff: 0.5 }, ..Default::default() };
+        let (rs, ls) = half_roofed_with(Some(0.5), cut);
+        let light = direct_irradiance(&rs, &ls, &texel(-3.0), 64, with_photons, &mut Rng::new(0, 0));
+        assert!(matches!(light.broad_sky, BroadSky::Rays(_)));
+    }
+
+    #[test]
+    fn rays_win_where_their_variance_is_below_a_density_estimates() {
+        // (1 − V)/(V n) = 1/k at V = k/(k + n).
+        assert!(SkyChoice::rays_win(1.0, 4, 60) && !SkyChoice::rays_win(0.75, 4, 60));
+        assert!(SkyChoice::rays_win(0.83, 64, 300) && !SkyChoice::rays_win(0.82, 64, 300));
+        assert!(!SkyChoice::rays_win(0.0, 4096, 1));
+        // Wilson's bound: none of 4 rays saw the sky leaves up to 0.58 of it likely, none of 64
+        // 0.078; it holds the measured share and never passes 1.
+        assert!((SkyChoice::visible_bound(0.0, 4) - 0.575).abs() < 0.01, "{}", SkyChoice::visible_bound(0.0, 4));
+        assert!((SkyChoice::visible_bound(0.0, 64) - 0.078).abs() < 0.005, "{}", SkyChoice::visible_bound(0.0, 64));
+        for (v, n) in [(0.3f32, 16u32), (0.9, 64), (1.0, 4)] {
+            let b = SkyChoice::visible_bound(v, n);
+            assert!(b >= v && b <= 1.0, "{v} of {n}: {b}");
+        }
     }
 }

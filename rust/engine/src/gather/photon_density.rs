@@ -69,8 +69,9 @@ fn points<'a>(layout: &'a LightmapLayout, t: &Texel) -> &'a [SamplePoint] {
     &layout.samples[t.first as usize..(t.first + t.count) as usize]
 }
 
-/// Indirect irradiance (W/m²) at every sample point of `layout`, from `map`'s density.
-pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate, boundary: &(dyn Boundary + Sync), progress: &Progress) -> Result<(Vec<Vec3>, DensityStats)> {
+/// Irradiance (W/m²) at every sample point of `layout`, from the density of `map`'s photons
+/// of the kinds `est` counts, reported to `progress` as `phase`.
+pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate, boundary: &(dyn Boundary + Sync), phase: &str, progress: &Progress) -> Result<(Vec<Vec3>, DensityStats)> {
     let mut out = vec![Vec3::ZERO; layout.samples.len()];
     let mut stats = DensityStats::default();
     let total: usize = layout.objects.iter().map(|o| o.texels.len()).sum::<usize>().max(1);
@@ -100,7 +101,7 @@ pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate
             }
             stats.estimated_texels += res.len();
             done += res.len();
-            progress.update("indirect", done as f32 / total as f32)?;
+            progress.update(phase, done as f32 / total as f32)?;
         }
 
         // The blend of the texel's corners that can serve it (renormalised over those: at a
@@ -159,7 +160,7 @@ pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate
                     }
                 }
             }
-            progress.update("indirect", done as f32 / total as f32)?;
+            progress.update(phase, done as f32 / total as f32)?;
         }
     }
     Ok((out, stats))
@@ -208,7 +209,7 @@ mod tests {
     fn the_lattice_matches_estimates_and_never_blends_across_a_crease() {
         let (layout, map) = folded_plane();
         let est = Estimate { k: 40, max_dist: 0.5, kinds: KindMask::INDIRECT, cone_filter: false };
-        let (got, stats) = indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, &Progress::none()).unwrap();
+        let (got, stats) = indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, "indirect", &Progress::none()).unwrap();
         let texels = &layout.objects[0].texels;
         assert_eq!(stats.estimated_texels + stats.interpolated_texels, texels.len());
         assert!(stats.interpolated_texels * 2 > texels.len(), "{stats:?}: the lattice serves most texels here");
@@ -252,7 +253,7 @@ mod tests {
         let (layout, map) = folded_plane();
         let count = |k| {
             let est = Estimate { k, max_dist: 0.5, kinds: KindMask::INDIRECT, cone_filter: false };
-            indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, &Progress::none()).unwrap().1.interpolated_texels
+            indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, "indirect", &Progress::none()).unwrap().1.interpolated_texels
         };
         let (small, large) = (count(2), count(40));
         assert!(small * 4 < large, "{small} blended texels with k = 2, {large} with k = 40");

@@ -34,6 +34,9 @@ impl KindMask {
     pub const ALL: KindMask = KindMask(0b111);
     pub const INDIRECT: KindMask = KindMask(1 << PathKind::Indirect as u8);
     pub const CAUSTIC: KindMask = KindMask(1 << PathKind::Caustic as u8);
+    /// Light straight from a light (in the photon-density presets' global map, only the broad
+    /// sky's).
+    pub const DIRECT: KindMask = KindMask(1 << PathKind::Direct as u8);
     #[inline]
     pub fn has(&self, k: PathKind) -> bool {
         self.0 & (1 << k as u8) != 0

@@ -6,7 +6,8 @@
 use super::map::PhotonMap;
 use super::photon::{oct_decode, oct_encode, PathKind, Photon};
 use crate::geometry::offset_ray_origin;
-use crate::lights::{LightSet, PhotonRay, Target};
+use crate::lights::environment::Environment;
+use crate::lights::{EmitterKind, LightSet, PhotonRay, Target};
 use crate::material::{reflect, refract};
 use crate::progress::Progress;
 use crate::render_scene::RenderScene;
@@ -32,11 +33,24 @@ pub struct TraceParams {
     /// Bounces per path.
     pub max_depth: u32,
     pub seed: u64,
-    /// Whether the global map keeps the photons that came straight from a light. The final
-    /// gather's irradiance estimates read them; a density estimate of indirect light alone does
-    /// not (direct light is computed exactly), and without them its searches visit half as many
-    /// photons. Either way they are traced and count towards `photons`.
-    pub direct_in_global_map: bool,
+    /// Which photons that came straight from a light the global map keeps. Either way they
+    /// are all traced and count towards `photons`.
+    pub direct_photons: DirectPhotons,
+}
+
+/// Which of the photons that came straight from a light the global map keeps.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum DirectPhotons {
+    /// All of them: the final gather's irradiance estimates read the whole light at a hit.
+    All,
+    /// Only the broad sky's (the world less the bright part of its image, each photon's power
+    /// reduced to the broad part's share of the radiance it left): the photon-density presets
+    /// take it from the map with the indirect light, as it varies as slowly over a surface,
+    /// while shadow rays take every other light. A few shadow rays cannot find the sky through
+    /// a window or an arch (a room lit through one window read 51 % off Cycles at `draft`,
+    /// nearly all from its 4 sky rays); its photons do come in through it. Without the other
+    /// direct photons the searches visit about half as many.
+    BroadSky,
 }
 
 /// A photon while tracing: full-precision power (scaled once tracing ends) and the normal of the
@@ -84,7 +98,7 @@ pub struct PassStats {
 pub struct PhotonMaps {
     pub global: PhotonMap,
     /// Traced global photons (scaled power, with normals), kept for irradiance precomputation;
-    /// empty unless [`TraceParams::direct_in_global_map`].
+    /// empty unless the map keeps [`DirectPhotons::All`].
     pub global_traced: Vec<TracedPhoton>,
     pub caustic: Option<PhotonMap>,
     pub global_stats: PassStats,
@@ -138,14 +152,18 @@ pub fn trace_photons(rs: &RenderScene, lights: &LightSet, params: &TraceParams, 
     } else {
         (None, PassStats::default())
     };
-    let in_global_map = |p: &&TracedPhoton| params.direct_in_global_map || p.kind != PathKind::Direct;
+    let world = lights.emitters.iter().position(|e| matches!(e.kind, EmitterKind::World { .. }));
+    let in_global_map = |p: &&TracedPhoton| match params.direct_photons {
+        DirectPhotons::All => true,
+        DirectPhotons::BroadSky => p.kind != PathKind::Direct || (world == Some(p.light as usize) && p.power.max_element() > 0.0),
+    };
     // Side by side: the top of each balance is serial work that the other map's can overlap.
     let (global_map, caustic_map) = rayon::join(
         || PhotonMap::build(global.par_iter().filter(in_global_map).map(TracedPhoton::to_photon).collect()),
         || caustic.map(|c| PhotonMap::build(c.par_iter().map(TracedPhoton::to_photon).collect())),
     );
     // The traced photons (with their normals) only serve the gather's irradiance precomputation.
-    let global_traced = if params.direct_in_global_map { global } else { Vec::new() };
+    let global_traced = if params.direct_photons == DirectPhotons::All { global } else { Vec::new() };
     Ok(PhotonMaps { global: global_map, global_traced, caustic: caustic_map, global_stats, caustic_stats, warnings })
 }
 
@@ -257,8 +275,14 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
             Pass::Global => e.emit(rs, [0; 5].map(|_| path_rng.next_f32())),
             Pass::Caustic => e.emit_towards(rs, targets, [0; 6].map(|_| path_rng.next_f32())),
         };
+        // The broad sky's share of a photon from an image world with a bright part, for the map
+        // of the photon-density presets.
+        let sky = match &e.kind {
+            EmitterKind::World { env } if params.direct_photons == DirectPhotons::BroadSky && env.has_bright_part() => Some(env),
+            _ => None,
+        };
         if let Some(ray) = ray {
-            trace_path(rs, params, pass, li as u16, e.is_delta(), ray, &mut path_rng, &mut photons);
+            trace_path(rs, params, pass, Source { light: li as u16, delta: e.is_delta(), sky }, ray, &mut path_rng, &mut photons);
         }
     }
     Batch { photons, emitted }
@@ -272,8 +296,26 @@ fn avg(c: Vec3) -> f32 {
 /// radius, a sun without angle) ends at its first mirror or glass before any diffuse bounce:
 /// Cycles, whose bakes are the reference, cannot reach such a light through a specular chain,
 /// so it bakes no caustics and no light after them from it. A light with a radius makes both.
-#[allow(clippy::too_many_arguments)]
-fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, light: u16, delta: bool, start: PhotonRay, rng: &mut Rng, out: &mut Vec<TracedPhoton>) {
+/// The light a path leaves.
+struct Source<'a> {
+    light: u16,
+    /// A light of zero size (see [`trace_path`]).
+    delta: bool,
+    /// An image world whose direct photons keep only the broad sky's share of their power
+    /// ([`DirectPhotons::BroadSky`]).
+    sky: Option<&'a Environment>,
+}
+
+/// The broad sky's share (per channel) of the radiance that a photon travelling along `dir`
+/// left the world with.
+fn broad_share(env: &Environment, dir: Vec3) -> Vec3 {
+    let full = env.radiance(-dir);
+    let broad = env.gathered_radiance(-dir);
+    Vec3::select(full.cmpgt(Vec3::ZERO), broad / full, Vec3::ZERO)
+}
+
+fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source, start: PhotonRay, rng: &mut Rng, out: &mut Vec<TracedPhoton>) {
+    let (light, delta) = (source.light, source.delta);
     if !(start.power.max_element() > 0.0) || !start.power.is_finite() {
         return;
     }
@@ -304,7 +346,11 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, light: u16, de
                 Pass::Caustic => kind == PathKind::Caustic,
             };
             if keep {
-                out.push(TracedPhoton { pos: hit.p, power, normal: pack_oct(hit.ns), light, kind });
+                let stored = match source.sky {
+                    Some(env) if kind == PathKind::Direct => power * broad_share(env, ray.dir),
+                    _ => power,
+                };
+                out.push(TracedPhoton { pos: hit.p, power: stored, normal: pack_oct(hit.ns), light, kind });
             }
         }
         // Russian roulette between the lobes and absorption.

@@ -23,7 +23,7 @@ fn closed_sphere_irradiance_matches_the_thesis_formula() {
     // two points of a sphere is dA/(4πR²); with the direct part the mean is Φ/(4πR²)/(1−ρ).
     let rho = 0.5;
     let (_, rs, ls) = sphere_scene(rho);
-    let params = TraceParams { photons: 300_000, caustic_photons: 0, max_depth: 64, seed: 1, direct_in_global_map: true };
+    let params = TraceParams { photons: 300_000, caustic_photons: 0, max_depth: 64, seed: 1, direct_photons: DirectPhotons::All };
     let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
     assert!(maps.caustic.is_none(), "no specular surface, no caustic map");
     let light = Vec3::new(0.1, 0.05, -0.1);
@@ -55,9 +55,9 @@ fn closed_sphere_irradiance_matches_the_thesis_formula() {
 #[test]
 fn a_global_map_without_direct_photons_gives_the_same_indirect_estimate() {
     let (_, rs, ls) = sphere_scene(0.5);
-    let params = TraceParams { photons: 40_000, caustic_photons: 0, max_depth: 20, seed: 3, direct_in_global_map: true };
+    let params = TraceParams { photons: 40_000, caustic_photons: 0, max_depth: 20, seed: 3, direct_photons: DirectPhotons::All };
     let all = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
-    let indirect_only = trace_photons(&rs, &ls, &TraceParams { direct_in_global_map: false, ..params }, &Progress::none()).unwrap();
+    let indirect_only = trace_photons(&rs, &ls, &TraceParams { direct_photons: DirectPhotons::BroadSky, ..params }, &Progress::none()).unwrap();
     assert_eq!(all.global_stats.stored, indirect_only.global_stats.stored, "direct photons still count towards `photons`");
     let direct = all.global.photons().iter().filter(|p| p.kind() == PathKind::Direct).count();
     assert!(direct > 0);
@@ -76,7 +76,7 @@ fn a_global_map_without_direct_photons_gives_the_same_indirect_estimate() {
 #[test]
 fn tracing_is_the_same_bytes_on_one_and_two_threads() {
     let (_, rs, ls) = sphere_scene(0.7);
-    let params = TraceParams { photons: 50_000, caustic_photons: 0, max_depth: 20, seed: 9, direct_in_global_map: true };
+    let params = TraceParams { photons: 50_000, caustic_photons: 0, max_depth: 20, seed: 9, direct_photons: DirectPhotons::All };
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| trace_photons(&rs, &ls, &params, &Progress::none()).unwrap())
@@ -98,7 +98,7 @@ fn a_light_that_reaches_nothing_stores_nothing() {
     s.validate().unwrap();
     let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
     let ls = LightSet::build(&s, &rs);
-    let maps = trace_photons(&rs, &ls, &TraceParams { photons: 10_000, caustic_photons: 0, max_depth: 8, seed: 1, direct_in_global_map: true }, &Progress::none()).unwrap();
+    let maps = trace_photons(&rs, &ls, &TraceParams { photons: 10_000, caustic_photons: 0, max_depth: 8, seed: 1, direct_photons: DirectPhotons::All }, &Progress::none()).unwrap();
     assert_eq!(maps.global.len(), 0);
     assert!(maps.warnings.iter().any(|w| w.contains("no photon")), "{:?}", maps.warnings);
     assert!(maps.global_stats.emitted <= (PILOT_BATCHES * BATCH_PATHS) as u64);
@@ -121,7 +121,7 @@ fn glass_ball_scene(radius: f32) -> (RenderScene, LightSet) {
 #[test]
 fn a_light_of_zero_size_makes_no_caustics_and_one_with_a_radius_does() {
     // As in Cycles: no path reaches a point light through glass, so none leaves one that way.
-    let params = TraceParams { photons: 50_000, caustic_photons: 50_000, max_depth: 16, seed: 3, direct_in_global_map: true };
+    let params = TraceParams { photons: 50_000, caustic_photons: 50_000, max_depth: 16, seed: 3, direct_photons: DirectPhotons::All };
     let (rs, ls) = glass_ball_scene(0.0);
     assert!(rs.has_specular);
     let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
@@ -139,4 +139,31 @@ fn a_light_of_zero_size_makes_no_caustics_and_one_with_a_radius_does() {
     let caustic = maps.caustic.expect("a caustic map from a light with a radius");
     assert!(caustic.len() > 40_000);
     assert!(maps.global_traced.iter().any(|p| p.kind == PathKind::Caustic));
+}
+
+/// A floor under a sun and a uniform sky: with [`DirectPhotons::BroadSky`] the map keeps the
+/// sky's direct photons, at full power, and drops the sun's; their density on the open floor
+/// is the sky's irradiance there, π·L.
+#[test]
+fn the_density_presets_map_keeps_the_broad_skys_direct_photons() {
+    let (a, b, c, d) = (Vec3::new(-4.0, 0.0, -4.0), Vec3::new(4.0, 0.0, -4.0), Vec3::new(4.0, 0.0, 4.0), Vec3::new(-4.0, 0.0, 4.0));
+    let mut s = soup_scene("Floor", &[[a, c, b], [a, d, c]], Material::default(), 16);
+    s.lights.push(Light { name: "Sun".into(), kind: LightKind::Sun { direction: Vec3::NEG_Y, angle: 0.0 }, color: Vec3::ONE, power: 3.0 });
+    let radiance = 0.5;
+    s.world = Some(crate::scene::World::uniform(Vec3::splat(radiance)));
+    s.validate().unwrap();
+    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
+    let ls = LightSet::build(&s, &rs);
+    let world = ls.emitters.iter().position(|e| matches!(e.kind, EmitterKind::World { .. })).unwrap();
+    let params = TraceParams { photons: 200_000, caustic_photons: 0, max_depth: 4, seed: 2, direct_photons: DirectPhotons::BroadSky };
+    let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    let direct: Vec<_> = maps.global.photons().iter().filter(|p| p.kind() == PathKind::Direct).collect();
+    assert!(direct.len() > 1000, "{} direct photons", direct.len());
+    assert!(direct.iter().all(|p| p.light() as usize == world), "only the sky's direct photons are kept");
+    let est = Estimate { k: 400, max_dist: 1.0, kinds: KindMask::DIRECT, cone_filter: false };
+    let mut heap = NearestHeap::new();
+    // The floor lies in the scene's frame, re-centred on import.
+    let e = irradiance(&maps.global, Vec3::new(0.5, 0.0, -0.5) - rs.origin, Vec3::Y, &est, &mut heap).x;
+    let want = PI * radiance;
+    assert!((e / want - 1.0).abs() < 0.1, "the sky's photons read {e}, want {want}");
 }
