@@ -311,11 +311,12 @@ fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, se
 /// allow what those photons claim; the others' sky becomes their second rays'.
 fn density_stage(rs: &RenderScene, maps: &PhotonMaps, layout: &LightmapLayout, estimates: &Estimates, direct: &mut [DirectLight], progress: &Progress) -> Result<Vec<Vec3>> {
     let boundary = SurfaceBoundary { rs, edges: true };
-    let mut indirect = indirect_density(&maps.global, layout, &estimates.indirect, &boundary, "indirect", progress)?.0;
-    if !direct.iter().any(|d| matches!(d.broad_sky, BroadSky::Photons { .. })) {
+    let mut indirect = indirect_density(&maps.global, layout, &estimates.indirect, &boundary, None, "indirect", progress)?.0;
+    let wanted: Vec<bool> = direct.iter().map(|d| matches!(d.broad_sky, BroadSky::Photons { .. })).collect();
+    if !wanted.contains(&true) {
         return Ok(indirect);
     }
-    let sky = indirect_density(&maps.global, layout, &estimates.sky, &boundary, "sky", progress)?.0;
+    let sky = indirect_density(&maps.global, layout, &estimates.sky, &boundary, Some(&wanted), "sky", progress)?.0;
     for (t, d) in layout.objects.iter().flat_map(|o| o.texels.iter()).zip(direct.iter_mut()) {
         let BroadSky::Photons { unoccluded, visible_max, fallback } = d.broad_sky else { continue };
         let range = t.first as usize..(t.first + t.count) as usize;

@@ -70,14 +70,28 @@ fn points<'a>(layout: &'a LightmapLayout, t: &Texel) -> &'a [SamplePoint] {
 }
 
 /// Irradiance (W/m²) at every sample point of `layout`, from the density of `map`'s photons
-/// of the kinds `est` counts, reported to `progress` as `phase`.
-pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate, boundary: &(dyn Boundary + Sync), phase: &str, progress: &Progress) -> Result<(Vec<Vec3>, DensityStats)> {
+/// of the kinds `est` counts, reported to `progress` as `phase`. With `wanted` (a flag per
+/// texel, the objects' texels in order), only the flagged texels are filled; the rest read 0.
+pub fn indirect_density<'a>(
+    map: &PhotonMap,
+    layout: &'a LightmapLayout,
+    est: &Estimate,
+    boundary: &(dyn Boundary + Sync),
+    wanted: Option<&[bool]>,
+    phase: &str,
+    progress: &Progress,
+) -> Result<(Vec<Vec3>, DensityStats)> {
     let mut out = vec![Vec3::ZERO; layout.samples.len()];
     let mut stats = DensityStats::default();
-    let total: usize = layout.objects.iter().map(|o| o.texels.len()).sum::<usize>().max(1);
+    let all = layout.objects.iter().map(|o| o.texels.len()).sum::<usize>();
+    let total = wanted.map_or(all, |w| w.iter().filter(|&&x| x).count()).max(1);
     let mut done = 0usize;
     let s = LATTICE_STRIDE;
+    let mut first_texel = 0usize;
     for o in &layout.objects {
+        // This object's flags: its texels' place in `wanted`.
+        let flags = wanted.map(|w| &w[first_texel..first_texel + o.texels.len()]);
+        first_texel += o.texels.len();
         let n = o.resolution;
         let key = |t: &Texel| t.y as u64 * n as u64 + t.x as u64;
         debug_assert!(o.texels.windows(2).all(|w| key(&w[0]) < key(&w[1])), "texels are in row-major order");
@@ -85,12 +99,16 @@ pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate
         // with sealed points, whose mean is not the surface's light).
         let gw = ((n - 1) / s + 1) as usize;
         let mut reach = vec![0.0f32; gw * gw];
-        let on_lattice = |t: &Texel| t.x % s == 0 && t.y % s == 0;
+        fn on_lattice(t: &Texel) -> bool {
+            t.x % LATTICE_STRIDE == 0 && t.y % LATTICE_STRIDE == 0
+        }
 
-        for chunk in o.texels.chunks(CHUNK) {
-            let res: Vec<(&Texel, (Vec<Vec3>, f32))> = chunk
-                .par_iter()
-                .filter(|t| on_lattice(t))
+        // The texels of one chunk (`c`-th of CHUNK) that are to be filled, with `which` of them.
+        let chunk_texels = |c: usize, chunk: &'a [Texel], which: fn(&Texel) -> bool| {
+            chunk.par_iter().enumerate().filter(move |&(i, t)| which(t) && flags.is_none_or(|f| f[c * CHUNK + i])).map(|(_, t)| t)
+        };
+        for (c, chunk) in o.texels.chunks(CHUNK).enumerate() {
+            let res: Vec<(&Texel, (Vec<Vec3>, f32))> = chunk_texels(c, chunk, on_lattice)
                 .map_init(NearestHeap::new, |heap, t| (t, estimate_points(map, points(layout, t), est, boundary, heap)))
                 .collect();
             for (t, (values, r)) in &res {
@@ -137,10 +155,8 @@ pub fn indirect_density(map: &PhotonMap, layout: &LightmapLayout, est: &Estimate
             }
             (weight > 0.0).then(|| sum / weight)
         };
-        for chunk in o.texels.chunks(CHUNK) {
-            let res: Vec<(&Texel, Filled)> = chunk
-                .par_iter()
-                .filter(|t| !on_lattice(t))
+        for (c, chunk) in o.texels.chunks(CHUNK).enumerate() {
+            let res: Vec<(&Texel, Filled)> = chunk_texels(c, chunk, |t| !on_lattice(t))
                 .map_init(NearestHeap::new, |heap, t| match blend(t, &out) {
                     Some(e) => (t, Filled::Blended(e)),
                     None => (t, Filled::Estimated(estimate_points(map, points(layout, t), est, boundary, heap).0)),
@@ -209,7 +225,7 @@ mod tests {
     fn the_lattice_matches_estimates_and_never_blends_across_a_crease() {
         let (layout, map) = folded_plane();
         let est = Estimate { k: 40, max_dist: 0.5, kinds: KindMask::INDIRECT, cone_filter: false };
-        let (got, stats) = indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, "indirect", &Progress::none()).unwrap();
+        let (got, stats) = indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, None, "indirect", &Progress::none()).unwrap();
         let texels = &layout.objects[0].texels;
         assert_eq!(stats.estimated_texels + stats.interpolated_texels, texels.len());
         assert!(stats.interpolated_texels * 2 > texels.len(), "{stats:?}: the lattice serves most texels here");
@@ -253,7 +269,7 @@ mod tests {
         let (layout, map) = folded_plane();
         let count = |k| {
             let est = Estimate { k, max_dist: 0.5, kinds: KindMask::INDIRECT, cone_filter: false };
-            indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, "indirect", &Progress::none()).unwrap().1.interpolated_texels
+            indirect_density(&map, &layout, &est, &crate::photon::estimate::Unbounded, None, "indirect", &Progress::none()).unwrap().1.interpolated_texels
         };
         let (small, large) = (count(2), count(40));
         assert!(small * 4 < large, "{small} blended texels with k = 2, {large} with k = 40");
