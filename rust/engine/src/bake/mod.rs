@@ -317,8 +317,9 @@ fn density_stage(rs: &RenderScene, maps: &PhotonMaps, layout: &LightmapLayout, e
         return Ok(indirect);
     }
     let sky = indirect_density(&maps.global, layout, &estimates.sky, &boundary, Some(&wanted), "sky", progress)?.0;
-    for (t, d) in layout.objects.iter().flat_map(|o| o.texels.iter()).zip(direct.iter_mut()) {
-        let BroadSky::Photons { unoccluded, visible_max, fallback } = d.broad_sky else { continue };
+    let bounds = pooled_visible_bounds(layout, direct);
+    for ((t, d), visible_max) in layout.objects.iter().flat_map(|o| o.texels.iter()).zip(direct.iter_mut()).zip(bounds) {
+        let BroadSky::Photons { unoccluded, fallback, .. } = d.broad_sky else { continue };
         let range = t.first as usize..(t.first + t.count) as usize;
         let photons = sky[range.clone()].iter().sum::<Vec3>() / t.count as f32;
         let sum = |v: Vec3| v.x + v.y + v.z;
@@ -332,6 +333,48 @@ fn density_stage(rs: &RenderScene, maps: &PhotonMaps, layout: &LightmapLayout, e
         };
     }
     Ok(indirect)
+}
+
+/// Texels on each side of a texel whose first sky rays [`pooled_visible_bounds`] pools.
+const SKY_POOL_REACH: i64 = 2;
+
+/// Per texel that leaves its broad sky to photons, the Wilson bound
+/// ([`crate::gather::direct::SkyChoice::visible_bound`]) on the share of the sky seen by its
+/// first rays and those of the texels within [`SKY_POOL_REACH`] of it in its map that do so too
+/// (1 for the other texels).
+fn pooled_visible_bounds(layout: &LightmapLayout, direct: &[DirectLight]) -> Vec<f32> {
+    let mut bounds = vec![1.0; direct.len()];
+    let mut base = 0usize;
+    for o in &layout.objects {
+        let n = o.resolution as i64;
+        // Row-major texel grid of this object: the index in `direct` of each texel, if any.
+        let mut grid = vec![usize::MAX; (n * n) as usize];
+        for (i, t) in o.texels.iter().enumerate() {
+            grid[(t.y as i64 * n + t.x as i64) as usize] = base + i;
+        }
+        let first_pass = |i: usize| match direct[i].broad_sky {
+            BroadSky::Photons { visible, rays, .. } => Some((visible * rays as f32, rays)),
+            BroadSky::Rays(_) => None,
+        };
+        for (i, t) in o.texels.iter().enumerate() {
+            if first_pass(base + i).is_none() {
+                continue;
+            }
+            let (mut seen, mut rays) = (0.0f32, 0u32);
+            for y in (t.y as i64 - SKY_POOL_REACH).max(0)..=(t.y as i64 + SKY_POOL_REACH).min(n - 1) {
+                for x in (t.x as i64 - SKY_POOL_REACH).max(0)..=(t.x as i64 + SKY_POOL_REACH).min(n - 1) {
+                    let j = grid[(y * n + x) as usize];
+                    if let Some((s, r)) = (j != usize::MAX).then(|| first_pass(j)).flatten() {
+                        seen += s;
+                        rays += r;
+                    }
+                }
+            }
+            bounds[base + i] = crate::gather::direct::SkyChoice::visible_bound(seen / rays as f32, rays);
+        }
+        base += o.texels.len();
+    }
+    bounds
 }
 
 /// Adds each texel's `value(direct light)` to `per_point` at its open points, spread so that

@@ -46,8 +46,10 @@ pub enum BroadSky {
     Photons {
         /// The broad sky's irradiance on the texel were nothing in the way, W/m².
         unoccluded: Vec3,
-        /// The largest share of the sky that the first rays leave likely ([`SkyChoice::visible_bound`]).
-        visible_max: f32,
+        /// The first pass: the share of the sky its rays saw, and how many rays it cast (for
+        /// [`SkyChoice::visible_bound`], over the texel and its neighbours).
+        visible: f32,
+        rays: u32,
         fallback: Vec3,
     },
 }
@@ -57,7 +59,7 @@ impl BroadSky {
     pub fn scaled(self, share: f32) -> BroadSky {
         match self {
             BroadSky::Rays(e) => BroadSky::Rays(e * share),
-            BroadSky::Photons { unoccluded, visible_max, fallback } => BroadSky::Photons { unoccluded: unoccluded * share, visible_max, fallback: fallback * share },
+            BroadSky::Photons { unoccluded, visible, rays, fallback } => BroadSky::Photons { unoccluded: unoccluded * share, visible, rays, fallback: fallback * share },
         }
     }
 
@@ -82,8 +84,12 @@ impl BroadSky {
 ///
 /// A density estimate cannot see an overhang: under a bench, a car or a low lid beside open
 /// ground its disc reaches out into the sunlit sky's photons, and the covered surface reads as
-/// open. The first rays bound that: where the photons claim a larger share of the sky than
-/// [`SkyChoice::visible_bound`] leaves likely, the texel takes a second pass of rays instead.
+/// open, and so does a surface just above a thin floor, from the photons of the sky below it
+/// on the floor's underside. The first rays bound that: where the photons claim a larger share
+/// of the sky than [`SkyChoice::visible_bound`] leaves likely, the texel takes a second pass of
+/// rays instead. Four rays bound little (0.58 when none saw the sky), so the bound pools the
+/// first rays of the texel's neighbours that also left the sky to photons (a leak covers an
+/// area: under Sponza's pots it lit a dozen texels in each direction).
 pub struct SkyChoice;
 
 impl SkyChoice {
@@ -202,7 +208,7 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
                 if SkyChoice::rays_win(first.visible, n, num_nearest) {
                     BroadSky::Rays(second)
                 } else {
-                    BroadSky::Photons { unoccluded: first.unoccluded, visible_max: SkyChoice::visible_bound(first.visible, n), fallback: second }
+                    BroadSky::Photons { unoccluded: first.unoccluded, visible: first.visible, rays: n, fallback: second }
                 }
             }
             _ => BroadSky::Rays(first.irradiance),
