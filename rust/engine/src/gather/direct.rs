@@ -79,8 +79,9 @@ impl BroadSky {
 /// `draft`, nearly all of it from its 4 sky rays). Photons come in through the opening.
 /// With n rays over a visible share V, the rays' relative variance is (1 − V)/(V n) and a
 /// k-nearest estimate's about 1/k: rays are kept where V > k/(k + n). V is measured by a first
-/// pass, and the estimate is then made afresh by the estimator it chose (a second pass of
-/// rays, or photons), independent of the first, so the choice biases neither.
+/// pass of a quarter of the rays ([`SkyChoice::first_pass`]), and the estimate is then made
+/// afresh by the estimator it chose (a pass of all the rays, or photons), independent of the
+/// first, so the choice biases neither.
 ///
 /// A density estimate cannot see an overhang: under a bench, a car or a low lid beside open
 /// ground its disc reaches out into the sunlit sky's photons, and the covered surface reads as
@@ -95,6 +96,12 @@ pub struct SkyChoice;
 impl SkyChoice {
     /// One-sided normal quantile of the bound (99 %).
     const Z: f32 = 2.326;
+
+    /// Rays of the first pass for a texel of `points` points that will cast `n`: a quarter of
+    /// them (the Wilson bound pools its neighbours' too), at least 4 and whole rounds of points.
+    pub fn first_pass(n: u32, points: u32) -> u32 {
+        (n / 4).max(4.min(n)).div_ceil(points) * points
+    }
 
     /// Whether `n` rays that measured the visible share `visible` beat a density estimate of
     /// `num_nearest` photons.
@@ -190,29 +197,33 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
             continue;
         }
         let n = samples.max(k).div_ceil(k) * k;
+        let broad_sky = is_broad_sky(matches!(e.kind, EmitterKind::World { .. }), part);
+        // Photons may stand in for the broad sky's rays where those see little of it, but not
+        // on a surface with cut-outs: a density estimate there divides by the holes' area too.
+        let sky_photons = scope.sky_photons.filter(|_| broad_sky && !points.iter().any(|s| rs.cut_away_somewhere(s.prim)));
+        if let Some(num_nearest) = sky_photons {
+            // A first pass of a quarter of the rays only chooses (and bounds the photons); the
+            // chosen estimator then makes the estimate afresh.
+            let first = sample_source(rs, &plan, points, SkyChoice::first_pass(n, k), rng, &mut buffers);
+            let second = sample_source(rs, &plan, points, n, rng, &mut buffers).irradiance;
+            light.broad_sky = if SkyChoice::rays_win(first.visible, n, num_nearest) {
+                BroadSky::Rays(second)
+            } else {
+                BroadSky::Photons { unoccluded: first.unoccluded, visible: first.visible, rays: SkyChoice::first_pass(n, k), fallback: second }
+            };
+            continue;
+        }
         let first = sample_source(rs, &plan, points, n, rng, &mut buffers);
-        if !is_broad_sky(matches!(e.kind, EmitterKind::World { .. }), part) {
+        if broad_sky {
+            // Not refined as a penumbra: nearly every texel sees part of the broad sky.
+            light.broad_sky = BroadSky::Rays(first.irradiance);
+        } else {
             light.sources += if first.penumbra {
                 sample_source(rs, &plan, points, n * PENUMBRA_REFINE, rng, &mut buffers).irradiance
             } else {
                 first.irradiance
             };
-            continue;
         }
-        // The broad sky is not refined as a penumbra: nearly every texel sees part of it.
-        // Photons stand in for its rays where those see little of it, but not on a surface with
-        // cut-outs: a density estimate there divides by the holes' area too.
-        light.broad_sky = match scope.sky_photons {
-            Some(num_nearest) if !points.iter().any(|s| rs.cut_away_somewhere(s.prim)) => {
-                let second = sample_source(rs, &plan, points, n, rng, &mut buffers).irradiance;
-                if SkyChoice::rays_win(first.visible, n, num_nearest) {
-                    BroadSky::Rays(second)
-                } else {
-                    BroadSky::Photons { unoccluded: first.unoccluded, visible: first.visible, rays: n, fallback: second }
-                }
-            }
-            _ => BroadSky::Rays(first.irradiance),
-        };
     }
     light
 }
