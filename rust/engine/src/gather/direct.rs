@@ -84,13 +84,12 @@ impl BroadSky {
 /// first, so the choice biases neither.
 ///
 /// A density estimate cannot see an overhang: under a bench, a car or a low lid beside open
-/// ground its disc reaches out into the sunlit sky's photons, and the covered surface reads as
-/// open, and so does a surface just above a thin floor, from the photons of the sky below it
-/// on the floor's underside. The first rays bound that: where the photons claim a larger share
-/// of the sky than [`SkyChoice::visible_bound`] leaves likely, the texel takes a second pass of
-/// rays instead. Four rays bound little (0.58 when none saw the sky), so the bound pools the
-/// first rays of the texel's neighbours that also left the sky to photons (a leak covers an
-/// area: under Sponza's pots it lit a dozen texels in each direction).
+/// ground its disc reaches out into the open ground's sky photons, and the covered surface
+/// reads as open. The first rays bound that: where the photons claim a larger share of the
+/// sky than [`SkyChoice::visible_bound`] leaves likely, the texel takes its pass of rays
+/// instead. Four rays bound little (0.58 when none saw the sky), so the bound pools the first
+/// rays of the texel's neighbours that also left the sky to photons: a leak covers an area,
+/// not one texel (with each texel's own rays alone, Sponza's pot read 4.4 times Cycles' mean).
 pub struct SkyChoice;
 
 impl SkyChoice {
