@@ -347,11 +347,6 @@ fn pooled_visible_bounds(layout: &LightmapLayout, direct: &[DirectLight]) -> Vec
     let mut base = 0usize;
     for o in &layout.objects {
         let n = o.resolution as i64;
-        // Row-major texel grid of this object: the index in `direct` of each texel, if any.
-        let mut grid = vec![usize::MAX; (n * n) as usize];
-        for (i, t) in o.texels.iter().enumerate() {
-            grid[(t.y as i64 * n + t.x as i64) as usize] = base + i;
-        }
         let first_pass = |i: usize| match direct[i].broad_sky {
             BroadSky::Photons { visible, rays, .. } => Some((visible * rays as f32, rays)),
             BroadSky::Rays(_) => None,
@@ -363,8 +358,7 @@ fn pooled_visible_bounds(layout: &LightmapLayout, direct: &[DirectLight]) -> Vec
             let (mut seen, mut rays) = (0.0f32, 0u32);
             for y in (t.y as i64 - SKY_POOL_REACH).max(0)..=(t.y as i64 + SKY_POOL_REACH).min(n - 1) {
                 for x in (t.x as i64 - SKY_POOL_REACH).max(0)..=(t.x as i64 + SKY_POOL_REACH).min(n - 1) {
-                    let j = grid[(y * n + x) as usize];
-                    if let Some((s, r)) = (j != usize::MAX).then(|| first_pass(j)).flatten() {
+                    if let Some((s, r)) = o.texel_at(x as u32, y as u32).and_then(|j| first_pass(base + j)) {
                         seen += s;
                         rays += r;
                     }

@@ -69,12 +69,22 @@ fn points<'a>(layout: &'a LightmapLayout, t: &Texel) -> &'a [SamplePoint] {
     &layout.samples[t.first as usize..(t.first + t.count) as usize]
 }
 
+/// Whether a texel is one of the lattice's, estimated first.
+fn on_lattice(t: &Texel) -> bool {
+    t.x % LATTICE_STRIDE == 0 && t.y % LATTICE_STRIDE == 0
+}
+
+/// The texels of `chunk` that `which` picks and that its `flags` (one per texel, if any) want.
+fn picked<'t>(chunk: &'t [Texel], flags: Option<&'t [bool]>, which: fn(&Texel) -> bool) -> impl ParallelIterator<Item = &'t Texel> + 't {
+    chunk.par_iter().enumerate().filter(move |&(i, t)| which(t) && flags.is_none_or(|f| f[i])).map(|(_, t)| t)
+}
+
 /// Irradiance (W/m²) at every sample point of `layout`, from the density of `map`'s photons
 /// of the kinds `est` counts, reported to `progress` as `phase`. With `wanted` (a flag per
 /// texel, the objects' texels in order), only the flagged texels are filled; the rest read 0.
-pub fn indirect_density<'a>(
+pub fn indirect_density(
     map: &PhotonMap,
-    layout: &'a LightmapLayout,
+    layout: &LightmapLayout,
     est: &Estimate,
     boundary: &(dyn Boundary + Sync),
     wanted: Option<&[bool]>,
@@ -99,16 +109,10 @@ pub fn indirect_density<'a>(
         // with sealed points, whose mean is not the surface's light).
         let gw = ((n - 1) / s + 1) as usize;
         let mut reach = vec![0.0f32; gw * gw];
-        fn on_lattice(t: &Texel) -> bool {
-            t.x % LATTICE_STRIDE == 0 && t.y % LATTICE_STRIDE == 0
-        }
-
-        // The texels of one chunk (`c`-th of CHUNK) that are to be filled, with `which` of them.
-        let chunk_texels = |c: usize, chunk: &'a [Texel], which: fn(&Texel) -> bool| {
-            chunk.par_iter().enumerate().filter(move |&(i, t)| which(t) && flags.is_none_or(|f| f[c * CHUNK + i])).map(|(_, t)| t)
-        };
+        // Each chunk's own flags.
+        let chunk_flags = |c: usize| flags.map(|f| &f[c * CHUNK..]);
         for (c, chunk) in o.texels.chunks(CHUNK).enumerate() {
-            let res: Vec<(&Texel, (Vec<Vec3>, f32))> = chunk_texels(c, chunk, on_lattice)
+            let res: Vec<(&Texel, (Vec<Vec3>, f32))> = picked(chunk, chunk_flags(c), on_lattice)
                 .map_init(NearestHeap::new, |heap, t| (t, estimate_points(map, points(layout, t), est, boundary, heap)))
                 .collect();
             for (t, (values, r)) in &res {
@@ -141,7 +145,7 @@ pub fn indirect_density<'a>(
                 if !(r > 0.0) {
                     continue;
                 }
-                let Ok(ci) = o.texels.binary_search_by_key(&(cy as u64 * n as u64 + cx as u64), key) else { continue };
+                let Some(ci) = o.texel_at(cx, cy) else { continue };
                 let c = &o.texels[ci];
                 let cpts = points(layout, c);
                 let centre = &cpts[cpts.len() / 2];
@@ -156,7 +160,7 @@ pub fn indirect_density<'a>(
             (weight > 0.0).then(|| sum / weight)
         };
         for (c, chunk) in o.texels.chunks(CHUNK).enumerate() {
-            let res: Vec<(&Texel, Filled)> = chunk_texels(c, chunk, |t| !on_lattice(t))
+            let res: Vec<(&Texel, Filled)> = picked(chunk, chunk_flags(c), |t| !on_lattice(t))
                 .map_init(NearestHeap::new, |heap, t| match blend(t, &out) {
                     Some(e) => (t, Filled::Blended(e)),
                     None => (t, Filled::Estimated(estimate_points(map, points(layout, t), est, boundary, heap).0)),

@@ -57,6 +57,14 @@ pub struct ObjectLayout {
     pub texels: Vec<Texel>,
 }
 
+impl ObjectLayout {
+    /// The index in `texels` of the texel at (x, y) of the image, if it is baked.
+    pub fn texel_at(&self, x: u32, y: u32) -> Option<usize> {
+        let n = self.resolution as u64;
+        self.texels.binary_search_by_key(&(y as u64 * n + x as u64), |t| t.y as u64 * n + t.x as u64).ok()
+    }
+}
+
 #[derive(Clone, Debug, Default)]
 pub struct LightmapLayout {
     pub objects: Vec<ObjectLayout>,

@@ -292,14 +292,11 @@ fn avg(c: Vec3) -> f32 {
     (c.x + c.y + c.z) / 3.0
 }
 
-/// Traces one photon path. A path from a light of zero size (`delta`: a point or spot without
-/// radius, a sun without angle) ends at its first mirror or glass before any diffuse bounce:
-/// Cycles, whose bakes are the reference, cannot reach such a light through a specular chain,
-/// so it bakes no caustics and no light after them from it. A light with a radius makes both.
 /// The light a path leaves.
 struct Source<'a> {
     light: u16,
-    /// A light of zero size (see [`trace_path`]).
+    /// A light of zero size: a point or spot without radius, a sun without angle (see
+    /// [`trace_path`]).
     delta: bool,
     /// An image world whose direct photons keep only the broad sky's share of their power
     /// ([`DirectPhotons::BroadSky`]).
@@ -314,6 +311,9 @@ fn broad_share(env: &Environment, dir: Vec3) -> Vec3 {
     Vec3::select(full.cmpgt(Vec3::ZERO), broad / full, Vec3::ZERO)
 }
 
+/// Traces one photon path. A path from a light of zero size (`source.delta`) ends at its first mirror or glass before any diffuse bounce:
+/// Cycles, whose bakes are the reference, cannot reach such a light through a specular chain,
+/// so it bakes no caustics and no light after them from it. A light with a radius makes both.
 fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source, start: PhotonRay, rng: &mut Rng, out: &mut Vec<TracedPhoton>) {
     let (light, delta) = (source.light, source.delta);
     if !(start.power.max_element() > 0.0) || !start.power.is_finite() {
