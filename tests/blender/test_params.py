@@ -82,7 +82,8 @@ def test_custom_values_reach_the_engine(mod):
     assert got["max_dist"] == pytest.approx(0.25)
     assert (got["gather_rays"], got["max_gather_rays"], got["leak_guard"]) == (5000, 6000, False)
     assert got["indirect"] == "photon_density"
-    assert info.report["photons"]["global_stored"] <= 12345 * 1.1
+    assert info.report["photons"]["global_counted"] <= 12345 * 1.1
+    assert info.report["photons"]["global_stored"] <= info.report["photons"]["global_counted"]
 
 
 def test_custom_passes_only_what_differs_typed(mod):

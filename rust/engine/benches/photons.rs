@@ -10,7 +10,7 @@ use glam::Vec3;
 use kiddo::immutable::float::kdtree::ImmutableKdTree;
 use kiddo::SquaredEuclidean;
 use photonbake::lights::LightSet;
-use photonbake::photon::trace::{trace_photons, DirectPhotons, TraceParams};
+use photonbake::photon::trace::{trace_photons, DirectPhotons, Readers, TraceParams};
 use photonbake::photon::NearestHeap;
 use photonbake::progress::Progress;
 use photonbake::render_scene::RenderScene;
@@ -34,7 +34,7 @@ fn cornell() -> (photonbake::scene::Scene, RenderScene, LightSet) {
 
 fn knn() {
     let (_, rs, lights) = cornell();
-    let maps = trace_photons(&rs, &lights, &TraceParams { photons: 1_000_000, caustic_photons: 0, max_depth: 20, seed: 1, direct_photons: DirectPhotons::All }, &Progress::none()).unwrap();
+    let maps = trace_photons(&rs, &lights, &TraceParams { photons: 1_000_000, caustic_photons: 0, max_depth: 20, seed: 1, direct_photons: DirectPhotons::All, readers: Readers::Anywhere }, &Progress::none()).unwrap();
     let map = maps.global;
     let points: Vec<[f32; 3]> = map.photons().iter().map(|p| p.pos).collect();
     let mut rng = Rng::new(5, 5);
@@ -82,7 +82,7 @@ fn trace() {
     let mut stored = 0;
     for seed in 0..3 {
         let t = Instant::now();
-        let maps = trace_photons(&rs, &lights, &TraceParams { photons: 5_000_000, caustic_photons: 0, max_depth: 20, seed, direct_photons: DirectPhotons::All }, &Progress::none()).unwrap();
+        let maps = trace_photons(&rs, &lights, &TraceParams { photons: 5_000_000, caustic_photons: 0, max_depth: 20, seed, direct_photons: DirectPhotons::All, readers: Readers::Anywhere }, &Progress::none()).unwrap();
         runs.push(t.elapsed().as_secs_f64());
         stored = maps.global.len();
     }

@@ -22,7 +22,7 @@ use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
 use crate::lights::environment::WorldPart;
 use crate::lights::LightSet;
 use crate::photon::estimate::{irradiance, Estimate, KindMask};
-use crate::photon::trace::{trace_photons, DirectPhotons, PhotonMaps, TraceParams};
+use crate::photon::trace::{trace_photons, DirectPhotons, PhotonMaps, Readers, TraceParams};
 use crate::photon::NearestHeap;
 use crate::progress::Progress;
 use crate::render_scene::{RenderScene, SurfaceBoundary};
@@ -242,17 +242,20 @@ fn kdtree_stage(scene: &Scene, progress: &Progress, report: &mut Report) -> Resu
 
 /// Traces the global and caustic photon maps.
 fn photon_stage(rs: &RenderScene, lights: &LightSet, settings: &BakeSettings, estimates: &Estimates, progress: &Progress, report: &mut Report) -> Result<PhotonMaps> {
+    let gather = settings.indirect == IndirectMethod::FinalGather;
     let trace = TraceParams {
         photons: settings.photons,
         caustic_photons: if rs.has_specular { settings.caustic_photons } else { 0 },
         max_depth: settings.max_depth,
         seed: settings.seed,
-        direct_photons: if settings.indirect == IndirectMethod::FinalGather { DirectPhotons::All } else { DirectPhotons::BroadSky },
+        direct_photons: if gather { DirectPhotons::All } else { DirectPhotons::BroadSky },
+        readers: if gather { Readers::Anywhere } else { Readers::FrontSides },
     };
     let maps = trace_photons(rs, lights, &trace, progress)?;
     report.warnings.extend(maps.warnings.iter().cloned());
     report.photons = PhotonReport {
         emitted: maps.global_stats.emitted,
+        global_counted: maps.global_stats.counted,
         global_stored: maps.global_stats.stored,
         caustic_emitted: maps.caustic_stats.emitted,
         caustic_stored: maps.caustic_stats.stored,

@@ -7,6 +7,10 @@ use serde::Serialize;
 #[derive(Clone, Debug, Default, Serialize)]
 pub struct PhotonReport {
     pub emitted: u64,
+    /// Photons that landed where the global map is read (what `photons` counts).
+    pub global_counted: u64,
+    /// Photons in the global map: the counted ones, less the direct light's where that is
+    /// computed exactly.
     pub global_stored: u64,
     pub caustic_emitted: u64,
     pub caustic_stored: u64,

@@ -3,6 +3,7 @@
 //! for light → specular → diffuse paths, a caustic map.
 
 pub mod estimate;
+pub mod guide;
 pub mod map;
 mod photon;
 pub mod trace;

@@ -3,6 +3,7 @@
 //! maps are the same bytes on any number of threads. Each photon's power is divided by the
 //! number of photons its light emitted once tracing ends (photons remember their light).
 
+use super::guide::{CellCounts, EmissionGuide};
 use super::map::PhotonMap;
 use super::photon::{oct_decode, oct_encode, PathKind, Photon};
 use crate::geometry::offset_ray_origin;
@@ -33,9 +34,25 @@ pub struct TraceParams {
     /// Bounces per path.
     pub max_depth: u32,
     pub seed: u64,
-    /// Which photons that came straight from a light the global map keeps. Either way they
-    /// are all traced and count towards `photons`.
+    /// Which photons that came straight from a light the global map keeps.
     pub direct_photons: DirectPhotons,
+    /// Where the global map is read. Only photons landing there count towards `photons`.
+    pub readers: Readers,
+}
+
+/// Where the global map's photons are read.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Readers {
+    /// Anywhere: the final gather's rays read it at whatever they hit.
+    Anywhere,
+    /// Only at the texels, which show the front of their surfaces: the photon-density
+    /// presets. Photons on the back of a surface are neither stored nor counted (a texel's
+    /// estimate would refuse them for their normal), and emission is guided away from the
+    /// paths that land none on a front ([`EmissionGuide`]). Photons on surfaces that are not
+    /// baked are kept: a baked neighbour in the same plane reads them. In a room lit
+    /// through one window, most photons land on the outside of its walls and roof, which no
+    /// texel shows: counted, they left `draft` 11 500 indirect photons inside of 200 000.
+    FrontSides,
 }
 
 /// Which of the photons that came straight from a light the global map keeps.
@@ -90,7 +107,11 @@ impl TracedPhoton {
 #[derive(Clone, Debug, Default)]
 pub struct PassStats {
     pub emitted: u64,
+    /// Photons in the map.
     pub stored: u64,
+    /// Photons that landed where the map is read, which `photons` counts: the stored ones,
+    /// and the direct light's that a photon-density map leaves out.
+    pub counted: u64,
     pub emitted_per_light: Vec<u64>,
 }
 
@@ -115,6 +136,13 @@ enum Pass {
 struct Batch {
     photons: Vec<TracedPhoton>,
     emitted: Vec<u64>,
+    /// Photons that landed where the map is read (the kept ones, and the direct light's
+    /// that a photon-density map leaves out).
+    counted: usize,
+    /// Per path of a guided pass: its light, its emission cell, and the photons it counted.
+    paths: Vec<(u16, u16, u32)>,
+    /// Per photon of a guided pass: its path's emission cell.
+    cells: Vec<u16>,
 }
 
 /// The specular objects caustic photons are aimed at: one bounding sphere per object with
@@ -152,14 +180,9 @@ pub fn trace_photons(rs: &RenderScene, lights: &LightSet, params: &TraceParams, 
     } else {
         (None, PassStats::default())
     };
-    let world = lights.emitters.iter().position(|e| matches!(e.kind, EmitterKind::World { .. }));
-    let in_global_map = |p: &&TracedPhoton| match params.direct_photons {
-        DirectPhotons::All => true,
-        DirectPhotons::BroadSky => p.kind != PathKind::Direct || (world == Some(p.light as usize) && p.power.max_element() > 0.0),
-    };
     // Side by side: the top of each balance is serial work that the other map's can overlap.
     let (global_map, caustic_map) = rayon::join(
-        || PhotonMap::build(global.par_iter().filter(in_global_map).map(TracedPhoton::to_photon).collect()),
+        || PhotonMap::build(global.par_iter().map(TracedPhoton::to_photon).collect()),
         || caustic.map(|c| PhotonMap::build(c.par_iter().map(TracedPhoton::to_photon).collect())),
     );
     // The traced photons (with their normals) only serve the gather's irradiance precomputation.
@@ -190,43 +213,74 @@ fn run_pass(
     // reserved once instead of grown by doubling.
     out.reserve(target + target / 8);
     let max_batches = (target * MAX_PATHS_PER_PHOTON).div_ceil(BATCH_PATHS).max(PILOT_BATCHES);
-    while out.len() < target && next_batch < max_batches {
+    let guided = pass == Pass::Global && params.readers == Readers::FrontSides;
+    let mut guide = EmissionGuide::uniform(n_lights);
+    let mut cells = CellCounts::new(if guided { n_lights } else { 0 });
+    let mut photon_cells: Vec<u16> = Vec::new();
+    let mut last_round = (0usize, 0usize);
+    let mut counted = 0usize;
+    while counted < target && next_batch < max_batches {
         // Round size from what the batches so far stored: deterministic, thread-independent.
+        // A guided pass plans from its last round (each stores more per path than the one
+        // before) and at most doubles, so the guide learns before most paths are cast.
         let round = if next_batch == 0 {
             PILOT_BATCHES
         } else {
-            let per_batch = out.len() as f64 / next_batch as f64;
+            let (stored, batches) = if guided { last_round } else { (counted, next_batch) };
+            let per_batch = stored as f64 / batches as f64;
             if per_batch <= 0.0 {
                 break;
             }
-            let needed = ((target - out.len()) as f64 / per_batch * 1.02).ceil() as usize;
-            needed.clamp(1, 256).min(max_batches - next_batch)
+            let needed = ((target - counted) as f64 / per_batch * 1.02).ceil() as usize;
+            let most = if guided { 256.min(2 * next_batch) } else { 256 };
+            needed.clamp(1, most).min(max_batches - next_batch)
         };
         let batches: Vec<Batch> = (next_batch..next_batch + round)
             .into_par_iter()
-            .map(|b| trace_batch(rs, lights, params, pass, targets, b))
+            .map(|b| trace_batch(rs, lights, params, pass, targets, &guide, b))
             .collect();
+        let mut round_emitted = vec![0u64; n_lights];
         for b in &batches {
             for (l, e) in b.emitted.iter().enumerate() {
+                round_emitted[l] += e;
                 stats.emitted_per_light[l] += e;
             }
+            for &(light, cell, stored) in &b.paths {
+                cells.add(light as usize, cell, stored);
+            }
+            photon_cells.extend_from_slice(&b.cells);
         }
+        let round_counted: usize = batches.iter().map(|b| b.counted).sum();
+        counted += round_counted;
         append_in_parallel(&mut out, batches);
+        last_round = (round_counted, round);
+        if guided {
+            cells.add_round(&guide, &round_emitted);
+            guide = EmissionGuide::from_counts(&cells);
+        }
         next_batch += round;
-        progress.update(phase, (out.len() as f32 / target as f32).min(1.0))?;
+        progress.update(phase, (counted as f32 / target as f32).min(1.0))?;
     }
     stats.emitted = stats.emitted_per_light.iter().sum();
     stats.stored = out.len() as u64;
+    stats.counted = counted as u64;
     if out.is_empty() {
         if pass == Pass::Global {
             warnings.push("no photon reached a diffuse surface: indirect light is zero".to_string());
         }
-    } else if out.len() < target {
-        warnings.push(format!("{phase}: only {} of {target} photons stored after {} paths", out.len(), stats.emitted));
+    } else if counted < target {
+        warnings.push(format!("{phase}: only {counted} of {target} photons reached a surface the map is read on, after {} paths", stats.emitted));
     }
     // Photons remember their light: divide by what that light emitted.
     let scale: Vec<f32> = stats.emitted_per_light.iter().map(|&e| if e > 0 { 1.0 / e as f32 } else { 0.0 }).collect();
-    out.par_iter_mut().for_each(|p| p.power *= scale[p.light as usize]);
+    if guided {
+        out.par_iter_mut().zip(photon_cells.par_iter()).for_each(|(p, &c)| {
+            let l = p.light as usize;
+            p.power *= cells.weight(l, c, stats.emitted_per_light[l]) * scale[l];
+        });
+    } else {
+        out.par_iter_mut().for_each(|p| p.power *= scale[p.light as usize]);
+    }
     Ok((out, stats))
 }
 
@@ -256,11 +310,15 @@ fn append_in_parallel(out: &mut Vec<TracedPhoton>, batches: Vec<Batch>) {
 /// Domain bits that separate per-path streams from the batch's light-selection stream.
 const PATH_STREAMS: u64 = 0x9A7_0000;
 
-fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: Pass, targets: &[Target], batch: usize) -> Batch {
+fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: Pass, targets: &[Target], guide: &EmissionGuide, batch: usize) -> Batch {
     let domain = if pass == Pass::Global { 0x9107 } else { 0xCA05 };
     let mut rng = Rng::for_item(params.seed, domain, batch as u64);
     let mut emitted = vec![0u64; lights.emitters.len()];
     let mut photons = Vec::with_capacity(BATCH_PATHS * 2);
+    let record = pass == Pass::Global && params.readers == Readers::FrontSides;
+    let mut paths = Vec::with_capacity(if record { BATCH_PATHS } else { 0 });
+    let mut cells = Vec::new();
+    let mut counted = 0;
     for j in 0..BATCH_PATHS {
         // Lights by power, stratified over the batch.
         let u = (j as f32 + rng.next_f32()) / BATCH_PATHS as f32;
@@ -271,9 +329,13 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
         // Each path draws from its own stream, so a path that rounds differently (a scaled or
         // moved scene) changes only itself, not the rest of its batch.
         let mut path_rng = Rng::for_item(params.seed, domain ^ PATH_STREAMS, (batch * BATCH_PATHS + j) as u64);
-        let ray = match pass {
-            Pass::Global => e.emit(rs, [0; 5].map(|_| path_rng.next_f32())),
-            Pass::Caustic => e.emit_towards(rs, targets, [0; 6].map(|_| path_rng.next_f32())),
+        let (ray, cell) = match pass {
+            Pass::Global => {
+                let mut u = [0; 5].map(|_| path_rng.next_f32());
+                let cell = guide.place(li, &mut u, || path_rng.next_f32());
+                (e.emit(rs, u), cell)
+            }
+            Pass::Caustic => (e.emit_towards(rs, targets, [0; 6].map(|_| path_rng.next_f32())), 0),
         };
         // The broad sky's share of a photon from an image world with a bright part, for the map
         // of the photon-density presets.
@@ -281,11 +343,21 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
             EmitterKind::World { env } if params.direct_photons == DirectPhotons::BroadSky && env.has_bright_part() => Some(env),
             _ => None,
         };
-        if let Some(ray) = ray {
-            trace_path(rs, params, pass, Source { light: li as u16, delta: e.is_delta(), sky }, ray, &mut path_rng, &mut photons);
+        let before = photons.len();
+        let counts = match ray {
+            Some(ray) => {
+                let world = matches!(e.kind, EmitterKind::World { .. });
+                trace_path(rs, params, pass, Source { light: li as u16, delta: e.is_delta(), world, sky }, ray, &mut path_rng, &mut photons)
+            }
+            None => 0,
+        };
+        counted += counts as usize;
+        if record {
+            paths.push((li as u16, cell, counts));
+            cells.extend(std::iter::repeat_n(cell, photons.len() - before));
         }
     }
-    Batch { photons, emitted }
+    Batch { photons, emitted, counted, paths, cells }
 }
 
 fn avg(c: Vec3) -> f32 {
@@ -301,6 +373,8 @@ struct Source<'a> {
     /// An image world whose direct photons keep only the broad sky's share of their power
     /// ([`DirectPhotons::BroadSky`]).
     sky: Option<&'a Environment>,
+    /// The world light (whose direct photons [`DirectPhotons::BroadSky`] keeps).
+    world: bool,
 }
 
 /// The broad sky's share (per channel) of the radiance that a photon travelling along `dir`
@@ -314,10 +388,11 @@ fn broad_share(env: &Environment, dir: Vec3) -> Vec3 {
 /// Traces one photon path. A path from a light of zero size (`source.delta`) ends at its first mirror or glass before any diffuse bounce:
 /// Cycles, whose bakes are the reference, cannot reach such a light through a specular chain,
 /// so it bakes no caustics and no light after them from it. A light with a radius makes both.
-fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source, start: PhotonRay, rng: &mut Rng, out: &mut Vec<TracedPhoton>) {
+fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source, start: PhotonRay, rng: &mut Rng, out: &mut Vec<TracedPhoton>) -> u32 {
     let (light, delta) = (source.light, source.delta);
+    let mut counted = 0;
     if !(start.power.max_element() > 0.0) || !start.power.is_finite() {
-        return;
+        return counted;
     }
     let origin = match start.surface {
         Some((n, off)) => offset_ray_origin(start.origin, n, off.max(crate::geometry::offset_scale(start.origin.abs().max_element())), start.dir),
@@ -341,15 +416,28 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
             } else {
                 PathKind::Caustic
             };
-            let keep = match pass {
-                Pass::Global => true,
-                Pass::Caustic => kind == PathKind::Caustic,
+            let stored = match source.sky {
+                Some(env) if kind == PathKind::Direct && pass == Pass::Global => power * broad_share(env, ray.dir),
+                _ => power,
             };
+            // A photon where the map is read counts towards `photons`, and the map keeps it
+            // unless the light it brings is computed exactly.
+            let (counts, keep) = match pass {
+                Pass::Global => {
+                    let direct_kept = match params.direct_photons {
+                        DirectPhotons::All => true,
+                        DirectPhotons::BroadSky => source.world && stored.max_element() > 0.0,
+                    };
+                    let read = match params.readers {
+                        Readers::Anywhere => true,
+                        Readers::FrontSides => !hit.backface,
+                    };
+                    (read, read && (kind != PathKind::Direct || direct_kept))
+                }
+                Pass::Caustic => (kind == PathKind::Caustic, kind == PathKind::Caustic),
+            };
+            counted += counts as u32;
             if keep {
-                let stored = match source.sky {
-                    Some(env) if kind == PathKind::Direct => power * broad_share(env, ray.dir),
-                    _ => power,
-                };
                 out.push(TracedPhoton { pos: hit.p, power: stored, normal: pack_oct(hit.ns), light, kind });
             }
         }
@@ -383,6 +471,7 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
         power *= scale;
         ray = RenderScene::spawn(hit.p, hit.ng, hit.offset, dir);
     }
+    counted
 }
 
 #[cfg(test)]

@@ -121,7 +121,9 @@ parameters! {
     /// Pack every object's map into pages of this many texels per side (0: a map per object).
     atlas: u32 = [0, 0, 0, 0],
         Meta::new(Kind::Count { min: 0, max: 16_384 }, "Atlas Page Size", Group::Lightmaps).unit("texels").soft_max(8192.0);
-    /// Photons stored in the global map.
+    /// Photons that land where the global map is read: on any diffuse surface for the final
+    /// gather, on the front of one (the side lightmaps show) for the photon-density presets,
+    /// whose emission is steered away from paths that land none there.
     photons: usize = [200_000, 4_000_000, 2_000_000, 2_000_000],
         Meta::new(Kind::Count { min: 0, max: MAX_COUNT }, "Photons", Group::Photons).soft_max(5e7);
     /// Largest radius of a global-map density estimate; auto: 2.5× the radius holding

@@ -23,7 +23,7 @@ fn closed_sphere_irradiance_matches_the_thesis_formula() {
     // two points of a sphere is dA/(4πR²); with the direct part the mean is Φ/(4πR²)/(1−ρ).
     let rho = 0.5;
     let (_, rs, ls) = sphere_scene(rho);
-    let params = TraceParams { photons: 300_000, caustic_photons: 0, max_depth: 64, seed: 1, direct_photons: DirectPhotons::All };
+    let params = TraceParams { photons: 300_000, caustic_photons: 0, max_depth: 64, seed: 1, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
     let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
     assert!(maps.caustic.is_none(), "no specular surface, no caustic map");
     let light = Vec3::new(0.1, 0.05, -0.1);
@@ -55,10 +55,11 @@ fn closed_sphere_irradiance_matches_the_thesis_formula() {
 #[test]
 fn a_global_map_without_direct_photons_gives_the_same_indirect_estimate() {
     let (_, rs, ls) = sphere_scene(0.5);
-    let params = TraceParams { photons: 40_000, caustic_photons: 0, max_depth: 20, seed: 3, direct_photons: DirectPhotons::All };
+    let params = TraceParams { photons: 40_000, caustic_photons: 0, max_depth: 20, seed: 3, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
     let all = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
     let indirect_only = trace_photons(&rs, &ls, &TraceParams { direct_photons: DirectPhotons::BroadSky, ..params }, &Progress::none()).unwrap();
-    assert_eq!(all.global_stats.stored, indirect_only.global_stats.stored, "direct photons still count towards `photons`");
+    assert_eq!(all.global_stats.counted, indirect_only.global_stats.counted, "direct photons still count towards `photons`");
+    assert_eq!(indirect_only.global_stats.stored as usize, indirect_only.global.len());
     let direct = all.global.photons().iter().filter(|p| p.kind() == PathKind::Direct).count();
     assert!(direct > 0);
     assert_eq!(indirect_only.global.len(), all.global.len() - direct);
@@ -76,7 +77,7 @@ fn a_global_map_without_direct_photons_gives_the_same_indirect_estimate() {
 #[test]
 fn tracing_is_the_same_bytes_on_one_and_two_threads() {
     let (_, rs, ls) = sphere_scene(0.7);
-    let params = TraceParams { photons: 50_000, caustic_photons: 0, max_depth: 20, seed: 9, direct_photons: DirectPhotons::All };
+    let params = TraceParams { photons: 50_000, caustic_photons: 0, max_depth: 20, seed: 9, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
     let run = |threads| {
         let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
         pool.install(|| trace_photons(&rs, &ls, &params, &Progress::none()).unwrap())
@@ -98,7 +99,7 @@ fn a_light_that_reaches_nothing_stores_nothing() {
     s.validate().unwrap();
     let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
     let ls = LightSet::build(&s, &rs);
-    let maps = trace_photons(&rs, &ls, &TraceParams { photons: 10_000, caustic_photons: 0, max_depth: 8, seed: 1, direct_photons: DirectPhotons::All }, &Progress::none()).unwrap();
+    let maps = trace_photons(&rs, &ls, &TraceParams { photons: 10_000, caustic_photons: 0, max_depth: 8, seed: 1, direct_photons: DirectPhotons::All, readers: Readers::Anywhere }, &Progress::none()).unwrap();
     assert_eq!(maps.global.len(), 0);
     assert!(maps.warnings.iter().any(|w| w.contains("no photon")), "{:?}", maps.warnings);
     assert!(maps.global_stats.emitted <= (PILOT_BATCHES * BATCH_PATHS) as u64);
@@ -121,7 +122,7 @@ fn glass_ball_scene(radius: f32) -> (RenderScene, LightSet) {
 #[test]
 fn a_light_of_zero_size_makes_no_caustics_and_one_with_a_radius_does() {
     // As in Cycles: no path reaches a point light through glass, so none leaves one that way.
-    let params = TraceParams { photons: 50_000, caustic_photons: 50_000, max_depth: 16, seed: 3, direct_photons: DirectPhotons::All };
+    let params = TraceParams { photons: 50_000, caustic_photons: 50_000, max_depth: 16, seed: 3, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
     let (rs, ls) = glass_ball_scene(0.0);
     assert!(rs.has_specular);
     let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
@@ -155,7 +156,7 @@ fn the_density_presets_map_keeps_the_broad_skys_direct_photons() {
     let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
     let ls = LightSet::build(&s, &rs);
     let world = ls.emitters.iter().position(|e| matches!(e.kind, EmitterKind::World { .. })).unwrap();
-    let params = TraceParams { photons: 200_000, caustic_photons: 0, max_depth: 4, seed: 2, direct_photons: DirectPhotons::BroadSky };
+    let params = TraceParams { photons: 200_000, caustic_photons: 0, max_depth: 4, seed: 2, direct_photons: DirectPhotons::BroadSky, readers: Readers::Anywhere };
     let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
     let direct: Vec<_> = maps.global.photons().iter().filter(|p| p.kind() == PathKind::Direct).collect();
     assert!(direct.len() > 1000, "{} direct photons", direct.len());
@@ -166,4 +167,55 @@ fn the_density_presets_map_keeps_the_broad_skys_direct_photons() {
     let e = irradiance(&maps.global, Vec3::new(0.5, 0.0, -0.5) - rs.origin, Vec3::Y, &est, &mut heap).x;
     let want = PI * radiance;
     assert!((e / want - 1.0).abs() < 0.1, "the sky's photons read {e}, want {want}");
+}
+
+/// A closed 2 × 2 × 2 m room (inward faces) with a 0.4 m hole in its ceiling, under a sun
+/// straight above: 2 % of the sun's photons come in, the rest land on the roof's outside.
+fn skylight_room() -> (RenderScene, LightSet) {
+    let tris: Vec<[Vec3; 3]> = crate::testing::closed_box(Vec3::new(-1.0, 0.0, -1.0), Vec3::new(1.0, 2.0, 1.0), 5)
+        .into_iter()
+        .filter(|t| {
+            let c = (t[0] + t[1] + t[2]) / 3.0;
+            !(c.y > 1.999 && c.x.abs() < 0.2 && c.z.abs() < 0.2)
+        })
+        .collect();
+    let mut s = soup_scene("Room", &tris, Material { name: "grey".into(), base_color: Vec3::splat(0.6), ..Default::default() }, 16);
+    s.lights.push(Light { name: "Sun".into(), kind: LightKind::Sun { direction: Vec3::NEG_Y, angle: 0.0 }, color: Vec3::ONE, power: 5.0 });
+    s.validate().unwrap();
+    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
+    let ls = LightSet::build(&s, &rs);
+    (rs, ls)
+}
+
+#[test]
+fn a_map_read_at_texels_keeps_the_fronts_photons_and_guides_emission_to_them() {
+    let (rs, ls) = skylight_room();
+    let centre = Vec3::new(0.0, 1.0, 0.0) - rs.origin;
+    let inside = |p: &Photon| p.normal_unnormalized().dot(centre - p.position()) > 0.0;
+    // Uniform emission, every photon kept wherever it lands: most are on the roof's outside.
+    let params = TraceParams { photons: 1_500_000, caustic_photons: 0, max_depth: 20, seed: 4, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
+    let anywhere = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    let inside_anywhere = anywhere.global.photons().iter().filter(|p| inside(p)).count();
+    assert!(inside_anywhere < anywhere.global.len() / 10, "{inside_anywhere} of {}", anywhere.global.len());
+    // Read at the texels: the roof's outside is neither stored nor counted.
+    let fronts = trace_photons(&rs, &ls, &TraceParams { photons: 100_000, readers: Readers::FrontSides, ..params }, &Progress::none()).unwrap();
+    assert!(fronts.global.photons().iter().all(inside));
+    assert_eq!(fronts.global_stats.counted, fronts.global_stats.stored);
+    assert!(fronts.global_stats.stored >= 100_000);
+    // Guided, a path lands a photon inside far more often than under uniform emission (10×
+    // here: 0.42 against 0.042).
+    let per_path = |stored: usize, emitted: u64| stored as f64 / emitted as f64;
+    let (guided, uniform) = (per_path(fronts.global.len(), fronts.global_stats.emitted), per_path(inside_anywhere, anywhere.global_stats.emitted));
+    assert!(guided > 5.0 * uniform, "{guided} vs {uniform} photons inside per path");
+    // And the indirect light on the floor and walls is the same.
+    let est = Estimate { k: 200, max_dist: 0.5, kinds: KindMask::INDIRECT, cone_filter: false };
+    let (mut heap, mut rng) = (NearestHeap::new(), Rng::new(3, 3));
+    let (mut a, mut b) = (0.0, 0.0);
+    for i in 0..300 {
+        let (u, v) = (rng.next_f32() * 1.8 - 0.9, rng.next_f32() * 1.8 - 0.9);
+        let (p, n) = if i % 2 == 0 { (Vec3::new(u, 0.0, v), Vec3::Y) } else { (Vec3::new(-1.0, 1.0 + u, v), Vec3::X) };
+        a += irradiance(&anywhere.global, p - rs.origin, n, &est, &mut heap).x;
+        b += irradiance(&fronts.global, p - rs.origin, n, &est, &mut heap).x;
+    }
+    assert!((b / a - 1.0).abs() < 0.05, "guided {b} vs uniform {a}");
 }
