@@ -91,6 +91,20 @@ fn tracing_is_the_same_bytes_on_one_and_two_threads() {
 }
 
 #[test]
+fn guided_tracing_is_the_same_bytes_on_one_and_two_threads() {
+    let (rs, ls) = skylight_room();
+    let params = TraceParams { photons: 60_000, caustic_photons: 0, max_depth: 20, seed: 9, direct_photons: DirectPhotons::BroadSky, readers: Readers::FrontSides };
+    let run = |threads| {
+        let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+        pool.install(|| trace_photons(&rs, &ls, &params, &Progress::none()).unwrap())
+    };
+    let (a, b) = (run(1), run(2));
+    assert!(a.global.len() > 10_000);
+    assert_eq!(a.global.photons(), b.global.photons());
+    assert_eq!((a.global_stats.emitted, a.global_stats.counted), (b.global_stats.emitted, b.global_stats.counted));
+}
+
+#[test]
 fn a_light_that_reaches_nothing_stores_nothing() {
     // A lamp outside a sphere whose normals point inwards still lights its outside; a lamp in an
     // empty world (no geometry reachable) must stop quickly with a warning.
