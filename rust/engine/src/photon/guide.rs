@@ -1,17 +1,18 @@
-//! Emission guided away from the paths that store no photon where the map is read. A light's
+//! Emission steered away from the paths that land no photon where the map is read. A light's
 //! emission is a function of four uniform numbers (a sun's: a point on the scene's disc and
 //! a direction in its cone; a sky's: a direction and a point on the disc facing it; a lamp's:
 //! a direction). The unit square of the first pair is cut into 8 × 8 cells and that of the
-//! second into 4 × 4; each path remembers its cell and whether it stored a photon. A cell
-//! whose paths all stored nothing is dead; later rounds draw the live cells alone, but for a
-//! quarter of the draws, which stay uniform so that no cell goes unsampled. A room lit
-//! through one window stores a photon from a path in thirty under uniform emission: its
-//! walls' outsides and the roof, which no texel shows, take the rest.
+//! second into 4 × 4; each path remembers its cell and how many photons it landed there. A
+//! cell whose paths all landed none is dead; later rounds draw the live cells alone, but for a
+//! quarter of the draws, which stay uniform so that no cell goes unsampled. In a room lit
+//! through one window, a path under uniform emission lands a photon inside about once in
+//! thirty: the outsides of its walls and roof, which no texel shows, take the rest.
 //!
 //! Each photon's power is divided by the density of its cell in the mixture of every round's
 //! draws (Veach's balance heuristic over the rounds), not by its own round's: a photon of the
-//! pilot, drawn uniformly, would otherwise carry thirty times the power of a later one from
-//! the same cell, and a k-nearest estimate holding it jumps.
+//! uniform pilot would otherwise carry thirty times the power of a later one from the same
+//! cell, and a k-nearest estimate holding it jumps (window_room's `draft` read 19 % instead of
+//! 14 %).
 
 use crate::sampling::sample_prefix_sum;
 
@@ -23,11 +24,12 @@ const INNER: usize = 4;
 pub const CELLS: usize = OUTER * OUTER * INNER * INNER;
 /// The share of draws that stay uniform over the cells.
 const UNIFORM_SHARE: f64 = 0.25;
-/// Paths from a cell, none storing a photon, that prove it dead.
+/// Paths from a cell, none landing a photon, that prove it dead.
 const PROOF_PATHS: u64 = 16;
 
-/// Per light and cell: paths emitted, photons they stored, and the paths the rounds' draws
-/// expected there (the sum over rounds of paths × the cell's probability).
+/// Per light and cell: paths emitted, photons they landed where the map is read, and the
+/// paths the rounds' draws expected there (the sum over rounds of paths × the cell's
+/// probability).
 #[derive(Clone, Debug)]
 pub struct CellCounts {
     paths: Vec<u64>,
@@ -40,7 +42,7 @@ impl CellCounts {
         CellCounts { paths: vec![0; lights * CELLS], stored: vec![0; lights * CELLS], expected: vec![0.0; lights * CELLS] }
     }
 
-    /// One path of `light` from `cell` that stored `stored` photons.
+    /// One path of `light` from `cell` that landed `stored` photons where the map is read.
     pub fn add(&mut self, light: usize, cell: u16, stored: u32) {
         let i = light * CELLS + cell as usize;
         self.paths[i] += 1;
@@ -81,7 +83,7 @@ impl EmissionGuide {
         EmissionGuide { cdfs: vec![None; lights] }
     }
 
-    /// The live cells (fewer than [`PROOF_PATHS`] paths, or some stored) share the guided
+    /// The live cells (fewer than [`PROOF_PATHS`] paths, or some landed) share the guided
     /// draws equally, so that photons of live cells drawn in the same rounds have the same
     /// power. A light stays uniform unless at least half of its cells are dead: guided, it
     /// would save fewer than 1.6 paths in 1 for photons of unequal power (a dead cell that

@@ -1,7 +1,8 @@
 //! Photon tracing. Photons are traced in fixed batches, each with its own random stream
 //! (seeded by the batch index), in parallel; batches are concatenated in index order, so the
 //! maps are the same bytes on any number of threads. Each photon's power is divided by the
-//! number of photons its light emitted once tracing ends (photons remember their light).
+//! number of photons its light emitted once tracing ends (photons remember their light), and
+//! where emission is steered ([`EmissionGuide`]), by its cell's density in the rounds' draws.
 
 use super::guide::{CellCounts, EmissionGuide};
 use super::map::PhotonMap;
