@@ -58,6 +58,21 @@ impl CellCounts {
         }
     }
 
+    /// Photons a path of `light` drawn by `guide` is expected to land: the cells' mean
+    /// yields so far under the guide's probabilities (a cell no path came from counts at the
+    /// light's mean). The next round is planned by it: a round steered anew lands more per
+    /// path than the rounds before it, and planned by them it overshot `photons` 2.6-fold.
+    pub fn predicted_yield(&self, guide: &EmissionGuide, light: usize) -> f64 {
+        let cells = light * CELLS..(light + 1) * CELLS;
+        let (paths, stored) = (&self.paths[cells.clone()], &self.stored[cells]);
+        let total: u64 = paths.iter().sum();
+        if total == 0 {
+            return 0.0;
+        }
+        let mean = stored.iter().sum::<u64>() as f64 / total as f64;
+        (0..CELLS).map(|c| guide.probability(light, c) * if paths[c] > 0 { stored[c] as f64 / paths[c] as f64 } else { mean }).sum()
+    }
+
     /// The factor on the power of a photon of `light` from `cell`, over all `emitted` paths
     /// of the light: the uniform density over the rounds' mixture density of the cell.
     pub fn weight(&self, light: usize, cell: u16, emitted: u64) -> f32 {
@@ -162,7 +177,8 @@ mod tests {
         let mut guide = EmissionGuide::uniform(lights);
         let mut photons: Vec<u16> = Vec::new();
         let (mut emitted, mut rounds_stored) = (0u64, Vec::new());
-        for round in [20_000u64, 40_000, 80_000, 160_000] {
+        for (i, round) in [20_000u64, 40_000, 80_000, 160_000].into_iter().enumerate() {
+            let predicted = counts.predicted_yield(&guide, 0);
             let before = photons.len();
             for _ in 0..round {
                 let mut u = [0f32; 5].map(|_| rng.next_f32());
@@ -175,7 +191,12 @@ mod tests {
             }
             counts.add_round(&guide, &[round]);
             emitted += round;
-            rounds_stored.push((photons.len() - before) as f64 / round as f64);
+            let landed = (photons.len() - before) as f64 / round as f64;
+            // Each round lands what the last ones predict for its guide.
+            if i > 0 {
+                assert!((landed / predicted - 1.0).abs() < 0.05, "round {i}: {landed} landed, {predicted} predicted");
+            }
+            rounds_stored.push(landed);
             guide = EmissionGuide::from_counts(&counts);
         }
         // Uniform emission stores from 1/64 of the paths; guided rounds from 0.75 + 0.25/64.

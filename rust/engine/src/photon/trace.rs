@@ -218,17 +218,21 @@ fn run_pass(
     let mut guide = EmissionGuide::uniform(n_lights);
     let mut cells = CellCounts::new(if guided { n_lights } else { 0 });
     let mut photon_cells: Vec<u16> = Vec::new();
-    let mut last_round = (0usize, 0usize);
     let mut counted = 0usize;
     while counted < target && next_batch < max_batches {
-        // Round size from what the batches so far stored: deterministic, thread-independent.
-        // A guided pass plans from its last round (each stores more per path than the one
-        // before) and at most doubles, so the guide learns before most paths are cast.
+        // Round size from what the batches so far counted: deterministic, thread-independent.
+        // A guided pass predicts what a path drawn by its current guide lands, and at most
+        // doubles its rounds, so the guide learns before most paths are cast.
         let round = if next_batch == 0 {
             PILOT_BATCHES
         } else {
-            let (stored, batches) = if guided { last_round } else { (counted, next_batch) };
-            let per_batch = stored as f64 / batches as f64;
+            let per_batch = if guided {
+                let emitted: u64 = stats.emitted_per_light.iter().sum();
+                let per_path: f64 = (0..n_lights).map(|l| stats.emitted_per_light[l] as f64 / emitted as f64 * cells.predicted_yield(&guide, l)).sum();
+                per_path * BATCH_PATHS as f64
+            } else {
+                counted as f64 / next_batch as f64
+            };
             if per_batch <= 0.0 {
                 break;
             }
@@ -251,10 +255,8 @@ fn run_pass(
             }
             photon_cells.extend_from_slice(&b.cells);
         }
-        let round_counted: usize = batches.iter().map(|b| b.counted).sum();
-        counted += round_counted;
+        counted += batches.iter().map(|b| b.counted).sum::<usize>();
         append_in_parallel(&mut out, batches);
-        last_round = (round_counted, round);
         if guided {
             cells.add_round(&guide, &round_emitted);
             guide = EmissionGuide::from_counts(&cells);

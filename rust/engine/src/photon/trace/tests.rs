@@ -215,7 +215,12 @@ fn a_map_read_at_texels_keeps_the_fronts_photons_and_guides_emission_to_them() {
     let fronts = trace_photons(&rs, &ls, &TraceParams { photons: 100_000, readers: Readers::FrontSides, ..params }, &Progress::none()).unwrap();
     assert!(fronts.global.photons().iter().all(inside));
     assert_eq!(fronts.global_stats.counted, fronts.global_stats.stored);
-    assert!(fronts.global_stats.stored >= 100_000);
+    // As many as asked for: steered rounds land more per path, and are planned for it (a
+    // round planned by the uniform pilot's yield overshot).
+    for want in [100_000, 12_000] {
+        let got = trace_photons(&rs, &ls, &TraceParams { photons: want, readers: Readers::FrontSides, ..params }, &Progress::none()).unwrap().global_stats.counted as usize;
+        assert!(got >= want && got < want * 11 / 10, "{got} of {want}");
+    }
     // Guided, a path lands a photon inside far more often than under uniform emission (10×
     // here: 0.42 against 0.042).
     let per_path = |stored: usize, emitted: u64| stored as f64 / emitted as f64;
