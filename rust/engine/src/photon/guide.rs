@@ -42,6 +42,12 @@ impl CellCounts {
         CellCounts { paths: vec![0; lights * CELLS], stored: vec![0; lights * CELLS], expected: vec![0.0; lights * CELLS] }
     }
 
+    /// The paths and landed photons of each cell of `light`.
+    fn of_light(&self, light: usize) -> (&[u64], &[u64]) {
+        let cells = light * CELLS..(light + 1) * CELLS;
+        (&self.paths[cells.clone()], &self.stored[cells])
+    }
+
     /// One path of `light` from `cell` that landed `stored` photons where the map is read.
     pub fn add(&mut self, light: usize, cell: u16, stored: u32) {
         let i = light * CELLS + cell as usize;
@@ -63,8 +69,7 @@ impl CellCounts {
     /// light's mean). The next round is planned by it: a round steered anew lands more per
     /// path than the rounds before it, and planned by them it overshot `photons` 2.6-fold.
     pub fn predicted_yield(&self, guide: &EmissionGuide, light: usize) -> f64 {
-        let cells = light * CELLS..(light + 1) * CELLS;
-        let (paths, stored) = (&self.paths[cells.clone()], &self.stored[cells]);
+        let (paths, stored) = self.of_light(light);
         let total: u64 = paths.iter().sum();
         if total == 0 {
             return 0.0;
@@ -109,7 +114,7 @@ impl EmissionGuide {
         let lights = counts.paths.len() / CELLS;
         let cdfs = (0..lights)
             .map(|l| {
-                let (paths, stored) = (&counts.paths[l * CELLS..(l + 1) * CELLS], &counts.stored[l * CELLS..(l + 1) * CELLS]);
+                let (paths, stored) = counts.of_light(l);
                 let live: Vec<bool> = (0..CELLS).map(|c| stored[c] > 0 || paths[c] < PROOF_PATHS).collect();
                 let n_live = live.iter().filter(|&&x| x).count();
                 if n_live > CELLS / 2 || n_live == 0 {

@@ -28,7 +28,7 @@ const MAX_PATHS_PER_PHOTON: usize = 200;
 /// What to trace.
 #[derive(Clone, Debug)]
 pub struct TraceParams {
-    /// Photons to store in the global map.
+    /// Photons to count for the global map: those landing where it is read ([`Readers`]).
     pub photons: usize,
     /// Photons to store in the caustic map (0: no caustic map).
     pub caustic_photons: usize,
@@ -214,7 +214,7 @@ fn run_pass(
     // reserved once instead of grown by doubling.
     out.reserve(target + target / 8);
     let max_batches = (target * MAX_PATHS_PER_PHOTON).div_ceil(BATCH_PATHS).max(PILOT_BATCHES);
-    let guided = pass == Pass::Global && params.readers == Readers::FrontSides;
+    let guided = steered(pass, params);
     let mut guide = EmissionGuide::uniform(n_lights);
     let mut cells = CellCounts::new(if guided { n_lights } else { 0 });
     let mut photon_cells: Vec<u16> = Vec::new();
@@ -310,6 +310,12 @@ fn append_in_parallel(out: &mut Vec<TracedPhoton>, batches: Vec<Batch>) {
     unsafe { out.set_len(base + total) };
 }
 
+/// Whether `pass` steers its emission ([`EmissionGuide`]): the global map of a bake that reads
+/// it at texels only.
+fn steered(pass: Pass, params: &TraceParams) -> bool {
+    pass == Pass::Global && params.readers == Readers::FrontSides
+}
+
 /// Domain bits that separate per-path streams from the batch's light-selection stream.
 const PATH_STREAMS: u64 = 0x9A7_0000;
 
@@ -318,7 +324,7 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
     let mut rng = Rng::for_item(params.seed, domain, batch as u64);
     let mut emitted = vec![0u64; lights.emitters.len()];
     let mut photons = Vec::with_capacity(BATCH_PATHS * 2);
-    let record = pass == Pass::Global && params.readers == Readers::FrontSides;
+    let record = steered(pass, params);
     let mut paths = Vec::with_capacity(if record { BATCH_PATHS } else { 0 });
     let mut cells = Vec::new();
     let mut counted = 0;
