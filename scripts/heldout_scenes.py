@@ -11,7 +11,7 @@ import math
 
 import bpy
 
-from make_scenes import box, cross, link, material, palette, point_light, room, sphere, suzanne
+from make_scenes import apply_all, box, cross, light_quad, link, material, palette, point_light, room, sphere, suzanne
 
 
 def sun_and_sky(rotation_deg, irradiance, sky, strength):
@@ -240,4 +240,31 @@ def hdr_court():
     bg.inputs["Strength"].default_value = 1.0
 
 
-SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow, hdr_court)}
+def glow_room():
+    """A 5×5×3 m room lit only by a glowing 320-face ball near the ceiling, Suzanne on the floor:
+    the ball's own lightmap is the light the room sends back onto an emitter."""
+    grey, red, green = palette()
+    room((5, 5, 3), grey)
+    suzanne(1, (0.4, -0.3, 0.75), red, scale=0.75)
+    box("Block", 0.6, (-1.3, 1.0, 0.3), 25, green)
+    sphere("GlowBall", 0.3, (-0.6, 0.5, 2.45), material("glow", (0.8, 0.8, 0.8), emission=(1, 0.9, 0.7), strength=40.0), subdiv=3)
+
+
+def glass_monkey():
+    """A 4×4×3 m room with a glass Suzanne (IOR 1.6) just above a red box, a mirror panel and an
+    emissive ceiling panel: caustics through a model onto a receiver right under it."""
+    grey, red, green = palette()
+    room((4, 4, 3), grey)
+    box("RedBox", 0.8, (0.2, -0.1, 0.4), 15, red)
+    suzanne(1, (0.2, -0.1, 1.25), material("glass", (1, 1, 1), roughness=0.0, transmission=1.0, ior=1.6), scale=0.45)
+    bpy.ops.mesh.primitive_cube_add(size=1, location=(-1.8, 0.5, 0.9))
+    m = bpy.context.active_object
+    m.name = "Mirror"
+    m.scale = (0.1, 1.2, 1.4)
+    m.rotation_euler = (0, 0, math.radians(-12))
+    apply_all(m)
+    link(m, material("mirror", (0.9, 0.9, 0.9), metallic=1.0, roughness=0.0))
+    light_quad(0.8, 2.9, 30.0, loc=(0.3, 0.0))
+
+
+SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow, hdr_court, glow_room, glass_monkey)}
