@@ -161,8 +161,10 @@ parameters! {
     /// Upper bound of rays per gather (at least `gather_rays`).
     max_gather_rays: u32 = [800, 800, 3200, 4000],
         Meta::new(Kind::Count { min: 1, max: 10_000_000 }, "Max Gather Rays", Group::Indirect).soft_max(20_000.0).used_when(final_gather);
-    /// Bounces per photon path and per gather path through specular surfaces.
-    max_depth: u32 = [20, 20, 20, 20],
+    /// Bounces per photon path and per gather path through specular surfaces. Russian
+    /// roulette ends most paths long before; the cap drops the light of longer ones, about ρ^n of
+    /// a closed room of albedo ρ (0.8^20: 1.2 %), so it matches the Cycles references' 64.
+    max_depth: u32 = [64, 64, 64, 64],
         Meta::new(Kind::Count { min: 1, max: 256 }, "Max Depth", Group::Indirect);
     /// Interpolate gathers with the irradiance cache (false: gather at every texel).
     irradiance_cache: bool = [true, true, true, true],

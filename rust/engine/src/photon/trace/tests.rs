@@ -53,6 +53,40 @@ fn closed_sphere_irradiance_matches_the_thesis_formula() {
 }
 
 #[test]
+fn every_presets_path_cap_keeps_the_light_of_a_bright_closed_room() {
+    // Inside a closed sphere of albedo 0.9, light that has bounced n times or more is 0.9^(n−1)
+    // of the interreflected light: a cap of 20 bounces (the thesis' value) would drop 13.5 %
+    // of it. Every preset's cap must keep all but a fraction of a per cent.
+    let rho = 0.9;
+    let (_, rs, ls) = sphere_scene(rho);
+    let bounced = rho / (1.0 - rho) * 100.0 / (4.0 * PI);
+    let indirect = Estimate { k: 400, max_dist: 0.5, kinds: KindMask::INDIRECT, cone_filter: false };
+    for preset in crate::settings::PRESETS {
+        let max_depth = crate::settings::BakeSettings::preset(preset).unwrap().max_depth;
+        assert!(rho.powi(max_depth as i32 - 1) < 0.002, "{preset}: max_depth {max_depth}");
+    }
+    let max_depth = crate::settings::BakeSettings::preset("draft").unwrap().max_depth;
+    let params = TraceParams { photons: 300_000, caustic_photons: 0, max_depth, seed: 5, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
+    let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    let mut heap = NearestHeap::new();
+    let mut rng = Rng::new(4, 4);
+    let n = 60;
+    let mean = (0..n).map(|_| {
+        let d = crate::sampling::uniform_sphere(rng.next_2d());
+        irradiance(&maps.global, d * 0.9999, -d, &indirect, &mut heap).x
+    }).sum::<f32>() / n as f32;
+    assert!((mean / bounced - 1.0).abs() < 0.03, "interreflected {mean} want {bounced}");
+    // The same photons capped at 20 bounces fall short by about 13.5 %.
+    let capped = trace_photons(&rs, &ls, &TraceParams { max_depth: 20, ..params }, &Progress::none()).unwrap();
+    let mut rng = Rng::new(4, 4);
+    let short = (0..n).map(|_| {
+        let d = crate::sampling::uniform_sphere(rng.next_2d());
+        irradiance(&capped.global, d * 0.9999, -d, &indirect, &mut heap).x
+    }).sum::<f32>() / n as f32;
+    assert!(short / bounced < 0.93, "capped at 20: {short} want about {}", 0.865 * bounced);
+}
+
+#[test]
 fn a_global_map_without_direct_photons_gives_the_same_indirect_estimate() {
     let (_, rs, ls) = sphere_scene(0.5);
     let params = TraceParams { photons: 40_000, caustic_photons: 0, max_depth: 20, seed: 3, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
