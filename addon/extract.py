@@ -423,6 +423,10 @@ def _light(ex: Extraction, ob, name, matrix_world):
             power *= convert.area_light_area(mw, light.shape, light.size, light.size_y)
         else:
             ex.warnings.append(f"light '{name}': 'Normalize' off is only understood for area lights; baked normalised")
+    if light.type in ("POINT", "SPOT") and light.shadow_soft_size > 0.0 and not getattr(light, "use_soft_falloff", True):
+        # Cycles then lights as a sphere; the engine's lamp is Blender's default, a disk facing
+        # the lit point, which gives d²/(d² + r²) of the sphere's light at distance d.
+        ex.warnings.append(f"light '{name}': 'Soft Falloff' off (a sphere light) is baked with soft falloff")
     if light.type == "POINT":
         ex.lights.append(LightRecord("point", name, dict(
             position=convert.position_of(mw), power=power, color=color, radius=float(light.shadow_soft_size))))

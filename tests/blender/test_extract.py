@@ -220,6 +220,17 @@ def test_lights_in_blender_units(mod):
     assert "5 lights" in repr(s)
 
 
+def test_a_sphere_lamp_is_baked_with_soft_falloff_and_says_so(mod):
+    h.light("POINT", "Soft", 100.0, shadow_soft_size=0.25)
+    sphere = h.light("POINT", "Sphere", 100.0, shadow_soft_size=0.25)
+    sphere.data.use_soft_falloff = False
+    hard = h.light("POINT", "Hard", 100.0, shadow_soft_size=0.0)
+    hard.data.use_soft_falloff = False
+    ex = _extract(mod)
+    assert [w for w in ex.warnings if "Soft Falloff" in w] == [
+        "light 'Sphere': 'Soft Falloff' off (a sphere light) is baked with soft falloff"]
+
+
 def test_area_light_power_without_normalize_scales_with_area(mod):
     a = h.light("AREA", "A", 10.0, shape="SQUARE", size=2.0)
     a.data.normalize = False

@@ -96,6 +96,16 @@ impl Emitter {
         }
     }
 
+    /// The radius (metres) of a point or spot light's disk, 0 for every other light. Blender's
+    /// soft falloff lights a point at distance d from the centre with a disk of that radius
+    /// facing it, I·cos θ/(d² + r²) where a point of the same power gives I·cos θ/d².
+    pub fn falloff_radius(&self) -> f32 {
+        match &self.kind {
+            EmitterKind::Point { radius, .. } | EmitterKind::Spot { radius, .. } => *radius,
+            _ => 0.0,
+        }
+    }
+
     /// Luminance of the flux, the share of photons this emitter gets.
     pub fn power(&self) -> f32 {
         luminance(self.flux).max(0.0)

@@ -356,7 +356,7 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
         let counts = match ray {
             Some(ray) => {
                 let world = matches!(e.kind, EmitterKind::World { .. });
-                trace_path(rs, params, pass, Source { light: li as u16, delta: e.is_delta(), world, sky }, ray, &mut path_rng, &mut photons)
+                trace_path(rs, params, pass, Source { light: li as u16, delta: e.is_delta(), falloff_radius: e.falloff_radius(), world, sky }, ray, &mut path_rng, &mut photons)
             }
             None => 0,
         };
@@ -379,6 +379,8 @@ struct Source<'a> {
     /// A light of zero size: a point or spot without radius, a sun without angle (see
     /// [`trace_path`]).
     delta: bool,
+    /// A point or spot light's disk radius ([`crate::lights::Emitter::falloff_radius`]), 0 for other lights.
+    falloff_radius: f32,
     /// An image world whose direct photons keep only the broad sky's share of their power
     /// ([`DirectPhotons::BroadSky`]).
     sky: Option<&'a Environment>,
@@ -412,6 +414,12 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
     let mut specular_only = true;
     for depth in 0..params.max_depth.max(1) {
         let Some(hit) = rs.trace(&ray) else { break };
+        if depth == 0 && source.falloff_radius > 0.0 {
+            // The disk of a light with a radius delivers d²/(d² + r²) of a point's light at
+            // distance d (its direct light is sampled on that disk), and so does its photon.
+            let d2 = (hit.p - start.origin).length_squared();
+            power *= d2 / (d2 + source.falloff_radius * source.falloff_radius);
+        }
         let mat = rs.material(&hit);
         let color = rs.color(&hit);
         let wo = -ray.dir;

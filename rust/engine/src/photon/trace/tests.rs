@@ -53,6 +53,32 @@ fn closed_sphere_irradiance_matches_the_thesis_formula() {
 }
 
 #[test]
+fn a_lamps_radius_dims_its_photons_as_its_disk_dims_its_direct_light() {
+    // Blender's soft falloff: a point light of radius r lights a point at distance d as a disk
+    // facing it, I·cos θ/(d² + r²). Under a lamp of radius 0.5 m, 1 m above a floor, the
+    // floor's photon irradiance below it is I/1.25 (a point of the same power: I), and the
+    // light's own direct sample agrees.
+    let floor = [[Vec3::new(-20.0, 0.0, -20.0), Vec3::new(20.0, 0.0, 20.0), Vec3::new(20.0, 0.0, -20.0)], [Vec3::new(-20.0, 0.0, -20.0), Vec3::new(-20.0, 0.0, 20.0), Vec3::new(20.0, 0.0, 20.0)]];
+    let intensity = 100.0 / (4.0 * PI);
+    for radius in [0.0f32, 0.5] {
+        let mut s = soup_scene("Floor", &floor, Material { name: "grey".into(), base_color: Vec3::splat(0.5), ..Default::default() }, 16);
+        s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Point { position: Vec3::Y, radius }, color: Vec3::ONE, power: 100.0 });
+        s.validate().unwrap();
+        let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
+        let ls = LightSet::build(&s, &rs);
+        let params = TraceParams { photons: 1_000_000, caustic_photons: 0, max_depth: 64, seed: 7, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
+        let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+        let est = Estimate { k: 4000, max_dist: 0.3, kinds: KindMask::ALL, cone_filter: false };
+        let e = irradiance(&maps.global, Vec3::ZERO, Vec3::Y, &est, &mut NearestHeap::new()).x;
+        let want = intensity / (1.0 + radius * radius);
+        assert!((e / want - 1.0).abs() < 0.04, "radius {radius}: photons give {e}, the disk {want}");
+        let mut rng = Rng::new(3, 3);
+        let direct = (0..4000).filter_map(|_| ls.emitters[0].sample(&rs, Vec3::ZERO, Vec3::Y, rng.next_2d())).map(|l| l.irradiance.x).sum::<f32>() / 4000.0;
+        assert!((direct / want - 1.0).abs() < 0.01, "radius {radius}: direct {direct}, the disk {want}");
+    }
+}
+
+#[test]
 fn every_presets_path_cap_keeps_the_light_of_a_bright_closed_room() {
     // Inside a closed sphere of albedo 0.9, light that has bounced n times or more is 0.9^(n−1)
     // of the interreflected light: a cap of 20 bounces (the thesis' value) would drop 13.5 %
