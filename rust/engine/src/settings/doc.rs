@@ -105,7 +105,7 @@ mod tests {
         let t = markdown_table();
         assert_eq!(t.lines().count(), PARAMETERS.len() + 2);
         assert!(t.contains("| `photons` | integer >= 0 | Photons that land where the global map is read:"), "{t}");
-        assert!(t.contains("steered away from paths that land none there. | 200 000 | 4 000 000 | 2 000 000 | 2 000 000 |"), "{t}");
+        assert!(t.contains("steered away from paths that land none there. | 300 000 | 4 000 000 | 2 000 000 | 2 000 000 |"), "{t}");
         assert!(t.contains("| `max_dist` | metres > 0, or auto |"), "{t}");
         assert!(t.contains("| `memory_limit` |") && t.contains("| none | none |"), "{t}");
         assert!(help_text().contains("max_depth") && help_text().contains("integer in 1..=256"));

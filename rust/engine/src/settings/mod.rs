@@ -124,7 +124,7 @@ parameters! {
     /// Photons that land where the global map is read: on any diffuse surface for the final
     /// gather, on the front of one (the side lightmaps show) for the photon-density presets,
     /// whose emission is steered away from paths that land none there.
-    photons: usize = [200_000, 4_000_000, 2_000_000, 2_000_000],
+    photons: usize = [300_000, 4_000_000, 2_000_000, 2_000_000],
         Meta::new(Kind::Count { min: 0, max: MAX_COUNT }, "Photons", Group::Photons).soft_max(5e7);
     /// Largest radius of a global-map density estimate; auto: 2.5× the radius holding
     /// `num_nearest` photons at the scene's mean photon density, at most 1/10 of the scene
@@ -132,7 +132,7 @@ parameters! {
     max_dist: Option<f32> = [None, None, None, None],
         Meta::new(Kind::MetresOrAuto, "Max Distance", Group::Photons).unit("m").soft_max(10.0);
     /// Photons per global-map density estimate.
-    num_nearest: usize = [60, 300, 80, 200],
+    num_nearest: usize = [90, 300, 80, 200],
         Meta::new(Kind::Count { min: 1, max: 1_000_000 }, "Photons per Estimate", Group::Photons).soft_max(1000.0);
     /// Photons stored in the caustic map (0: none; none either without mirrors or glass).
     // Draft has half of the others' base: caustic paths are the dearest to trace (most of those
