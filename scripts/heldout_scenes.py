@@ -3,7 +3,9 @@ helpers (`../shared/reference/make_scenes.py --extra scripts/heldout_scenes.py`)
 pick a parameter. They exercise what the reference scenes do not: a larger room, smooth
 subdivided geometry (Suzanne), coloured point lights with and without a radius, a spot cone with
 a soft edge, a curved two-sided mesh light, sun and sky entering an open-topped courtyard and a
-window, caustics from a point light, disk and ellipse area lights.
+window, caustics from a point light, disk and ellipse area lights, a room lit only by a
+glowing mesh (whose own lightmap is the light the room sends back), and caustics through a glass
+model onto a receiver just under it.
 
     python scripts/heldout_check.py --out DIR     # builds them, bakes Cycles and photonbake, compares
 """
