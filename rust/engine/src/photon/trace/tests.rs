@@ -6,13 +6,19 @@ use crate::scene::{Light, LightKind, Material};
 use crate::testing::{soup_scene, uv_sphere};
 use std::f32::consts::PI;
 
+/// Validates a test scene and builds its render scene and lights.
+fn built(s: &mut crate::scene::Scene) -> (RenderScene, LightSet) {
+    s.validate().unwrap();
+    let rs = RenderScene::build(s, &KdTreeParams::default(), &mut vec![]);
+    let ls = LightSet::build(s, &rs);
+    (rs, ls)
+}
+
 fn sphere_scene(albedo: f32) -> (crate::scene::Scene, RenderScene, LightSet) {
     let tris = uv_sphere(Vec3::ZERO, 1.0, 48, 96, true);
     let mut s = soup_scene("Sphere", &tris, Material { name: "grey".into(), base_color: Vec3::splat(albedo), ..Default::default() }, 16);
     s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Point { position: Vec3::new(0.1, 0.05, -0.1), radius: 0.0 }, color: Vec3::ONE, power: 100.0 });
-    s.validate().unwrap();
-    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
-    let ls = LightSet::build(&s, &rs);
+    let (rs, ls) = built(&mut s);
     (s, rs, ls)
 }
 
@@ -63,9 +69,7 @@ fn a_lamps_radius_dims_its_photons_as_its_disk_dims_its_direct_light() {
     for radius in [0.0f32, 0.5] {
         let mut s = soup_scene("Floor", &floor, Material { name: "grey".into(), base_color: Vec3::splat(0.5), ..Default::default() }, 16);
         s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Point { position: Vec3::Y, radius }, color: Vec3::ONE, power: 100.0 });
-        s.validate().unwrap();
-        let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
-        let ls = LightSet::build(&s, &rs);
+        let (rs, ls) = built(&mut s);
         let params = TraceParams { photons: 1_000_000, caustic_photons: 0, max_depth: 64, seed: 7, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
         let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
         let est = Estimate { k: 4000, max_dist: 0.3, kinds: KindMask::ALL, cone_filter: false };
@@ -93,22 +97,19 @@ fn every_presets_path_cap_keeps_the_light_of_a_bright_closed_room() {
     }
     let max_depth = crate::settings::BakeSettings::preset("draft").unwrap().max_depth;
     let params = TraceParams { photons: 300_000, caustic_photons: 0, max_depth, seed: 5, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
-    let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
-    let mut heap = NearestHeap::new();
-    let mut rng = Rng::new(4, 4);
-    let n = 60;
-    let mean = (0..n).map(|_| {
-        let d = crate::sampling::uniform_sphere(rng.next_2d());
-        irradiance(&maps.global, d * 0.9999, -d, &indirect, &mut heap).x
-    }).sum::<f32>() / n as f32;
+    // The mean interreflected irradiance at the same 60 points of the wall.
+    let mean_indirect = |params: &TraceParams| {
+        let maps = trace_photons(&rs, &ls, params, &Progress::none()).unwrap();
+        let (mut heap, mut rng, n) = (NearestHeap::new(), Rng::new(4, 4), 60);
+        (0..n).map(|_| {
+            let d = crate::sampling::uniform_sphere(rng.next_2d());
+            irradiance(&maps.global, d * 0.9999, -d, &indirect, &mut heap).x
+        }).sum::<f32>() / n as f32
+    };
+    let mean = mean_indirect(&params);
     assert!((mean / bounced - 1.0).abs() < 0.03, "interreflected {mean} want {bounced}");
     // The same photons capped at 20 bounces fall short by about 13.5 %.
-    let capped = trace_photons(&rs, &ls, &TraceParams { max_depth: 20, ..params }, &Progress::none()).unwrap();
-    let mut rng = Rng::new(4, 4);
-    let short = (0..n).map(|_| {
-        let d = crate::sampling::uniform_sphere(rng.next_2d());
-        irradiance(&capped.global, d * 0.9999, -d, &indirect, &mut heap).x
-    }).sum::<f32>() / n as f32;
+    let short = mean_indirect(&TraceParams { max_depth: 20, ..params });
     assert!(short / bounced < 0.93, "capped at 20: {short} want about {}", 0.865 * bounced);
 }
 
@@ -170,9 +171,7 @@ fn a_light_that_reaches_nothing_stores_nothing() {
     // empty world (no geometry reachable) must stop quickly with a warning.
     let mut s = soup_scene("Far", &uv_sphere(Vec3::new(100.0, 0.0, 0.0), 0.5, 8, 16, false), Material::default(), 8);
     s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Spot { position: Vec3::ZERO, direction: Vec3::NEG_X, spot_size: 0.5, spot_blend: 0.0, radius: 0.0 }, color: Vec3::ONE, power: 10.0 });
-    s.validate().unwrap();
-    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
-    let ls = LightSet::build(&s, &rs);
+    let (rs, ls) = built(&mut s);
     let maps = trace_photons(&rs, &ls, &TraceParams { photons: 10_000, caustic_photons: 0, max_depth: 8, seed: 1, direct_photons: DirectPhotons::All, readers: Readers::Anywhere }, &Progress::none()).unwrap();
     assert_eq!(maps.global.len(), 0);
     assert!(maps.warnings.iter().any(|w| w.contains("no photon")), "{:?}", maps.warnings);
@@ -187,9 +186,7 @@ fn glass_ball_scene(radius: f32) -> (RenderScene, LightSet) {
     s.materials.push(Material { name: "glass".into(), base_color: Vec3::ONE, transmission: 1.0, ior: 1.5, roughness: 0.0, ..Default::default() });
     s.meshes.push(soup_mesh("Ball", &uv_sphere(Vec3::new(0.0, 0.6, 0.0), 0.5, 24, 48, false), 1, 8));
     s.lights.push(Light { name: "Lamp".into(), kind: LightKind::Point { position: Vec3::new(0.0, 2.1, 0.0), radius }, color: Vec3::ONE, power: 500.0 });
-    s.validate().unwrap();
-    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
-    let ls = LightSet::build(&s, &rs);
+    let (rs, ls) = built(&mut s);
     (rs, ls)
 }
 
@@ -226,9 +223,7 @@ fn the_density_presets_map_keeps_the_broad_skys_direct_photons() {
     s.lights.push(Light { name: "Sun".into(), kind: LightKind::Sun { direction: Vec3::NEG_Y, angle: 0.0 }, color: Vec3::ONE, power: 3.0 });
     let radiance = 0.5;
     s.world = Some(crate::scene::World::uniform(Vec3::splat(radiance)));
-    s.validate().unwrap();
-    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
-    let ls = LightSet::build(&s, &rs);
+    let (rs, ls) = built(&mut s);
     let world = ls.emitters.iter().position(|e| matches!(e.kind, EmitterKind::World { .. })).unwrap();
     let params = TraceParams { photons: 200_000, caustic_photons: 0, max_depth: 4, seed: 2, direct_photons: DirectPhotons::BroadSky, readers: Readers::Anywhere };
     let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
@@ -255,9 +250,7 @@ fn skylight_room() -> (RenderScene, LightSet) {
         .collect();
     let mut s = soup_scene("Room", &tris, Material { name: "grey".into(), base_color: Vec3::splat(0.6), ..Default::default() }, 16);
     s.lights.push(Light { name: "Sun".into(), kind: LightKind::Sun { direction: Vec3::NEG_Y, angle: 0.0 }, color: Vec3::ONE, power: 5.0 });
-    s.validate().unwrap();
-    let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
-    let ls = LightSet::build(&s, &rs);
+    let (rs, ls) = built(&mut s);
     (rs, ls)
 }
 
