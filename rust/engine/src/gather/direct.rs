@@ -9,7 +9,7 @@ use crate::accel::BUNDLE_LANES;
 use crate::geometry::Ray;
 use crate::render_scene::RenderScene;
 use crate::sampling::{strata_dims, stratified, Rng};
-use glam::Vec3;
+use glam::{Vec2, Vec3};
 
 /// Which emitters direct lighting covers (the rest reach the texel through the gather or the
 /// global map).
@@ -118,6 +118,11 @@ impl SkyChoice {
         ((centre + spread) / (1.0 + z2 / n)).min(1.0)
     }
 }
+
+/// Draws after the first of a sample that brings no light, where the exact irradiance is known
+/// (see [`sample_source`]): a light half below the horizon is missed by all 17 draws once in
+/// 131 072.
+const MAX_REDRAWS: u32 = 16;
 
 /// A shadow ray from one of the texel's points.
 struct ShadowRay {
@@ -307,15 +312,29 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
     drawn.clear();
     shadow.clear();
     let mut total_weight = 0.0f64;
+    let draw = |s: &SamplePoint, u: Vec2, cdf: &[f32]| match world_part {
+        Some((env, part)) => env.direct_sample(part, s.ns, u).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
+        None if by_importance => e.sample_mesh_by(rs, s.p, s.ns, u, cdf),
+        None => e.sample(rs, s.p, s.ns, u),
+    };
+    // Where the exact irradiance is known, the samples only measure the share of it that is
+    // visible, weighted by what each brings. One that brings nothing measures nothing: below
+    // the surface (part of a sun or a bright patch of sky under the horizon), or on a black
+    // pixel of an image's sampling ring (an image pixel is drawn by the brightest of its 3×3
+    // neighbours, so eight of the nine pixels drawn around a one-pixel sun read near zero).
+    // It is drawn again. Kept, it left a texel whose four draft samples all measured nothing
+    // without any of that light (hdr_court's sunlit floor had dark speckles at half its value).
+    let redraw = exact.is_some_and(|ex| ex.max_element() > 0.0);
     for (j, &stratum) in order.iter().enumerate() {
         let point = j % points.len();
         let s = &points[point];
-        let u = stratified(stratum, nx, ny, rng.next_2d());
-        let sample = match world_part {
-            Some((env, part)) => env.direct_sample(part, s.ns, u).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
-            None if by_importance => e.sample_mesh_by(rs, s.p, s.ns, u, cdf),
-            None => e.sample(rs, s.p, s.ns, u),
-        };
+        let mut sample = draw(s, stratified(stratum, nx, ny, rng.next_2d()), cdf);
+        for _ in 0..if redraw { MAX_REDRAWS } else { 0 } {
+            if sample.is_some_and(|ls| ls.irradiance.element_sum() > 0.0) {
+                break;
+            }
+            sample = draw(s, rng.next_2d(), cdf);
+        }
         let Some(ls) = sample else { continue };
         let w = (ls.irradiance.x + ls.irradiance.y + ls.irradiance.z) as f64;
         total_weight += w;
@@ -470,6 +489,43 @@ mod tests {
         let (rs, ls) = half_roofed_with(Some(0.5), cut);
         let light = direct_irradiance(&rs, &ls, &texel(-3.0), 64, with_photons, &mut Rng::new(0, 0));
         assert!(matches!(light.broad_sky, BroadSky::Rays(_)));
+    }
+
+    /// An open floor under a black world with a one-pixel sun high over it: the image's
+    /// sampling draws that pixel's eight neighbours as often as the pixel itself (see
+    /// `lights::environment`), and most of those draws read nearly nothing.
+    #[test]
+    fn an_open_texel_gets_all_of_a_one_pixel_sun_from_four_samples() {
+        let (width, height) = (64usize, 32usize);
+        let mut texels = vec![Vec3::splat(0.01); width * height];
+        // Column 16 is Blender's +Y (u = 0.25), the floor's normal; row 15 is just above the
+        // image's horizon.
+        texels[15 * width + 16] = Vec3::splat(1e4);
+        let mut s = Scene::new("test");
+        s.materials.push(Material::default());
+        s.world = Some(crate::scene::World { color: Vec3::ONE, image: Some(std::sync::Arc::new(crate::scene::EnvironmentImage { width: width as u32, height: height as u32, texels })), y_up: false });
+        s.meshes.push(Mesh {
+            name: "Floor".into(),
+            positions: vec![Vec3::new(-4.0, 0.0, -4.0), Vec3::new(4.0, 0.0, -4.0), Vec3::new(4.0, 0.0, 4.0), Vec3::new(-4.0, 0.0, 4.0)],
+            indices: vec![[0, 2, 1], [0, 3, 2]],
+            material_indices: vec![0, 0],
+            resolution: 8,
+            bake: true,
+            ..Default::default()
+        });
+        s.validate().unwrap();
+        let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
+        let ls = LightSet::build(&s, &rs);
+        let exact = ls.environment().unwrap().direct_irradiance(WorldPart::Bright, Vec3::Y).x;
+        assert!(exact > 0.0);
+        let point = [SamplePoint { p: Vec3::ZERO, ns: Vec3::Y, ng: Vec3::Y, offset: 1e-4, prim: 0, texel_world: 0.04, sealed: false }];
+        // Nothing blocks the sun, so every estimate is the exact irradiance times a visible
+        // share of 1. Samples that read nothing used to count as the whole measurement when all
+        // four did: one seed in ten read no sun at all.
+        for seed in 0..400 {
+            let got = direct_irradiance(&rs, &ls, &point, 4, SCOPE, &mut Rng::new(seed, 0)).sources.x;
+            assert!((got / exact - 1.0).abs() < 1e-4, "seed {seed}: {got} of {exact}");
+        }
     }
 
     #[test]
