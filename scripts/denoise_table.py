@@ -6,7 +6,10 @@ Bakes each scene at draft and preview, with and without the denoiser, three time
 (scripts/blender_bake.py, bpy), cornell_mesh through the release CLI. The held-out folder is the
 one `scripts/heldout_check.py --out DIR` filled (its Cycles references are reused).
 
-    python3 scripts/denoise_table.py --heldout DIR [--reps 3]
+    python3 scripts/denoise_table.py --heldout DIR [--reps 3] [--scenes room_points,courtyard,...]
+
+After the table, one line per scene sets `draft --denoise` against `preview` (the issue's goal:
+`preview`'s error at a fifth of its time or less).
 """
 import argparse, json, os, statistics, subprocess, sys, tempfile
 
@@ -16,6 +19,9 @@ sys.path.insert(0, os.path.join(SHARED, "reference"))
 import compare  # noqa: E402
 
 args = None
+# Reference and held-out scenes of every kind of room: lit through an open top (courtyard, hdr_court),
+# a window (window_room), small lamps (room_points, glass_point), a glass model (glass_monkey).
+DEFAULT_SCENES = ["cornell_mesh", "courtyard", "hdr_court", "leaf_shadow", "window_room", "room_points", "glass_point", "glass_monkey"]
 
 
 def run(kind, scene, preset, dn, reps):
@@ -35,7 +41,9 @@ def run(kind, scene, preset, dn, reps):
         times.append(r["seconds_total"])
     rel, bias, missing, net, noise = compare.compare("exr", out, ref, quiet=True)
     dt = r["phases"].get("denoise", 0.0)
-    print(f"| {scene} | {'add-on' if kind=='addon' else 'CLI'} | {preset} | {'yes' if dn else 'no'} | {net*100:.2f} % | {bias*100:+.2f} % | {statistics.median(times):.2f} s | {dt:.2f} s |", flush=True)
+    seconds = statistics.median(times)
+    print(f"| {scene} | {'add-on' if kind=='addon' else 'CLI'} | {preset} | {'yes' if dn else 'no'} | {net*100:.2f} % | {bias*100:+.2f} % | {seconds:.2f} s | {dt:.2f} s |", flush=True)
+    return net, seconds
 
 
 def main():
@@ -43,14 +51,22 @@ def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--heldout", required=True, help="the folder scripts/heldout_check.py --out filled")
     ap.add_argument("--reps", type=int, default=3)
+    ap.add_argument("--scenes", default=",".join(DEFAULT_SCENES), help="comma-separated; cornell_mesh goes through the CLI, the rest through the add-on")
     args = ap.parse_args()
     args.work = tempfile.mkdtemp(prefix="denoise_table_")
     print("| scene | path | preset | denoise | net | bias | seconds | denoise phase |")
     print("|---|---|---|---|---:|---:|---:|---:|")
-    for kind, scene in [("addon", "room_points"), ("addon", "hdr_court"), ("cli", "cornell_mesh"), ("addon", "leaf_shadow")]:
+    results = {}
+    for scene in args.scenes.split(","):
+        kind = "cli" if scene == "cornell_mesh" else "addon"
         for preset in ["draft", "preview"]:
             for dn in [False, True]:
-                run(kind, scene, preset, dn, args.reps)
+                results[scene, preset, dn] = run(kind, scene, preset, dn, args.reps)
+    print()
+    for scene in args.scenes.split(","):
+        (dn_net, dn_s), (pv_net, pv_s) = results[scene, "draft", True], results[scene, "preview", False]
+        met = "met" if dn_net <= pv_net and dn_s * 5 <= pv_s else "not met"
+        print(f"{scene}: draft --denoise {dn_net*100:.2f} % in {dn_s:.2f} s, preview {pv_net*100:.2f} % in {pv_s:.2f} s (1/{pv_s/dn_s:.1f} of the time): {met}")
 
 
 if __name__ == "__main__":
