@@ -451,7 +451,12 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
                     };
                     (read, read && (kind != PathKind::Direct || direct_kept))
                 }
-                Pass::Caustic => (kind == PathKind::Caustic, kind == PathKind::Caustic),
+                // Read only at texels, like the photon-density presets' global map: a photon on
+                // the back of a surface is one that no estimate takes.
+                Pass::Caustic => {
+                    let read = kind == PathKind::Caustic && !hit.backface;
+                    (read, read)
+                }
             };
             counted += counts as u32;
             if keep {

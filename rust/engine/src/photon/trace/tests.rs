@@ -178,10 +178,14 @@ fn a_light_that_reaches_nothing_stores_nothing() {
     assert!(maps.global_stats.emitted <= (PILOT_BATCHES * BATCH_PATHS) as u64);
 }
 
-/// A floor with a glass ball over it, lit by a point light 1 m above the ball of `radius`.
-fn glass_ball_scene(radius: f32) -> (RenderScene, LightSet) {
+/// A floor with a glass ball over it, lit by a point light 1 m above the ball of `radius`; the
+/// floor's front faces up, or down with `flipped`.
+fn glass_ball_scene(radius: f32, flipped: bool) -> (RenderScene, LightSet) {
     use crate::testing::soup_mesh;
-    let floor = [[Vec3::new(-3.0, 0.0, -3.0), Vec3::new(3.0, 0.0, 3.0), Vec3::new(3.0, 0.0, -3.0)], [Vec3::new(-3.0, 0.0, -3.0), Vec3::new(-3.0, 0.0, 3.0), Vec3::new(3.0, 0.0, 3.0)]];
+    let mut floor = [[Vec3::new(-3.0, 0.0, -3.0), Vec3::new(3.0, 0.0, 3.0), Vec3::new(3.0, 0.0, -3.0)], [Vec3::new(-3.0, 0.0, -3.0), Vec3::new(-3.0, 0.0, 3.0), Vec3::new(3.0, 0.0, 3.0)]];
+    if flipped {
+        floor.iter_mut().for_each(|t| t.swap(1, 2));
+    }
     let mut s = soup_scene("Floor", &floor, Material::default(), 8);
     s.materials.push(Material { name: "glass".into(), base_color: Vec3::ONE, transmission: 1.0, ior: 1.5, roughness: 0.0, ..Default::default() });
     s.meshes.push(soup_mesh("Ball", &uv_sphere(Vec3::new(0.0, 0.6, 0.0), 0.5, 24, 48, false), 1, 8));
@@ -194,7 +198,7 @@ fn glass_ball_scene(radius: f32) -> (RenderScene, LightSet) {
 fn a_light_of_zero_size_makes_no_caustics_and_one_with_a_radius_does() {
     // As in Cycles: no path reaches a point light through glass, so none leaves one that way.
     let params = TraceParams { photons: 50_000, caustic_photons: 50_000, max_depth: 16, seed: 3, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
-    let (rs, ls) = glass_ball_scene(0.0);
+    let (rs, ls) = glass_ball_scene(0.0, false);
     assert!(rs.has_specular);
     let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
     assert!(maps.caustic.is_none(), "no caustic map from a point light without radius");
@@ -206,11 +210,23 @@ fn a_light_of_zero_size_makes_no_caustics_and_one_with_a_radius_does() {
     let under = maps.global_traced.iter().filter(|p| p.kind == PathKind::Direct && p.pos.x.hypot(p.pos.z) < 0.3).count();
     assert_eq!(under, 0, "the ball's shadow holds no direct photon");
     // With a radius, the light is a sphere Cycles can see through the glass: caustics.
-    let (rs, ls) = glass_ball_scene(0.05);
+    let (rs, ls) = glass_ball_scene(0.05, false);
     let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
     let caustic = maps.caustic.expect("a caustic map from a light with a radius");
     assert!(caustic.len() > 40_000);
     assert!(maps.global_traced.iter().any(|p| p.kind == PathKind::Caustic));
+}
+
+#[test]
+fn the_caustic_map_keeps_no_photon_on_the_back_of_a_surface() {
+    // The caustic map is read at texels only, which show the front of their surfaces. Under a
+    // floor whose front faces down, the ball's caustic falls on its back: no estimate would take
+    // those photons, so none is stored or counted towards `caustic_photons`.
+    let params = TraceParams { photons: 20_000, caustic_photons: 20_000, max_depth: 16, seed: 3, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
+    let (rs, ls) = glass_ball_scene(0.05, true);
+    let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    assert_eq!(maps.caustic_stats.stored, 0);
+    assert!(maps.caustic.is_none_or(|c| c.len() == 0));
 }
 
 /// A floor under a sun and a uniform sky: with [`DirectPhotons::BroadSky`] the map keeps the
