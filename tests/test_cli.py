@@ -113,3 +113,18 @@ def test_sun_angle_softens_the_files_suns(cli, tmp_path):
     r = run(cli, "bake", str(REFERENCE / "point_plane" / "point_plane.glb"), "--out", str(tmp_path / "p"), "--preset", "draft", "--resolution", "16", "--sun-angle", "1")
     assert r.returncode == 0, r.stderr
     assert "no directional light" in r.stderr
+
+
+def test_objects_bakes_the_named_meshes_in_the_whole_scenes_light(cli, compare, tmp_path):
+    scene = REFERENCE / "cornell_mesh" / "cornell_mesh.glb"
+    whole = bake_cli(cli, scene, tmp_path / "whole", "draft", "--resolution", "64")
+    only = bake_cli(cli, scene, tmp_path / "only", "draft", "--resolution", "64", "--objects", "TallBox")
+    assert sorted(p.name for p in only.glob("*.exr")) == ["TallBox.lightmap.exr"]
+    assert list(json.loads((only / "report.json").read_text())["objects"]) == ["TallBox"]
+    # The other meshes still shade and light it: its mean is the whole bake's, within the
+    # draft's noise (a TallBox without the room around it would read the lamp's direct light alone).
+    a, b = (compare.ours_exr(str(d), "TallBox") for d in (whole, only))
+    assert abs(b.mean() / a.mean() - 1) < 0.03, (a.mean(), b.mean())
+    r = run(cli, "bake", str(scene), "--out", str(tmp_path / "o"), "--objects", "TallBox,Tallbox")
+    assert r.returncode != 0 and "cornell_mesh.glb" in r.stderr and "'Tallbox'" in r.stderr and "TallBox" in r.stderr
+    assert not (tmp_path / "o").exists()

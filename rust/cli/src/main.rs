@@ -101,6 +101,28 @@ struct BakeArgs {
     /// (glTF carries none, so without it they are hard suns).
     #[arg(long, value_name = "DEGREES")]
     sun_angle: Option<f32>,
+    /// Bake lightmaps for these meshes only (comma-separated names); the others still cast
+    /// shadows and pass light on, as in the whole bake.
+    #[arg(long, value_name = "NAME,...")]
+    objects: Option<String>,
+}
+
+/// Leaves only the meshes named in `list` (comma-separated) to be baked; an error names the
+/// first name that no mesh has.
+fn bake_only(scene: &mut photonbake::scene::Scene, list: &str, scene_path: &Path) -> Result<(), Error> {
+    let names: Vec<&str> = list.split(',').map(str::trim).filter(|n| !n.is_empty()).collect();
+    if names.is_empty() {
+        return Err(Error::Settings(format!("--objects '{list}': no mesh name given")));
+    }
+    if let Some(missing) = names.iter().find(|n| !scene.meshes.iter().any(|m| m.name == **n)) {
+        let known: Vec<&str> = scene.meshes.iter().take(8).map(|m| m.name.as_str()).collect();
+        let more = if scene.meshes.len() > known.len() { ", …" } else { "" };
+        return Err(Error::file(scene_path, format!("--objects: no mesh is named '{missing}' (the scene's meshes: {}{more})", known.join(", "))));
+    }
+    for m in &mut scene.meshes {
+        m.bake = m.bake && names.contains(&m.name.as_str());
+    }
+    Ok(())
 }
 
 /// Gives every sun of the scene the angular diameter `degrees` (0..=180, as Blender allows);
@@ -327,6 +349,9 @@ fn run_bake(scene_bytes: Option<&[u8]>, scene_path: &Path, args: &BakeArgs, quie
     if let Some(degrees) = args.sun_angle {
         set_sun_angle(&mut scene, degrees, &mut import.warnings)?;
     }
+    if let Some(list) = &args.objects {
+        bake_only(&mut scene, list, scene_path)?;
+    }
     if let Some(r) = args.resolution {
         if !(1..=photonbake::scene::MAX_RESOLUTION).contains(&r) {
             let name = scene.meshes.first().map_or("", |m| m.name.as_str());
@@ -437,6 +462,7 @@ fn main() {
                 sky_image: None,
                 sky_strength: 1.0,
                 sun_angle: None,
+                objects: None,
             };
             run_bake(Some(BUNDLED_SCENE), Path::new("scenes/cornell_box.glb (bundled)"), &args, cli.quiet)
         }
