@@ -4,8 +4,8 @@ pick a parameter. They exercise what the reference scenes do not: a larger room,
 subdivided geometry (Suzanne), coloured point lights with and without a radius, a spot cone with
 a soft edge, a curved two-sided mesh light, sun and sky entering an open-topped courtyard and a
 window, caustics from a point light, disk and ellipse area lights, a room lit only by a
-glowing mesh (whose own lightmap is the light the room sends back), and caustics through a glass
-model onto a receiver just under it.
+glowing mesh (whose own lightmap is the light the room sends back), caustics through a glass
+model onto a receiver just under it, and a room of rough glossy surfaces.
 
     python scripts/heldout_check.py --out DIR     # builds them, bakes Cycles and photonbake, compares
 """
@@ -269,4 +269,18 @@ def glass_monkey():
     light_quad(0.8, 2.9, 30.0, loc=(0.3, 0.0))
 
 
-SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow, hdr_court, glow_room, glass_monkey)}
+def glossy_room():
+    """A 5×5×3 m room of dark, rough but glossy surfaces (Blender's default Specular IOR Level
+    0.5, as glTF's and most users' materials have), a box and Suzanne under an emissive ceiling
+    panel: the specular layers bounce light that a diffuse-only model loses."""
+    def glossy(name, color, roughness):
+        m = material(name, color, roughness=roughness)
+        m.node_tree.nodes["Principled BSDF"].inputs["Specular IOR Level"].default_value = 0.5
+        return m
+    room((5, 5, 3), glossy("wall", (0.35, 0.33, 0.3), 0.7))
+    box("Block", 0.9, (0.9, -0.6, 0.45), 25, glossy("block", (0.5, 0.5, 0.55), 0.5))
+    suzanne(1, (-0.8, 0.7, 0.8), glossy("monkey", (0.2, 0.25, 0.6), 0.9), scale=0.6)
+    light_quad(0.8, 2.9, 25.0, loc=(0.2, 0.3))
+
+
+SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow, hdr_court, glow_room, glass_monkey, glossy_room)}
