@@ -56,14 +56,15 @@ def main():
     args.work = tempfile.mkdtemp(prefix="denoise_table_")
     print("| scene | path | preset | denoise | net | bias | seconds | denoise phase |")
     print("|---|---|---|---|---:|---:|---:|---:|")
+    scenes = args.scenes.split(",")
     results = {}
-    for scene in args.scenes.split(","):
+    for scene in scenes:
         kind = "cli" if scene == "cornell_mesh" else "addon"
         for preset in ["draft", "preview"]:
             for dn in [False, True]:
                 results[scene, preset, dn] = run(kind, scene, preset, dn, args.reps)
     print()
-    for scene in args.scenes.split(","):
+    for scene in scenes:
         (dn_net, dn_s), (pv_net, pv_s) = results[scene, "draft", True], results[scene, "preview", False]
         met = "met" if dn_net <= pv_net and dn_s * 5 <= pv_s else "not met"
         print(f"{scene}: draft --denoise {dn_net*100:.2f} % in {dn_s:.2f} s, preview {pv_net*100:.2f} % in {pv_s:.2f} s (1/{pv_s/dn_s:.1f} of the time): {met}")

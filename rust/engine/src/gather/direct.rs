@@ -336,7 +336,7 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
             sample = draw(s, rng.next_2d(), cdf);
         }
         let Some(ls) = sample else { continue };
-        let w = (ls.irradiance.x + ls.irradiance.y + ls.irradiance.z) as f64;
+        let w = ls.irradiance.element_sum() as f64;
         total_weight += w;
         // Light below the geometric surface cannot reach it.
         if ls.wi.dot(s.ng) <= 0.0 {
