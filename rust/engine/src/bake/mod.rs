@@ -11,6 +11,7 @@ pub use report::{indexmap_like, AtlasReport, CacheReport, MemoryReport, ObjectRe
 use crate::error::Result;
 use crate::gather::cache::CacheParams;
 use crate::gather::direct::{direct_irradiance, BroadSky, DirectLight, DirectScope};
+use crate::gather::hit_light::HitLights;
 use crate::gather::final_gather::{GatherContext, GatherParams};
 use crate::gather::irradiance_points::IrradianceMap;
 use crate::gather::photon_density::indirect_density;
@@ -248,7 +249,11 @@ fn photon_stage(rs: &RenderScene, lights: &LightSet, settings: &BakeSettings, es
         caustic_photons: if rs.has_specular { settings.caustic_photons } else { 0 },
         max_depth: settings.max_depth,
         seed: settings.seed,
-        direct_photons: if gather { DirectPhotons::All } else { DirectPhotons::BroadSky },
+        direct_photons: match (gather, settings.gather_shadow_rays) {
+            (true, true) => DirectPhotons::Positions,
+            (true, false) => DirectPhotons::All,
+            (false, _) => DirectPhotons::BroadSky,
+        },
         readers: if gather { Readers::Anywhere } else { Readers::FrontSides },
     };
     let maps = trace_photons(rs, lights, &trace, progress)?;
@@ -416,6 +421,7 @@ fn gather_stage(
         emission: !settings.sample_emitters,
         through_specular: maps.caustic.is_none(),
         max_depth: settings.max_depth,
+        hit_lights: settings.gather_shadow_rays.then(|| HitLights::new(lights, rs)),
     };
     let gp = GatherParams { rays_per_batch: settings.gather_rays, eps: settings.gather_eps, max_rays: settings.max_gather_rays };
     let (e, stats) = if settings.irradiance_cache {

@@ -8,6 +8,7 @@
 //! The hemisphere is stratified in `M × N` cells uniform in (sin²θ, φ) — the layout the
 //! gradient formulas are written for.
 
+use super::hit_light::HitLights;
 use super::irradiance_points::{IrradianceMap, LookupHint};
 use super::record;
 use crate::accel::{RayHit, BUNDLE_LANES};
@@ -33,6 +34,12 @@ pub struct GatherContext<'a> {
     /// Light reaching the texel through mirrors or glass is counted (no caustic map).
     pub through_specular: bool,
     pub max_depth: u32,
+    /// With `gather_shadow_rays`, the lights whose direct light a hit takes by a shadow ray
+    /// (every one but the broad sky: the map's photons carry none of their power, see
+    /// [`DirectPhotons::Positions`]).
+    ///
+    /// [`DirectPhotons::Positions`]: crate::photon::trace::DirectPhotons::Positions
+    pub hit_lights: Option<HitLights<'a>>,
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -132,7 +139,10 @@ fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, 
         if lobes.diffuse.max_element() > 0.0 {
             // No precomputed point near: every photon has one within half of max_dist, so no
             // photon reached this side of the surface.
-            let e = ctx.irradiance.lookup(hit.p, hit.ns, hint).unwrap_or(Vec3::ZERO);
+            let mut e = ctx.irradiance.lookup(hit.p, hit.ns, hint).unwrap_or(Vec3::ZERO);
+            if let Some(lights) = &ctx.hit_lights {
+                e += lights.direct_at(ctx.rs, &hit, rng);
+            }
             radiance += weight * lobes.diffuse * e / PI;
         }
         // Mirror and glass: follow one of them, picked by its share of the reflectance, and

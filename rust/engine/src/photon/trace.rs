@@ -69,6 +69,15 @@ pub enum DirectPhotons {
     /// nearly all from its 4 sky rays); its photons do come in through it. Without the other
     /// direct photons the searches visit about half as many.
     BroadSky,
+    /// All of them, the broad sky's as for [`DirectPhotons::BroadSky`], the other lights'
+    /// without their power: the final gather takes those lights at its rays' hits by shadow
+    /// rays ([`crate::gather::hit_light`]), and their photons only say where the
+    /// precomputed irradiance points sit and how far each point's disc reaches (as far as
+    /// with their power). Taken from photons, a light's direct share leaked across the edges
+    /// of its shadows, as far as a disc: under Sponza's pots, the gathers from under the bowl
+    /// read the floor in its shadow as lit as the sunlit floor beside (a chart 4 times
+    /// Cycles, and the pot 1.34 times).
+    Positions,
 }
 
 /// A photon while tracing: full-precision power (scaled once tracing ends) and the normal of the
@@ -120,7 +129,7 @@ pub struct PassStats {
 pub struct PhotonMaps {
     pub global: PhotonMap,
     /// Traced global photons (scaled power, with normals), kept for irradiance precomputation;
-    /// empty unless the map keeps [`DirectPhotons::All`].
+    /// empty for [`DirectPhotons::BroadSky`].
     pub global_traced: Vec<TracedPhoton>,
     pub caustic: Option<PhotonMap>,
     pub global_stats: PassStats,
@@ -187,7 +196,7 @@ pub fn trace_photons(rs: &RenderScene, lights: &LightSet, params: &TraceParams, 
         || caustic.map(|c| PhotonMap::build(c.par_iter().map(TracedPhoton::to_photon).collect())),
     );
     // The traced photons (with their normals) only serve the gather's irradiance precomputation.
-    let global_traced = if params.direct_photons == DirectPhotons::All { global } else { Vec::new() };
+    let global_traced = if params.direct_photons == DirectPhotons::BroadSky { Vec::new() } else { global };
     Ok(PhotonMaps { global: global_map, global_traced, caustic: caustic_map, global_stats, caustic_stats, warnings })
 }
 
@@ -346,10 +355,10 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
             }
             Pass::Caustic => (e.emit_towards(rs, targets, [0; 6].map(|_| path_rng.next_f32())), 0),
         };
-        // The broad sky's share of a photon from an image world with a bright part, for the map
-        // of the photon-density presets.
+        // The broad sky's share of a photon from an image world with a bright part, for a map
+        // that leaves the bright part to shadow rays.
         let sky = match &e.kind {
-            EmitterKind::World { env } if params.direct_photons == DirectPhotons::BroadSky && env.has_bright_part() => Some(env),
+            EmitterKind::World { env } if params.direct_photons != DirectPhotons::All && env.has_bright_part() => Some(env),
             _ => None,
         };
         let before = photons.len();
@@ -435,6 +444,7 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
             };
             let stored = match source.sky {
                 Some(env) if kind == PathKind::Direct && pass == Pass::Global => power * broad_share(env, ray.dir),
+                _ if kind == PathKind::Direct && !source.world && params.direct_photons == DirectPhotons::Positions => Vec3::ZERO,
                 _ => power,
             };
             // A photon where the map is read counts towards `photons`, and the map keeps it
@@ -442,7 +452,7 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
             let (counts, keep) = match pass {
                 Pass::Global => {
                     let direct_kept = match params.direct_photons {
-                        DirectPhotons::All => true,
+                        DirectPhotons::All | DirectPhotons::Positions => true,
                         DirectPhotons::BroadSky => source.world && stored.max_element() > 0.0,
                     };
                     let read = match params.readers {

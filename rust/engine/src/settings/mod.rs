@@ -166,6 +166,12 @@ parameters! {
     /// a closed room of albedo ρ (0.8^20: 1.2 %), so it matches the Cycles references' 64.
     max_depth: u32 = [64, 64, 64, 64],
         Meta::new(Kind::Count { min: 1, max: 256 }, "Max Depth", Group::Indirect);
+    /// Take the direct light at each final-gather ray's hit by one shadow ray, instead of from
+    /// the global map's photons: no light leaks into the gathers across the edges of shadows
+    /// (a photon disc around a point in shadow reaches into the light beside it), at the cost
+    /// of noisier gathers, which then cast more rays.
+    gather_shadow_rays: bool = [false, false, false, false],
+        Meta::new(Kind::Bool, "Shadow Rays at Gather Hits", Group::Indirect).used_when(final_gather);
     /// Interpolate gathers with the irradiance cache (false: gather at every texel).
     irradiance_cache: bool = [true, true, true, true],
         Meta::new(Kind::Bool, "Irradiance Cache", Group::IrradianceCache).used_when(final_gather);

@@ -254,6 +254,35 @@ fn the_density_presets_map_keeps_the_broad_skys_direct_photons() {
     assert!((e / want - 1.0).abs() < 0.1, "the sky's photons read {e}, want {want}");
 }
 
+/// The same floor with [`DirectPhotons::Positions`]: the map keeps every photon where
+/// [`DirectPhotons::All`] does (the same paths, the same places), the sun's direct ones without
+/// power (the gather takes the sun by shadow rays) and the sky's with theirs.
+#[test]
+fn the_gathers_map_keeps_the_suns_direct_photons_only_as_positions() {
+    let (a, b, c, d) = (Vec3::new(-4.0, 0.0, -4.0), Vec3::new(4.0, 0.0, -4.0), Vec3::new(4.0, 0.0, 4.0), Vec3::new(-4.0, 0.0, 4.0));
+    let mut s = soup_scene("Floor", &[[a, c, b], [a, d, c]], Material::default(), 16);
+    s.lights.push(Light { name: "Sun".into(), kind: LightKind::Sun { direction: Vec3::NEG_Y, angle: 0.0 }, color: Vec3::ONE, power: 3.0 });
+    s.world = Some(crate::scene::World::uniform(Vec3::splat(0.5)));
+    let (rs, ls) = built(&mut s);
+    let world = ls.emitters.iter().position(|e| matches!(e.kind, EmitterKind::World { .. })).unwrap();
+    let params = TraceParams { photons: 50_000, caustic_photons: 0, max_depth: 4, seed: 2, direct_photons: DirectPhotons::All, readers: Readers::Anywhere };
+    let all = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    let positions = trace_photons(&rs, &ls, &TraceParams { direct_photons: DirectPhotons::Positions, ..params }, &Progress::none()).unwrap();
+    assert_eq!(all.global_traced.len(), positions.global_traced.len());
+    let (mut sun, mut sky) = (0, 0);
+    for (x, y) in all.global_traced.iter().zip(&positions.global_traced) {
+        assert_eq!((x.pos, x.light, x.kind), (y.pos, y.light, y.kind));
+        if x.kind == PathKind::Direct && x.light as usize != world {
+            assert_eq!(y.power, Vec3::ZERO);
+            sun += 1;
+        } else {
+            assert_eq!(y.power, x.power);
+            sky += (x.kind == PathKind::Direct) as u32;
+        }
+    }
+    assert!(sun > 1000 && sky > 1000, "{sun} sun and {sky} sky direct photons");
+}
+
 /// A closed 2 × 2 × 2 m room (inward faces) with a 0.4 m hole in its ceiling, under a sun
 /// straight above: 2 % of the sun's photons come in, the rest land on the roof's outside.
 fn skylight_room() -> (RenderScene, LightSet) {
