@@ -122,7 +122,7 @@ impl SkyChoice {
 /// Draws after the first of a sample that brings no light, where the exact irradiance is known
 /// (see [`sample_source`]): a light half below the horizon is missed by all 17 draws once in
 /// 131 072.
-const MAX_REDRAWS: u32 = 16;
+pub(crate) const MAX_REDRAWS: u32 = 16;
 
 /// A shadow ray from one of the texel's points.
 struct ShadowRay {

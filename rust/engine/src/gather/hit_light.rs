@@ -10,6 +10,7 @@
 //!
 //! [`DirectPhotons::Positions`]: crate::photon::trace::DirectPhotons::Positions
 
+use crate::gather::direct::MAX_REDRAWS;
 use crate::lights::environment::{Environment, WorldPart};
 use crate::lights::{spot_attenuation, EmitterKind, LightSample, LightSet};
 use crate::render_scene::{RenderScene, SurfaceHit};
@@ -20,8 +21,9 @@ use std::f32::consts::PI;
 /// The lights a hit takes directly, and what the choice of one per hit needs.
 pub struct HitLights<'a> {
     lights: &'a LightSet,
-    /// Indices into `lights.emitters` of every emitter but the world, and the world when its
-    /// image has a bright part (sampled alone: the rest is the broad sky, in the photons).
+    /// Indices into `lights.emitters` of the emitters whose direct light a hit takes
+    /// ([`crate::lights::Emitter::direct_at_gather_hits`]): the world only when its image has a
+    /// bright part, which alone is sampled (the rest is the broad sky, in the photons).
     sources: Vec<usize>,
     /// Per source, its share of the sources' flux: half of each choice goes by it, so that
     /// every light that can reach a hit is chosen with some probability.
@@ -39,16 +41,12 @@ fn luminance(c: Vec3) -> f32 {
 impl<'a> HitLights<'a> {
     pub fn new(lights: &'a LightSet, rs: &RenderScene) -> HitLights<'a> {
         let mut world = None;
-        let sources: Vec<usize> = (0..lights.emitters.len())
-            .filter(|&i| match &lights.emitters[i].kind {
-                EmitterKind::World { env } if env.has_bright_part() => {
-                    world = Some(env);
-                    true
-                }
-                EmitterKind::World { .. } => false,
-                _ => true,
-            })
-            .collect();
+        let sources: Vec<usize> = (0..lights.emitters.len()).filter(|&i| lights.emitters[i].direct_at_gather_hits()).collect();
+        for &i in &sources {
+            if let EmitterKind::World { env } = &lights.emitters[i].kind {
+                world = Some(env);
+            }
+        }
         let total: f32 = sources.iter().map(|&i| lights.emitters[i].power()).sum();
         let flux_share = sources
             .iter()
@@ -132,11 +130,34 @@ impl<'a> HitLights<'a> {
             return Vec3::ZERO;
         }
         let e = &self.lights.emitters[self.sources[k]];
-        let u = rng.next_2d();
-        let sample = match (&e.kind, self.world) {
-            (EmitterKind::World { .. }, Some(env)) => env.direct_sample(WorldPart::Bright, n, u).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
-            _ => e.sample(rs, p, n, u),
+        let world = matches!(e.kind, EmitterKind::World { .. });
+        // Where the unoccluded irradiance is known exactly (a rectangular area light, a small
+        // mesh light, an image's bright part), the ray only says whether it is seen: a hit in
+        // the open reads it without noise, and one in shadow reads nothing. In a penumbra the
+        // seen share is the sample density's rather than the irradiance's: one ray cannot
+        // weigh the two. A disc's or an ellipse's 48-sided polygon costs more at every hit
+        // than the noise of its samples (area_shapes' gathers took twice as long).
+        let exact = match (&e.kind, self.world) {
+            (EmitterKind::World { .. }, Some(env)) => Some(env.direct_irradiance(WorldPart::Bright, n)),
+            (EmitterKind::Area { round: true, .. }, _) => None,
+            _ => e.unoccluded_irradiance(rs, p, n),
         };
+        if exact.is_some_and(|ex| !(ex.max_element() > 0.0)) {
+            return Vec3::ZERO;
+        }
+        let draw = |rng: &mut Rng| match self.world {
+            Some(env) if world => env.direct_sample(WorldPart::Bright, n, rng.next_2d()).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
+            // With the exact irradiance, only the direction is read: by area is enough.
+            _ if exact.is_some() => e.sample_by_area(rs, p, n, rng.next_2d()),
+            _ => e.sample(rs, p, n, rng.next_2d()),
+        };
+        let mut sample = draw(rng);
+        for _ in 0..if exact.is_some() { MAX_REDRAWS } else { 0 } {
+            if sample.is_some_and(|ls| ls.irradiance.element_sum() > 0.0) {
+                break;
+            }
+            sample = draw(rng);
+        }
         let Some(ls) = sample else { return Vec3::ZERO };
         // Light below the geometric surface cannot reach it.
         if ls.wi.dot(hit.ng) <= 0.0 || !(ls.irradiance.max_element() > 0.0) {
@@ -150,7 +171,7 @@ impl<'a> HitLights<'a> {
         if ray.is_some_and(|r| rs.occluded(&r)) {
             return Vec3::ZERO;
         }
-        ls.irradiance / chance
+        exact.unwrap_or(ls.irradiance) / chance
     }
 }
 

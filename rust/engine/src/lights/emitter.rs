@@ -106,6 +106,20 @@ impl Emitter {
         }
     }
 
+    /// Whether a final-gather hit can take this emitter's direct light by one shadow ray
+    /// without the light's shape adding noise: a delta light, a sun's narrow cone, an area
+    /// light or a mesh light of few triangles (whose unoccluded irradiance is exact, so the
+    /// ray only says whether it is seen), an image's bright part. Not a larger mesh light,
+    /// whose single samples mostly land on its far side and whose exact irradiance costs too
+    /// much at every hit: its direct photons serve the hits.
+    pub fn direct_at_gather_hits(&self) -> bool {
+        match &self.kind {
+            EmitterKind::Mesh { tris, .. } => tris.len() <= MAX_GATHER_HIT_TRIANGLES,
+            EmitterKind::World { env } => env.has_bright_part(),
+            _ => true,
+        }
+    }
+
     /// Luminance of the flux, the share of photons this emitter gets.
     pub fn power(&self) -> f32 {
         luminance(self.flux).max(0.0)
@@ -212,6 +226,19 @@ impl Emitter {
         }
     }
 
+    /// [`Emitter::sample`], but a mesh light's point drawn by area alone: cheaper where only the
+    /// sample's direction matters (its light known exactly otherwise).
+    pub fn sample_by_area(&self, rs: &RenderScene, p: Vec3, n: Vec3, u: Vec2) -> Option<LightSample> {
+        match &self.kind {
+            EmitterKind::Mesh { tris, cdf, area, .. } => {
+                let (k, rem) = sample_prefix_sum(cdf, u.x);
+                let p_tri = rs.tris[tris[k] as usize].area / area;
+                (p_tri > 0.0).then(|| mesh_triangle_by_area(rs, p, n, tris[k], *area, Vec2::new(rem, u.y)))?
+            }
+            _ => self.sample(rs, p, n, u),
+        }
+    }
+
     /// A direct-lighting sample of a mesh light with its triangles picked by `cdf`, the prefix
     /// sum [`mesh_importance::importance_cdf`] made for the point's texel; `None` for other
     /// emitters.
@@ -228,6 +255,10 @@ impl Emitter {
     }
 }
 
+/// Mesh lights with at most this many triangles are taken at final-gather hits by a shadow ray
+/// ([`Emitter::direct_at_gather_hits`]): their exact irradiance there has no more edges than
+/// a disc light's 48-sided polygon.
+pub const MAX_GATHER_HIT_TRIANGLES: usize = 16;
 /// Mesh lights with at most this many triangles get their unoccluded irradiance exactly.
 pub const MAX_ANALYTIC_TRIANGLES: usize = 64;
 /// Disks and ellipses are integrated as polygons of this many sides (area-preserving).
@@ -260,6 +291,15 @@ fn sample_mesh_triangle(rs: &RenderScene, p: Vec3, n: Vec3, t: u32, p_tri: f32, 
         let q = p + wi * dist;
         return Some(LightSample { wi, target: Some(q), target_surface: Some((a.ng, a.offset)), irradiance: radiance * (cos_r * solid_angle / p_tri) });
     }
+    mesh_triangle_by_area(rs, p, n, t, area_per_p, u)
+}
+
+/// A direct-light sample of mesh-light triangle `t` at a point drawn uniformly by area
+/// (`area_per_p` as for [`sample_mesh_triangle`]).
+fn mesh_triangle_by_area(rs: &RenderScene, p: Vec3, n: Vec3, t: u32, area_per_p: f32, u: Vec2) -> Option<LightSample> {
+    let v = rs.tree.triangle(t);
+    let a = &rs.tris[t as usize];
+    let radiance = rs.materials[a.material as usize].emission;
     let b = uniform_triangle(u);
     let q = v[0] * (1.0 - b.x - b.y) + v[1] * b.x + v[2] * b.y;
     let d = q - p;

@@ -69,9 +69,10 @@ pub enum DirectPhotons {
     /// nearly all from its 4 sky rays); its photons do come in through it. Without the other
     /// direct photons the searches visit about half as many.
     BroadSky,
-    /// All of them, the broad sky's as for [`DirectPhotons::BroadSky`], the other lights'
-    /// without their power: the final gather takes those lights at its rays' hits by shadow
-    /// rays ([`crate::gather::hit_light`]), and their photons only say where the
+    /// All of them, the broad sky's as for [`DirectPhotons::BroadSky`] and the large mesh
+    /// lights' with their power, the other lights' without: the final gather takes those
+    /// lights at its rays' hits by shadow rays ([`crate::gather::hit_light`],
+    /// [`crate::lights::Emitter::direct_at_gather_hits`]), and their photons only say where the
     /// precomputed irradiance points sit and how far each point's disc reaches (as far as
     /// with their power). Taken from photons, a light's direct share leaked across the edges
     /// of its shadows, as far as a disc: under Sponza's pots, the gathers from under the bowl
@@ -365,7 +366,7 @@ fn trace_batch(rs: &RenderScene, lights: &LightSet, params: &TraceParams, pass: 
         let counts = match ray {
             Some(ray) => {
                 let world = matches!(e.kind, EmitterKind::World { .. });
-                trace_path(rs, params, pass, Source { light: li as u16, delta: e.is_delta(), falloff_radius: e.falloff_radius(), world, sky }, ray, &mut path_rng, &mut photons)
+                trace_path(rs, params, pass, Source { light: li as u16, delta: e.is_delta(), falloff_radius: e.falloff_radius(), world, sky, at_hits: e.direct_at_gather_hits() }, ray, &mut path_rng, &mut photons)
             }
             None => 0,
         };
@@ -395,6 +396,9 @@ struct Source<'a> {
     sky: Option<&'a Environment>,
     /// The world light (whose direct photons [`DirectPhotons::BroadSky`] keeps).
     world: bool,
+    /// The gather takes this light's direct light at its hits by shadow rays
+    /// ([`crate::lights::Emitter::direct_at_gather_hits`]), under [`DirectPhotons::Positions`].
+    at_hits: bool,
 }
 
 /// The broad sky's share (per channel) of the radiance that a photon travelling along `dir`
@@ -444,7 +448,7 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
             };
             let stored = match source.sky {
                 Some(env) if kind == PathKind::Direct && pass == Pass::Global => power * broad_share(env, ray.dir),
-                _ if kind == PathKind::Direct && !source.world && params.direct_photons == DirectPhotons::Positions => Vec3::ZERO,
+                _ if kind == PathKind::Direct && !source.world && source.at_hits && params.direct_photons == DirectPhotons::Positions => Vec3::ZERO,
                 _ => power,
             };
             // A photon where the map is read counts towards `photons`, and the map keeps it

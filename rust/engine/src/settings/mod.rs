@@ -168,9 +168,9 @@ parameters! {
         Meta::new(Kind::Count { min: 1, max: 256 }, "Max Depth", Group::Indirect);
     /// Take the direct light at each final-gather ray's hit by one shadow ray, instead of from
     /// the global map's photons: no light leaks into the gathers across the edges of shadows
-    /// (a photon disc around a point in shadow reaches into the light beside it), at the cost
-    /// of noisier gathers, which then cast more rays.
-    gather_shadow_rays: bool = [false, false, false, false],
+    /// (a photon disc around a point in shadow reaches into the light beside it). Large mesh
+    /// lights stay with their photons.
+    gather_shadow_rays: bool = [true, true, true, true],
         Meta::new(Kind::Bool, "Shadow Rays at Gather Hits", Group::Indirect).used_when(final_gather);
     /// Interpolate gathers with the irradiance cache (false: gather at every texel).
     irradiance_cache: bool = [true, true, true, true],

@@ -283,6 +283,30 @@ fn the_gathers_map_keeps_the_suns_direct_photons_only_as_positions() {
     assert!(sun > 1000 && sky > 1000, "{sun} sun and {sky} sky direct photons");
 }
 
+/// A floor under a glowing ball and a glowing two-triangle tile: with
+/// [`DirectPhotons::Positions`] the tile's direct photons keep no power (the gather's hits take
+/// it by shadow rays) and the ball's keep theirs (too many triangles for an exact irradiance at
+/// every hit, see [`crate::lights::Emitter::direct_at_gather_hits`]).
+#[test]
+fn a_large_mesh_lights_direct_photons_keep_their_power_for_the_gather() {
+    let (a, b, c, d) = (Vec3::new(-4.0, 0.0, -4.0), Vec3::new(4.0, 0.0, -4.0), Vec3::new(4.0, 0.0, 4.0), Vec3::new(-4.0, 0.0, 4.0));
+    let mut s = soup_scene("Floor", &[[a, c, b], [a, d, c]], Material::default(), 16);
+    s.materials.push(Material { name: "glow".into(), emission: Vec3::splat(20.0), ..Default::default() });
+    s.meshes.push(crate::testing::soup_mesh("Ball", &uv_sphere(Vec3::new(-1.0, 1.0, 0.0), 0.2, 6, 12, true), 1, 8));
+    let (p, q, r, t) = (Vec3::new(1.0, 1.0, -0.2), Vec3::new(1.4, 1.0, -0.2), Vec3::new(1.4, 1.0, 0.2), Vec3::new(1.0, 1.0, 0.2));
+    s.meshes.push(crate::testing::soup_mesh("Tile", &[[p, q, r], [p, r, t]], 1, 8));
+    let (rs, ls) = built(&mut s);
+    let light = |name: &str| ls.emitters.iter().position(|e| e.name.contains(name)).unwrap();
+    let (ball, tile) = (light("Ball"), light("Tile"));
+    assert!(!ls.emitters[ball].direct_at_gather_hits() && ls.emitters[tile].direct_at_gather_hits());
+    let params = TraceParams { photons: 40_000, caustic_photons: 0, max_depth: 4, seed: 5, direct_photons: DirectPhotons::Positions, readers: Readers::Anywhere };
+    let maps = trace_photons(&rs, &ls, &params, &Progress::none()).unwrap();
+    let direct_from = |l: usize| maps.global_traced.iter().filter(move |p| p.kind == PathKind::Direct && p.light as usize == l);
+    assert!(direct_from(ball).count() > 1000 && direct_from(tile).count() > 1000);
+    assert!(direct_from(ball).all(|p| p.power.max_element() > 0.0));
+    assert!(direct_from(tile).all(|p| p.power == Vec3::ZERO));
+}
+
 /// A closed 2 × 2 × 2 m room (inward faces) with a 0.4 m hole in its ceiling, under a sun
 /// straight above: 2 % of the sun's photons come in, the rest land on the roof's outside.
 fn skylight_room() -> (RenderScene, LightSet) {
