@@ -136,3 +136,17 @@ pub fn random_rays(min: Vec3, max: Vec3, n: usize, seed: u64) -> Vec<(Vec3, Vec3
         })
         .collect()
 }
+
+/// A horizontal quad at height `y` from x = `x0` to `x1` (z from −4 to 4), facing up, of
+/// material 0, baked at 8 × 8.
+pub fn horizontal_quad(name: &str, y: f32, x0: f32, x1: f32) -> crate::scene::Mesh {
+    crate::scene::Mesh {
+        name: name.into(),
+        positions: vec![Vec3::new(x0, y, -4.0), Vec3::new(x1, y, -4.0), Vec3::new(x1, y, 4.0), Vec3::new(x0, y, 4.0)],
+        indices: vec![[0, 2, 1], [0, 3, 2]],
+        material_indices: vec![0, 0],
+        resolution: 8,
+        bake: true,
+        ..Default::default()
+    }
+}

@@ -379,6 +379,7 @@ mod tests {
     use super::*;
     use crate::accel::KdTreeParams;
     use crate::scene::{Light, LightKind, Material, Mesh, Scene};
+    use crate::testing::horizontal_quad;
 
     /// A floor at y = 0 under a sun straight overhead, 10° across, and a roof at y = 1 over the
     /// half x < 0: a point at x = 0 sees exactly half of the sun's disc.
@@ -392,23 +393,10 @@ mod tests {
         s.materials.push(Material::default());
         s.materials.push(floor);
         s.world = sky.map(|l| crate::scene::World::uniform(Vec3::splat(l)));
-        s.meshes.push(Mesh { material_indices: vec![1, 1], ..quad("Floor", 0.0, -4.0, 4.0) });
-        s.meshes.push(quad("Roof", 1.0, -8.0, 0.0));
+        s.meshes.push(Mesh { material_indices: vec![1, 1], ..horizontal_quad("Floor", 0.0, -4.0, 4.0) });
+        s.meshes.push(horizontal_quad("Roof", 1.0, -8.0, 0.0));
         s.lights.push(Light { name: "Sun".into(), kind: LightKind::Sun { direction: Vec3::NEG_Y, angle: 10f32.to_radians() }, color: Vec3::ONE, power: 3.0 });
         built(&mut s)
-    }
-
-    /// A quad at height `y` from x0 to x1 (z from −4 to 4), facing up, of material 0.
-    fn quad(name: &str, y: f32, x0: f32, x1: f32) -> Mesh {
-        Mesh {
-            name: name.into(),
-            positions: vec![Vec3::new(x0, y, -4.0), Vec3::new(x1, y, -4.0), Vec3::new(x1, y, 4.0), Vec3::new(x0, y, 4.0)],
-            indices: vec![[0, 2, 1], [0, 3, 2]],
-            material_indices: vec![0, 0],
-            resolution: 8,
-            bake: true,
-            ..Default::default()
-        }
     }
 
     /// Validates a test scene and builds its render scene and lights.
@@ -513,7 +501,7 @@ mod tests {
         let mut s = Scene::new("test");
         s.materials.push(Material::default());
         s.world = Some(crate::scene::World { color: Vec3::ONE, image: Some(std::sync::Arc::new(crate::scene::EnvironmentImage { width: width as u32, height: height as u32, texels })), y_up: false });
-        s.meshes.push(quad("Floor", 0.0, -4.0, 4.0));
+        s.meshes.push(horizontal_quad("Floor", 0.0, -4.0, 4.0));
         let (rs, ls) = built(&mut s);
         let exact = ls.environment().unwrap().direct_irradiance(WorldPart::Bright, Vec3::Y).x;
         assert!(exact > 0.0);

@@ -182,25 +182,17 @@ mod tests {
     use crate::gather::direct::{direct_irradiance, DirectScope};
     use crate::geometry::Ray;
     use crate::lightmap::SamplePoint;
-    use crate::scene::{AreaShape, Light, LightKind, Material, Mesh, Scene};
+    use crate::scene::{AreaShape, Light, LightKind, Material, Scene};
+    use crate::testing::horizontal_quad;
 
     /// A floor at y = 0 (x, z from −4 to 4) under a sun, a point light and a square area
     /// light facing down, with a roof at y = 1 over x < 0 when `roofed`.
     fn floor_under_three_lights(roofed: bool) -> (RenderScene, LightSet) {
-        let quad = |name: &str, y: f32, x0: f32, x1: f32| Mesh {
-            name: name.into(),
-            positions: vec![Vec3::new(x0, y, -4.0), Vec3::new(x1, y, -4.0), Vec3::new(x1, y, 4.0), Vec3::new(x0, y, 4.0)],
-            indices: vec![[0, 2, 1], [0, 3, 2]],
-            material_indices: vec![0, 0],
-            resolution: 8,
-            bake: true,
-            ..Default::default()
-        };
         let mut s = Scene::new("test");
         s.materials.push(Material::default());
-        s.meshes.push(quad("Floor", 0.0, -4.0, 4.0));
+        s.meshes.push(horizontal_quad("Floor", 0.0, -4.0, 4.0));
         if roofed {
-            s.meshes.push(quad("Roof", 1.0, -8.0, 0.0));
+            s.meshes.push(horizontal_quad("Roof", 1.0, -8.0, 0.0));
         }
         let light = |name: &str, kind: LightKind, power: f32| Light { name: name.into(), kind, color: Vec3::ONE, power };
         s.lights.push(light("Sun", LightKind::Sun { direction: Vec3::new(0.3, -1.0, 0.1).normalize(), angle: 8f32.to_radians() }, 2.0));
