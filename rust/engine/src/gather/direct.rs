@@ -342,10 +342,7 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
         if ls.wi.dot(s.ng) <= 0.0 {
             continue;
         }
-        let ray = match ls.target {
-            Some(q) => RenderScene::shadow_ray_to(s.p, s.ng, s.offset, q, ls.target_surface),
-            None => Some(RenderScene::spawn(s.p, s.ng, s.offset, ls.wi)),
-        };
+        let ray = ls.shadow_ray(s.p, s.ng, s.offset);
         // A ray whose ends meet is not blocked.
         drawn.push((ls.irradiance, w, ray.map(|_| shadow.len())));
         if let Some(ray) = ray {

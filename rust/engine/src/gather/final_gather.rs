@@ -35,8 +35,8 @@ pub struct GatherContext<'a> {
     pub through_specular: bool,
     pub max_depth: u32,
     /// With `gather_shadow_rays`, the lights whose direct light a hit takes by a shadow ray
-    /// (every one but the broad sky: the map's photons carry none of their power, see
-    /// [`DirectPhotons::Positions`]).
+    /// (all but the broad sky and large mesh lights: the map's photons carry none of their
+    /// power, see [`DirectPhotons::Positions`]).
     ///
     /// [`DirectPhotons::Positions`]: crate::photon::trace::DirectPhotons::Positions
     pub hit_lights: Option<HitLights<'a>>,

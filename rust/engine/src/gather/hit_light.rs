@@ -1,7 +1,7 @@
 //! Direct light at a final-gather ray's hit, by one shadow ray to one light.
 //!
 //! The global map that the gather's precomputed irradiance reads carries no power for the
-//! light that came straight from a light, but for the broad sky
+//! light that came straight from a light, but for the broad sky's and a large mesh light's
 //! ([`DirectPhotons::Positions`]). A disc of photons around a point in shadow reaches into
 //! the light beside the shadow: under Sponza's pots, the gathers from under the bowl read the
 //! floor in the bowl's shadow as if the sun lit it (a chart 4 times Cycles). The hit's own
@@ -11,8 +11,8 @@
 //! [`DirectPhotons::Positions`]: crate::photon::trace::DirectPhotons::Positions
 
 use crate::gather::direct::MAX_REDRAWS;
-use crate::lights::environment::{Environment, WorldPart};
-use crate::lights::{spot_attenuation, EmitterKind, LightSample, LightSet};
+use crate::lights::environment::WorldPart;
+use crate::lights::{luminance, spot_attenuation, EmitterKind, LightSample, LightSet};
 use crate::render_scene::{RenderScene, SurfaceHit};
 use crate::sampling::Rng;
 use glam::Vec3;
@@ -31,22 +31,11 @@ pub struct HitLights<'a> {
     /// Per source, where a mesh light's emission is centred (area-weighted), for its rough
     /// irradiance at a hit.
     centre: Vec<Vec3>,
-    world: Option<&'a Environment>,
-}
-
-fn luminance(c: Vec3) -> f32 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
 impl<'a> HitLights<'a> {
     pub fn new(lights: &'a LightSet, rs: &RenderScene) -> HitLights<'a> {
-        let mut world = None;
         let sources: Vec<usize> = (0..lights.emitters.len()).filter(|&i| lights.emitters[i].direct_at_gather_hits()).collect();
-        for &i in &sources {
-            if let EmitterKind::World { env } = &lights.emitters[i].kind {
-                world = Some(env);
-            }
-        }
         let total: f32 = sources.iter().map(|&i| lights.emitters[i].power()).sum();
         let flux_share = sources
             .iter()
@@ -61,7 +50,7 @@ impl<'a> HitLights<'a> {
                 _ => Vec3::ZERO,
             })
             .collect();
-        HitLights { lights, sources, flux_share, centre, world }
+        HitLights { lights, sources, flux_share, centre }
     }
 
     /// A rough figure (luminance, W/m²) of what source `k` sends to a point `p` facing `n`,
@@ -130,23 +119,22 @@ impl<'a> HitLights<'a> {
             return Vec3::ZERO;
         }
         let e = &self.lights.emitters[self.sources[k]];
-        let world = matches!(e.kind, EmitterKind::World { .. });
         // Where the unoccluded irradiance is known exactly (a rectangular area light, a small
         // mesh light, an image's bright part), the ray only says whether it is seen: a hit in
         // the open reads it without noise, and one in shadow reads nothing. In a penumbra the
         // seen share is the sample density's rather than the irradiance's: one ray cannot
         // weigh the two. A disc's or an ellipse's 48-sided polygon costs more at every hit
         // than the noise of its samples (area_shapes' gathers took twice as long).
-        let exact = match (&e.kind, self.world) {
-            (EmitterKind::World { .. }, Some(env)) => Some(env.direct_irradiance(WorldPart::Bright, n)),
-            (EmitterKind::Area { round: true, .. }, _) => None,
+        let exact = match &e.kind {
+            EmitterKind::World { env } => Some(env.direct_irradiance(WorldPart::Bright, n)),
+            EmitterKind::Area { round: true, .. } => None,
             _ => e.unoccluded_irradiance(rs, p, n),
         };
         if exact.is_some_and(|ex| !(ex.max_element() > 0.0)) {
             return Vec3::ZERO;
         }
-        let draw = |rng: &mut Rng| match self.world {
-            Some(env) if world => env.direct_sample(WorldPart::Bright, n, rng.next_2d()).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
+        let draw = |rng: &mut Rng| match &e.kind {
+            EmitterKind::World { env } => env.direct_sample(WorldPart::Bright, n, rng.next_2d()).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
             // With the exact irradiance, only the direction is read: by area is enough.
             _ if exact.is_some() => e.sample_by_area(rs, p, n, rng.next_2d()),
             _ => e.sample(rs, p, n, rng.next_2d()),
@@ -163,12 +151,8 @@ impl<'a> HitLights<'a> {
         if ls.wi.dot(hit.ng) <= 0.0 || !(ls.irradiance.max_element() > 0.0) {
             return Vec3::ZERO;
         }
-        let ray = match ls.target {
-            Some(q) => RenderScene::shadow_ray_to(p, hit.ng, hit.offset, q, ls.target_surface),
-            None => Some(RenderScene::spawn(p, hit.ng, hit.offset, ls.wi)),
-        };
         // A ray whose ends meet is not blocked.
-        if ray.is_some_and(|r| rs.occluded(&r)) {
+        if ls.shadow_ray(p, hit.ng, hit.offset).is_some_and(|r| rs.occluded(&r)) {
             return Vec3::ZERO;
         }
         exact.unwrap_or(ls.irradiance) / chance

@@ -4,6 +4,7 @@
 
 use super::spherical::{polygon_irradiance, spherical_triangle_sample};
 use super::environment::WorldPart;
+use super::luminance;
 use crate::geometry::Frame;
 use crate::render_scene::RenderScene;
 use crate::sampling::{concentric_disk, sample_prefix_sum, uniform_cone, uniform_cone_pdf, uniform_triangle};
@@ -63,6 +64,18 @@ pub struct LightSample {
     pub irradiance: Vec3,
 }
 
+impl LightSample {
+    /// The shadow ray of this sample from `p` on a surface of geometric normal `ng` and ray
+    /// offset `offset` (metres): to the point on the light, or along `wi` for a distant light;
+    /// `None` where the ray's ends meet (nothing can block it).
+    pub fn shadow_ray(&self, p: Vec3, ng: Vec3, offset: f32) -> Option<crate::geometry::Ray> {
+        match self.target {
+            Some(q) => RenderScene::shadow_ray_to(p, ng, offset, q, self.target_surface),
+            None => Some(RenderScene::spawn(p, ng, offset, self.wi)),
+        }
+    }
+}
+
 /// A photon leaving a light: it carries `power` (to be divided by the light's emitted count).
 #[derive(Clone, Copy, Debug)]
 pub struct PhotonRay {
@@ -80,10 +93,6 @@ pub struct Target {
     pub radius: f32,
     /// Mixture weight (sums to 1 over all targets).
     pub weight: f32,
-}
-
-fn luminance(c: Vec3) -> f32 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
 impl Emitter {

@@ -7,6 +7,7 @@
 //! sky), which final gathers see as they see a uniform world. The two parts add up to the
 //! image, so the split decides only which stage's noise each part gets.
 
+use super::luminance;
 use crate::sampling::{sample_prefix_sum, uniform_sphere};
 use crate::scene::{bilinear_taps, EnvironmentImage, World};
 use glam::{Vec2, Vec3};
@@ -84,10 +85,6 @@ pub fn equirectangular_direction(uv: Vec2) -> Vec3 {
     let elevation = (uv.y - 0.5) * PI;
     let c = elevation.cos();
     Vec3::new(phi.cos() * c, phi.sin() * c, elevation.sin())
-}
-
-fn luminance(c: Vec3) -> f32 {
-    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
 }
 
 /// A direction about `n` drawn by the cosine from `u`.

@@ -15,5 +15,11 @@ pub use enclosure::enclosure_warnings;
 pub use set::LightSet;
 pub use spherical::{polygon_irradiance, spherical_triangle_sample, MIN_SPHERICAL_TRIANGLE};
 
+/// Rec. 709 luminance of a linear RGB colour: how lights and image pixels are weighed against
+/// each other.
+pub fn luminance(c: glam::Vec3) -> f32 {
+    0.2126 * c.x + 0.7152 * c.y + 0.0722 * c.z
+}
+
 #[cfg(test)]
 mod tests;

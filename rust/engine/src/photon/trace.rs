@@ -392,7 +392,7 @@ struct Source<'a> {
     /// A point or spot light's disk radius ([`crate::lights::Emitter::falloff_radius`]), 0 for other lights.
     falloff_radius: f32,
     /// An image world whose direct photons keep only the broad sky's share of their power
-    /// ([`DirectPhotons::BroadSky`]).
+    /// ([`DirectPhotons::BroadSky`] and [`DirectPhotons::Positions`]).
     sky: Option<&'a Environment>,
     /// The world light (whose direct photons [`DirectPhotons::BroadSky`] keeps).
     world: bool,
