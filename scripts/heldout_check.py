@@ -28,6 +28,7 @@ EXTRA = os.path.join(ROOT, "scripts", "heldout_scenes.py")
 SUN = ["--sun-angle", "1"]
 GLTF_FAITHFUL = {
     "spot_sphere": [], "glass_point": [], "glow_room": [], "glass_monkey": [], "glossy_room": [],
+    "glossy_court": ["--sky", "0.45,0.6,0.95,0.5", *SUN],
     "courtyard": ["--sky", "0.45,0.6,0.95,0.8", *SUN], "window_room": ["--sky", "0.5,0.65,0.95,1.0", *SUN],
     "leaf_shadow": ["--sky", "0.45,0.6,0.95,0.4", *SUN],
     # Its world's image, written beside the scene by `sky_image` below.
@@ -83,7 +84,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--samples", type=int, default=1024, help="Cycles samples per reference seed")
     ap.add_argument("--preset", default="production")
-    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard,glass_point,area_shapes,window_room,leaf_shadow,hdr_court,glow_room,glass_monkey,glossy_room")
+    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard,glass_point,area_shapes,window_room,leaf_shadow,hdr_court,glow_room,glass_monkey,glossy_room,glossy_court")
     args = ap.parse_args()
     sys.path.insert(0, REFERENCE)
     import compare

@@ -5,7 +5,7 @@ subdivided geometry (Suzanne), coloured point lights with and without a radius, 
 a soft edge, a curved two-sided mesh light, sun and sky entering an open-topped courtyard and a
 window, caustics from a point light, disk and ellipse area lights, a room lit only by a
 glowing mesh (whose own lightmap is the light the room sends back), caustics through a glass
-model onto a receiver just under it, and a room of rough glossy surfaces.
+model onto a receiver just under it, and rough glossy surfaces in a room and under a low sun.
 
     python scripts/heldout_check.py --out DIR     # builds them, bakes Cycles and photonbake, compares
 """
@@ -53,11 +53,8 @@ def spot_sphere():
     sphere("GlowBall", 0.25, (2.0, -2.0, 2.8), material("glow", (0, 0, 0), emission=(1, 0.9, 0.6), strength=40.0), subdiv=3)
 
 
-def courtyard():
-    """A 6×6×3 m room without its ceiling under a sun at 50° and a blue sky: direct sun on part of
-    the floor and walls, the rest lit by the sky and by interreflection."""
-    grey, red, _ = palette()
-    r = room((6, 6, 3), grey)
+def open_top(r):
+    """Removes a room's ceiling."""
     import bmesh
     bm = bmesh.new()
     bm.from_mesh(r.data)
@@ -66,6 +63,21 @@ def courtyard():
         bm.faces.remove(f)
     bm.to_mesh(r.data)
     bm.free()
+
+
+def glossy(name, color, roughness):
+    """A rough dielectric with Blender's default Specular IOR Level 0.5 (F0 = 0.04), as glTF's
+    and most users' materials have."""
+    m = material(name, color, roughness=roughness)
+    m.node_tree.nodes["Principled BSDF"].inputs["Specular IOR Level"].default_value = 0.5
+    return m
+
+
+def courtyard():
+    """A 6×6×3 m room without its ceiling under a sun at 50° and a blue sky: direct sun on part of
+    the floor and walls, the rest lit by the sky and by interreflection."""
+    grey, red, _ = palette()
+    open_top(room((6, 6, 3), grey))
     box("Pillar", 0.8, (0.5, -0.4, 1.0), 15, red, height=2.5)
     sun_and_sky((40, 30), 3.0, (0.45, 0.6, 0.95), 0.8)
 
@@ -273,14 +285,19 @@ def glossy_room():
     """A 5×5×3 m room of dark, rough but glossy surfaces (Blender's default Specular IOR Level
     0.5, as glTF's and most users' materials have), a box and Suzanne under an emissive ceiling
     panel: the specular layers bounce light that a diffuse-only model loses."""
-    def glossy(name, color, roughness):
-        m = material(name, color, roughness=roughness)
-        m.node_tree.nodes["Principled BSDF"].inputs["Specular IOR Level"].default_value = 0.5
-        return m
     room((5, 5, 3), glossy("wall", (0.35, 0.33, 0.3), 0.7))
     box("Block", 0.9, (0.9, -0.6, 0.45), 25, glossy("block", (0.5, 0.5, 0.55), 0.5))
     suzanne(1, (-0.8, 0.7, 0.8), glossy("monkey", (0.2, 0.25, 0.6), 0.9), scale=0.6)
     light_quad(0.8, 2.9, 25.0, loc=(0.2, 0.3))
 
 
-SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow, hdr_court, glow_room, glass_monkey, glossy_room)}
+def glossy_court():
+    """A 7×5×3 m room without its ceiling, every surface rough but glossy, under a low sun (35°)
+    and a sky, as in Sponza's courtyard: the sunlit floor's specular layer throws light forward
+    onto the walls and a pillar at grazing angles, where a lobe reflects most."""
+    open_top(room((7, 5, 3), glossy("court", (0.45, 0.42, 0.38), 0.5)))
+    box("Pillar", 0.7, (-0.8, 0.4, 1.0), 20, glossy("pillar", (0.55, 0.35, 0.3), 0.7), height=2.0)
+    sun_and_sky((55, 250), 3.0, (0.45, 0.6, 0.95), 0.5)
+
+
+SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow, hdr_court, glow_room, glass_monkey, glossy_room, glossy_court)}

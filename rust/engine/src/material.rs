@@ -2,7 +2,12 @@
 //! lobe, a perfect mirror (smooth metal, or the Fresnel reflection of a smooth dielectric's
 //! specular layer) and smooth glass (Fresnel reflection and refraction). A Principled-style
 //! material is split into these by its weights: metal `m`, glass `(1−m)·t`, dielectric base
-//! `(1−m)·(1−t)`.
+//! `(1−m)·(1−t)`. A rough dielectric's specular layer is a GGX reflection lobe over the base
+//! ([`GlossyLayer`]), which photon paths and gathers follow.
+
+mod glossy;
+
+pub use glossy::GlossyLayer;
 
 use crate::scene::{AlphaMode, Material, Scene, Texture};
 use glam::{Vec2, Vec3};
@@ -35,6 +40,8 @@ pub struct MaterialModel {
     pub ior: f32,
     /// Weight of the smooth specular layer over the dielectric base (0 when rough or off).
     pub coat: f32,
+    /// The rough specular layer over the dielectric base (`None` when smooth or off).
+    pub glossy: Option<GlossyLayer>,
     pub smooth_metal: bool,
     /// Emitted radiance, W/(m²·sr), both faces.
     pub emission: Vec3,
@@ -106,6 +113,8 @@ pub struct Lobes {
     pub mirror: Vec3,
     /// Refraction transmittance.
     pub transmit: Vec3,
+    /// Reflectance of the rough specular layer's GGX lobe (white; sampled by [`GlossyLayer::sample`]).
+    pub glossy: Vec3,
 }
 
 /// Unpolarised Fresnel reflectance of a dielectric; `cos_i` > 0 on the side the light comes
@@ -186,12 +195,7 @@ impl MaterialModel {
             }
         }
         let coat = if smooth && base > 0.0 { m.specular.clamp(0.0, 1.0) } else { 0.0 };
-        if base.max(0.0) > 0.0 && m.specular > 0.0 && !smooth && m.roughness < 0.9 {
-            warnings.push(format!(
-                "material '{}': the glossy specular layer (roughness {:.2}) is not modelled; only its diffuse base",
-                m.name, m.roughness
-            ));
-        }
+        let glossy = if !smooth && base > 0.0 { GlossyLayer::new(m.specular, m.ior, m.roughness) } else { None };
         Self {
             name: m.name.clone(),
             base_color: m.base_color.min(Vec3::ONE),
@@ -201,6 +205,7 @@ impl MaterialModel {
             base,
             ior: m.ior.max(1.0 + 1e-4),
             coat,
+            glossy,
             smooth_metal: smooth,
             emission: m.emission,
             coverage: Coverage::of(m),
@@ -250,8 +255,10 @@ impl MaterialModel {
         }
         if self.base > 0.0 {
             let f = if self.coat > 0.0 { self.coat * fresnel_dielectric(cos_i, 1.0 / self.ior) } else { 0.0 };
+            let g = self.glossy.as_ref().map_or(0.0, |g| g.albedo(cos_i));
             l.mirror += Vec3::splat(f * self.base);
-            l.diffuse += color * ((1.0 - f) * self.base);
+            l.glossy += Vec3::splat(g * self.base);
+            l.diffuse += color * ((1.0 - f) * (1.0 - g) * self.base);
         }
         l
     }
@@ -290,13 +297,62 @@ mod tests {
     }
 
     #[test]
+    fn a_rough_dielectrics_specular_layer_reflects_its_ggx_albedo_over_the_base() {
+        // Nearly smooth, the layer's albedo is the Fresnel reflectance at the incident angle.
+        let near_mirror = GlossyLayer::new(1.0, 1.5, 0.02).unwrap();
+        for cos in [0.96875f32, 0.53125, 0.21875] {
+            let want = fresnel_dielectric(cos, 1.0 / 1.5);
+            assert!((near_mirror.albedo(cos) - want).abs() < 0.01 * want + 2e-3, "{cos}: {} against {want}", near_mirror.albedo(cos));
+        }
+        // Rough, it is lower at normal incidence (masking), rises towards grazing and falls
+        // with roughness; weight 0 (Specular IOR Level 0) is no layer at all.
+        let (a, b) = (GlossyLayer::new(1.0, 1.45, 0.5).unwrap(), GlossyLayer::new(1.0, 1.45, 0.9).unwrap());
+        assert!(a.albedo(1.0) < 0.034 && a.albedo(1.0) > 0.02 && a.albedo(0.25) > 2.0 * a.albedo(1.0), "{a:?}");
+        assert!(b.albedo(1.0) < a.albedo(1.0) && b.albedo(0.25) < a.albedo(0.25));
+        assert!(GlossyLayer::new(0.0, 1.5, 0.7).is_none());
+        // The base gets what the layer does not reflect.
+        let rough = Material { base_color: Vec3::splat(0.3), roughness: 0.7, specular: 1.0, ior: 1.45, ..Default::default() };
+        let model = MaterialModel::from_material(&rough, &mut vec![]);
+        let g = GlossyLayer::new(1.0, 1.45, 0.7).unwrap();
+        for cos in [0.1f32, 0.5, 1.0] {
+            let l = model.lobes(Vec3::splat(0.3), cos, true);
+            assert!((l.glossy.x - g.albedo(cos)).abs() < 1e-6 && (l.diffuse.x - 0.3 * (1.0 - g.albedo(cos))).abs() < 1e-6, "{l:?}");
+        }
+        // Its samples leave near the mirror direction at low roughness, and their weights
+        // average to the albedo (the rule the table used, here with random points).
+        let wo = Vec3::new(0.6, 0.0, 0.8);
+        let mut rng = crate::sampling::Rng::new(5, 0);
+        let (mut sum, mut near) = (0.0, 0);
+        for _ in 0..20_000 {
+            if let Some((wi, w)) = a.sample(wo, Vec3::Z, rng.next_2d()) {
+                sum += w;
+                near += (wi.dot(Vec3::new(-0.6, 0.0, 0.8)) > 0.9) as u32;
+            }
+        }
+        assert!((sum / 20_000.0 - a.albedo(0.8)).abs() < 0.03 * a.albedo(0.8), "{} against {}", sum / 20_000.0, a.albedo(0.8));
+        assert!(near > 10_000, "{near} of 20 000 within 26° of the mirror direction");
+        // Drawn from the visible normals, no sample weighs more than 1 (F·G₂/G₁), not even
+        // for light arriving at 89.9°, where drawing by D(h)·cos θ_h gave up to 150 times
+        // the mean.
+        for cos in [0.002f32, 0.03, 0.5] {
+            let wo = Vec3::new((1.0 - cos * cos).sqrt(), 0.0, cos);
+            let (mut sum, mut most) = (0.0f32, 0.0f32);
+            for _ in 0..20_000 {
+                let w = b.sample(wo, Vec3::Z, rng.next_2d()).map_or(0.0, |(_, w)| w);
+                (sum, most) = (sum + w, most.max(w));
+            }
+            assert!(most <= 1.0 && most < 12.0 * sum / 20_000.0, "at cos {cos}: largest {most}, mean {}", sum / 20_000.0);
+        }
+    }
+
+    #[test]
     fn lobes_conserve_energy_and_split_by_weight() {
         let m = Material { name: "m".into(), base_color: Vec3::splat(0.8), metallic: 0.3, transmission: 0.5, roughness: 0.0, specular: 0.5, ior: 1.5, ..Default::default() };
         let model = MaterialModel::from_material(&m, &mut vec![]);
         for cos in [0.05f32, 0.3, 0.7, 1.0] {
             for entering in [true, false] {
                 let l = model.lobes(Vec3::ONE, cos, entering);
-                let total = l.diffuse + l.mirror + l.transmit;
+                let total = l.diffuse + l.mirror + l.transmit + l.glossy;
                 assert!(total.max_element() <= 1.0 + 1e-5, "{cos} {entering} {total:?}");
             }
         }

@@ -136,14 +136,20 @@ fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, 
         let wo = -ray.dir;
         let cos_i = wo.dot(hit.ns).max(1e-4);
         let lobes = mat.lobes(color, cos_i, !hit.backface);
-        if lobes.diffuse.max_element() > 0.0 {
+        if (lobes.diffuse + lobes.glossy).max_element() > 0.0 {
             // No precomputed point near: every photon has one within half of max_dist, so no
             // photon reached this side of the surface.
-            let mut e = ctx.irradiance.lookup(hit.p, hit.ns, hint).unwrap_or(Vec3::ZERO);
-            if let Some(lights) = &ctx.hit_lights {
-                e += lights.direct_at(ctx.rs, &hit, rng);
+            let e = ctx.irradiance.lookup(hit.p, hit.ns, hint).unwrap_or(Vec3::ZERO);
+            let direct = ctx.hit_lights.as_ref().and_then(|lights| lights.direct_at(ctx.rs, &hit, mat.glossy.is_some(), rng));
+            let e_direct = direct.map_or(Vec3::ZERO, |d| d.irradiance);
+            // A rough specular layer sends its albedo's share of the photons' light towards
+            // the gather, as a diffuse base would: exact for light of one radiance from every
+            // side, which the many paths behind the photons approach. A light's direct light
+            // comes from one side, and the layer's BRDF says how much of it goes this way.
+            radiance += weight * (lobes.diffuse * (e + e_direct) + lobes.glossy * e) / PI;
+            if let (Some(d), Some(layer)) = (direct, &mat.glossy) {
+                radiance += weight * d.sample_irradiance * (mat.base * layer.eval(wo, d.wi, hit.ns));
             }
-            radiance += weight * lobes.diffuse * e / PI;
         }
         // Mirror and glass: follow one of them, picked by its share of the reflectance, and
         // stop by Russian roulette when the two reflect less than everything.

@@ -18,6 +18,21 @@ use crate::sampling::Rng;
 use glam::Vec3;
 use std::f32::consts::PI;
 
+/// One light's direct light at a gather hit: what it adds to the hit's irradiance, and from
+/// where (a rough specular layer reflects it by its BRDF in that direction).
+#[derive(Clone, Copy, Debug)]
+pub struct HitDirect {
+    /// Irradiance, W/m², over the chance the light had of being chosen.
+    pub irradiance: Vec3,
+    /// Unit direction from the hit to the light's sample.
+    pub wi: Vec3,
+    /// The sample's own irradiance (W/m², over the chance), its light over its density: what a
+    /// BRDF evaluated at `wi` weighs. `irradiance` may be the exact unoccluded figure, whose
+    /// directions come by area (near a light, mostly from its far, grazing part) or after
+    /// redraws; this one is zero when the first draw brought nothing.
+    pub sample_irradiance: Vec3,
+}
+
 /// The lights a hit takes directly, and what the choice of one per hit needs.
 pub struct HitLights<'a> {
     lights: &'a LightSet,
@@ -107,16 +122,18 @@ impl<'a> HitLights<'a> {
         last
     }
 
-    /// Irradiance (W/m²) at `hit` from these lights: one of them, chosen by half its rough
-    /// irradiance there and half its flux, sampled once; a shadow ray decides.
-    pub fn direct_at(&self, rs: &RenderScene, hit: &SurfaceHit, rng: &mut Rng) -> Vec3 {
+    /// Direct light at `hit` from these lights: one of them, chosen by half its rough
+    /// irradiance there and half its flux, sampled once; a shadow ray decides. `None` when it
+    /// brings nothing. A `directional` hit (one whose surface reflects by a BRDF as well)
+    /// draws its sample by the light's own sampler, never by area alone.
+    pub fn direct_at(&self, rs: &RenderScene, hit: &SurfaceHit, directional: bool, rng: &mut Rng) -> Option<HitDirect> {
         if self.sources.is_empty() {
-            return Vec3::ZERO;
+            return None;
         }
         let (p, n) = (hit.p, hit.ns);
         let (k, chance) = self.choose(p, n, rng.next_f32());
         if !(chance > 0.0) {
-            return Vec3::ZERO;
+            return None;
         }
         let e = &self.lights.emitters[self.sources[k]];
         // Where the unoccluded irradiance is known exactly (a rectangular area light, a small
@@ -131,31 +148,34 @@ impl<'a> HitLights<'a> {
             _ => e.unoccluded_irradiance(rs, p, n),
         };
         if exact.is_some_and(|ex| !(ex.max_element() > 0.0)) {
-            return Vec3::ZERO;
+            return None;
         }
         let draw = |rng: &mut Rng| match &e.kind {
             EmitterKind::World { env } => env.direct_sample(WorldPart::Bright, n, rng.next_2d()).map(|(wi, irradiance)| LightSample { wi, target: None, target_surface: None, irradiance }),
             // With the exact irradiance, only the direction is read: by area is enough.
-            _ if exact.is_some() => e.sample_by_area(rs, p, n, rng.next_2d()),
+            _ if exact.is_some() && !directional => e.sample_by_area(rs, p, n, rng.next_2d()),
             _ => e.sample(rs, p, n, rng.next_2d()),
         };
         let mut sample = draw(rng);
+        let mut redrawn = false;
         for _ in 0..if exact.is_some() { MAX_REDRAWS } else { 0 } {
             if sample.is_some_and(|ls| ls.irradiance.element_sum() > 0.0) {
                 break;
             }
             sample = draw(rng);
+            redrawn = true;
         }
-        let Some(ls) = sample else { return Vec3::ZERO };
+        let ls = sample?;
         // Light below the geometric surface cannot reach it.
         if ls.wi.dot(hit.ng) <= 0.0 || !(ls.irradiance.max_element() > 0.0) {
-            return Vec3::ZERO;
+            return None;
         }
         // A ray whose ends meet is not blocked.
         if ls.shadow_ray(p, hit.ng, hit.offset).is_some_and(|r| rs.occluded(&r)) {
-            return Vec3::ZERO;
+            return None;
         }
-        exact.unwrap_or(ls.irradiance) / chance
+        let sample_irradiance = if redrawn { Vec3::ZERO } else { ls.irradiance / chance };
+        Some(HitDirect { irradiance: exact.unwrap_or(ls.irradiance) / chance, wi: ls.wi, sample_irradiance })
     }
 }
 
@@ -231,10 +251,63 @@ mod tests {
                 let want = direct_irradiance(&rs, &ls, &[point], 16_384, scope, &mut Rng::new(3, 0)).sources;
                 let mut rng = Rng::new(11, 0);
                 let draws = 200_000;
-                let got = (0..draws).map(|_| lights.direct_at(&rs, &hit, &mut rng)).sum::<Vec3>() / draws as f32;
+                let got = (0..draws).map(|_| lights.direct_at(&rs, &hit, false, &mut rng).map_or(Vec3::ZERO, |d| d.irradiance)).sum::<Vec3>() / draws as f32;
                 assert!(want.x > 0.05, "({x}, {z}): {want}");
                 assert!((got.x - want.x).abs() < 0.02 * want.x, "roofed {roofed}, ({x}, {z}): {} against {}", got.x, want.x);
             }
         }
+    }
+
+    /// Under a glowing tile 0.1 m above the floor, a glossy floor's reflection towards a
+    /// grazing direction, BRDF × the sample's own irradiance, averages to the integral of
+    /// f·L·cos over the tile (a 400 × 400 midpoint rule). The exact irradiance times the BRDF
+    /// in a direction drawn by area reads less than half of it (0.47 against 0.98): by area,
+    /// the tile's far part is drawn as often as the near part that sends most of the light.
+    #[test]
+    fn a_glossy_hits_sample_weighs_its_brdf_without_bias_near_a_light() {
+        let radiance = 20.0f32;
+        let mut s = Scene::new("test");
+        s.materials.push(Material::default());
+        s.materials.push(Material { name: "glow".into(), emission: Vec3::splat(radiance), ..Default::default() });
+        s.meshes.push(horizontal_quad("Floor", 0.0, -4.0, 4.0));
+        let (x0, x1, z0, z1, h) = (-0.5f32, 0.5f32, -0.5f32, 0.5f32, 0.1f32);
+        let (p, q, r, t) = (Vec3::new(x0, h, z0), Vec3::new(x1, h, z0), Vec3::new(x1, h, z1), Vec3::new(x0, h, z1));
+        s.meshes.push(crate::testing::soup_mesh("Tile", &[[p, q, r], [p, r, t]], 1, 8));
+        s.validate().unwrap();
+        let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
+        let ls = LightSet::build(&s, &rs);
+        let lights = HitLights::new(&ls, &rs);
+        let layer = crate::material::GlossyLayer::new(1.0, 1.5, 0.5).unwrap();
+        let hit = rs.trace(&Ray::new(Vec3::new(-0.3, 0.05, 0.1), Vec3::NEG_Y)).unwrap();
+        assert!(hit.p.y.abs() < 1e-5);
+        let wo = Vec3::new(0.98, 0.2, 0.0).normalize();
+        const N: usize = 400;
+        let cell = (x1 - x0) * (z1 - z0) / (N * N) as f32;
+        let mut want = 0.0f64;
+        for i in 0..N {
+            for j in 0..N {
+                let y = Vec3::new(x0 + (x1 - x0) * (i as f32 + 0.5) / N as f32, h, z0 + (z1 - z0) * (j as f32 + 0.5) / N as f32);
+                let d = y - hit.p;
+                let (d2, wi) = (d.length_squared(), d.normalize());
+                want += (layer.eval(wo, wi, Vec3::Y) * radiance * wi.y * wi.y / d2 * cell) as f64;
+            }
+        }
+        let want = want as f32;
+        let mut rng = Rng::new(5, 0);
+        let draws = 200_000;
+        let (mut got, mut by_area) = (0.0f32, 0.0f32);
+        for _ in 0..draws {
+            if let Some(d) = lights.direct_at(&rs, &hit, true, &mut rng) {
+                got += layer.eval(wo, d.wi, hit.ns) * d.sample_irradiance.x;
+            }
+            if let Some(d) = lights.direct_at(&rs, &hit, false, &mut rng) {
+                by_area += layer.eval(wo, d.wi, hit.ns) * d.irradiance.x;
+            }
+        }
+        let (got, by_area) = (got / draws as f32, by_area / draws as f32);
+        assert!(want > 0.01, "{want}");
+        assert!((got - want).abs() < 0.03 * want, "{got} against {want} (by area {by_area})");
+        // The case tells the two apart: the directions by area, with the exact irradiance.
+        assert!((by_area - want).abs() > 0.2 * want, "{by_area} against {want}");
     }
 }

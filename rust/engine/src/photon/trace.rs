@@ -478,19 +478,25 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
             }
         }
         // Russian roulette between the lobes and absorption.
-        let (pd, ps, pt) = (avg(lobes.diffuse), avg(lobes.mirror), avg(lobes.transmit));
+        let (pd, pg, ps, pt) = (avg(lobes.diffuse), avg(lobes.glossy), avg(lobes.mirror), avg(lobes.transmit));
         let u = rng.next_f32();
-        let (dir, scale, transmits) = if u < pd {
+        let (dir, scale, transmits) = if u < pd + pg {
             if pass == Pass::Caustic {
                 break; // the caustic map only holds light → specular → diffuse
             }
             specular_only = false;
-            (Frame::from_normal(hit.ns).to_world(cosine_hemisphere(rng.next_2d())), lobes.diffuse / pd, false)
+            if u < pd {
+                (Frame::from_normal(hit.ns).to_world(cosine_hemisphere(rng.next_2d())), lobes.diffuse / pd, false)
+            } else {
+                // The rough specular layer: its lobe's weight over its share of the roulette.
+                let Some((dir, w)) = mat.glossy.as_ref().and_then(|layer| layer.sample(wo, hit.ns, rng.next_2d())) else { break };
+                (dir, Vec3::splat(w * mat.base / pg), false)
+            }
         } else if delta && specular_only {
             break;
-        } else if u < pd + ps {
+        } else if u < pd + pg + ps {
             (reflect(wo, hit.ns), lobes.mirror / ps, false)
-        } else if u < pd + ps + pt {
+        } else if u < pd + pg + ps + pt {
             let eta = if hit.backface { mat.ior } else { 1.0 / mat.ior };
             match refract(wo, hit.ns, eta) {
                 Some(t) => (t, lobes.transmit / pt, true),
