@@ -57,7 +57,8 @@ impl GlossyLayer {
     /// over `u` is [`Self::albedo`]); `None` below the surface. The microfacet normal is drawn
     /// from the normals `wo` sees (Heitz 2018), so the weight is F·G₂/G₁(wo) ≤ 1: drawn by
     /// D(h)·cos θ_h instead, a photon arriving at a grazing angle left with up to 150 times
-    /// the mean, and one such photon lit a texel of Sponza's pot 25 times Cycles.
+    /// the mean, and one such photon lit a texel of Sponza's pot at 2.6 times the largest
+    /// that Cycles bakes on the pot.
     fn sample_local(&self, wo: Vec3, u: Vec2) -> Option<(Vec3, f32)> {
         if wo.z <= 0.0 {
             return None;
