@@ -118,8 +118,7 @@ impl GlossyLayer {
     /// [`Self::sample_local`] about the normal `n`, for light from `wo` (world space).
     pub fn sample(&self, wo: Vec3, n: Vec3, u: Vec2) -> Option<(Vec3, f32)> {
         let frame = crate::geometry::Frame::from_normal(n);
-        let local = Vec3::new(wo.dot(frame.t), wo.dot(frame.b), wo.dot(n));
-        self.sample_local(local, u).map(|(wi, w)| (frame.to_world(wi), w))
+        self.sample_local(frame.to_local(wo), u).map(|(wi, w)| (frame.to_world(wi), w))
     }
 }
 
