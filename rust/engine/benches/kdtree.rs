@@ -7,6 +7,7 @@
 //!     cargo bench -p photonbake --bench kdtree -- --export-bundles SCENE.glb DIR [--sky R,G,B] [--limit N]
 //!                                          # record a production bake's gather rays (1M)
 //!     cargo bench -p photonbake --bench kdtree -- --bundles DIR # single walk and bundle walk on them
+//!     cargo bench -p photonbake --bench kdtree -- --count-bundles DIR N # N batches bundled, 5 times, one thread (valgrind)
 
 use glam::Vec3;
 use photonbake::accel::{KdTree, KdTreeParams};
@@ -180,6 +181,16 @@ fn main() {
         for threads in [1, 2] {
             println!("photonbake_rays_per_s threads={threads} {:.0}", time_rays(&tree, &rays, threads));
         }
+        return;
+    }
+    if let Some(i) = args.iter().position(|a| a == "--count-bundles") {
+        // Fixed work for instruction counting under valgrind: the first N recorded gather
+        // batches, bundled, on this thread.
+        let (tris, batches) = read_bundles(std::path::Path::new(&args[i + 1]));
+        let n: usize = args[i + 2].parse().unwrap();
+        let tree = KdTree::build(tris, &params());
+        let (_, hits) = time_batches(&tree, &batches[..n], 1, true);
+        println!("{hits}");
         return;
     }
     if let Some(i) = args.iter().position(|a| a == "--count") {
