@@ -17,7 +17,7 @@
 //! origin once per packet.
 
 use super::node::KdNode;
-use super::packet::{intersect_relative, relative, LANES as TRIS_PER_PACKET};
+use super::packet::{intersect_relative, relative, TriPacket, LANES as TRIS_PER_PACKET};
 use super::traverse::{RayHit, SLACK_DOWN, SLACK_UP, STACK};
 use super::KdTree;
 use crate::geometry::RayPrecomp;
@@ -28,9 +28,10 @@ use std::mem::MaybeUninit;
 pub const BUNDLE_LANES: usize = 8;
 
 /// One bit per lane.
-type Mask = u32;
+pub(super) type Mask = u32;
 
-type LaneF32 = [f32; BUNDLE_LANES];
+/// One f32 per lane.
+pub(super) type LaneF32 = [f32; BUNDLE_LANES];
 
 #[derive(Clone, Copy)]
 struct Entry {
@@ -137,6 +138,9 @@ impl KdTree {
         let mut node_index = 0u32;
         let mut done: Mask = 0;
         let nodes = &self.nodes[..];
+        // Leaves test one triangle against all the lanes of one dominant axis at once.
+        let shear = super::bundle_leaf::Shear::new(&lanes.pre);
+        let kz_lanes: [Mask; 3] = [0, 1, 2].map(|k| lanes.pre[..dirs.len()].iter().enumerate().fold(0, |m, (l, p)| m | (((p.kz == k) as Mask) << l)));
         while mask != 0 {
             let node = nodes[node_index as usize];
             if !node.is_leaf() {
@@ -165,18 +169,29 @@ impl KdTree {
                 let near_t_max = _mm256_blendv_ps(t_max, t_plane, both_v);
                 let far_t_min = _mm256_blendv_ps(t_min, t_plane, both_v);
                 let far = other_child(node, origin_side);
-                if to_near != 0 {
-                    if to_far != 0 {
-                        stack[sp] = MaybeUninit::new((far, to_far, far_t_min, t_max));
-                        sp += 1;
-                    }
-                    (node_index, mask, t_max) = (origin_side, to_near, near_t_max);
-                } else {
-                    (node_index, mask, t_min) = (far, to_far, far_t_min);
-                }
+                // Selected, not branched on: which children the lanes visit is a coin toss.
+                let goes_near = (to_near != 0) as u32;
+                stack[sp] = MaybeUninit::new((far, to_far, far_t_min, t_max));
+                sp += (goes_near & (to_far != 0) as u32) as usize;
+                let near = goes_near.wrapping_neg();
+                node_index = far ^ ((far ^ origin_side) & near);
+                mask = to_far ^ ((to_far ^ to_near) & near);
+                let near_v = _mm256_castsi256_ps(_mm256_set1_epi32(near as i32));
+                t_max = _mm256_blendv_ps(t_max, near_t_max, near_v);
+                t_min = _mm256_blendv_ps(far_t_min, t_min, near_v);
                 continue;
             }
-            self.test_leaf::<ANY>(&node, origin, &lanes, mask, &mut best_t, keep, hits, &mut done);
+            // One pass over the leaf per dominant axis among the lanes (mostly one).
+            for (kz, &lanes_kz) in kz_lanes.iter().enumerate() {
+                let m = mask & lanes_kz;
+                if m != 0 {
+                    match kz {
+                        0 => self.test_leaf_lanes_avx2::<ANY, 0>(&node, origin, &lanes.pre, &shear, m, &mut best_t, keep, hits, &mut done),
+                        1 => self.test_leaf_lanes_avx2::<ANY, 1>(&node, origin, &lanes.pre, &shear, m, &mut best_t, keep, hits, &mut done),
+                        _ => self.test_leaf_lanes_avx2::<ANY, 2>(&node, origin, &lanes.pre, &shear, m, &mut best_t, keep, hits, &mut done),
+                    }
+                }
+            }
             let best = load(&best_t);
             done |= mask & _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(best, _mm256_mul_ps(t_max, slack_up))) as Mask;
             mask = 0;
@@ -288,11 +303,9 @@ impl KdTree {
     #[inline(always)]
     #[allow(clippy::too_many_arguments)]
     fn test_leaf<const ANY: bool>(&self, node: &KdNode, origin: Vec3, lanes: &Lanes, mask: Mask, best_t: &mut LaneF32, keep: &impl Fn(u32, f32, f32) -> bool, hits: &mut [Option<RayHit>], done: &mut Mask) {
-        let start = node.first_packet() as usize;
-        let packets = &self.leaf_packets[start..start + (node.prim_count() as usize).div_ceil(TRIS_PER_PACKET)];
         // Lanes still testing this leaf (with `ANY`, a lane stops at its first hit).
         let mut testing = mask;
-        for p in packets {
+        for p in self.leaf_packets_of(node) {
             let rel = relative(p, origin);
             let mut m = testing;
             while m != 0 {
@@ -316,6 +329,15 @@ impl KdTree {
                 break;
             }
         }
+    }
+}
+
+impl KdTree {
+    /// A leaf's triangle packets.
+    #[inline(always)]
+    pub(super) fn leaf_packets_of(&self, node: &KdNode) -> &[TriPacket] {
+        let start = node.first_packet() as usize;
+        &self.leaf_packets[start..start + (node.prim_count() as usize).div_ceil(TRIS_PER_PACKET)]
     }
 }
 

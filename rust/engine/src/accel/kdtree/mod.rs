@@ -3,6 +3,7 @@
 
 mod build;
 mod bundle;
+mod bundle_leaf;
 mod clip;
 mod node;
 mod packet;

@@ -40,7 +40,13 @@ impl TriPacket {
         &self.prim[..self.count as usize]
     }
 
-    fn vertex(&self, k: usize, l: usize) -> Vec3 {
+    /// The number of triangles it holds.
+    pub fn len(&self) -> usize {
+        self.count as usize
+    }
+
+    /// Vertex `k` of triangle `l`.
+    pub(super) fn vertex(&self, k: usize, l: usize) -> Vec3 {
         Vec3::new(self.v[k][0][l], self.v[k][1][l], self.v[k][2][l])
     }
 }
