@@ -3,6 +3,7 @@
 //! its own. A final-gather ray's hit then reads radiance ρ/π·E from one nearest-point lookup
 //! instead of a full k-nearest density estimate.
 
+use crate::geometry::Aabb;
 use crate::photon::estimate::{irradiance_within, Boundary, Estimate};
 use crate::photon::map::{NearestHeap, PointTree, TreePoint};
 use crate::photon::trace::TracedPhoton;
@@ -60,6 +61,14 @@ impl IrradiancePoint {
         Vec3::from_array(self.pos).distance_squared(p) <= self.radius * self.radius
     }
 
+    /// A box around the disc [`IrradiancePoint::covers`] tests, grown by a margin far above
+    /// the rounding of that test, so that no point it covers falls outside.
+    fn disc_bounds(&self) -> Aabb {
+        let pos = Vec3::from_array(self.pos);
+        let r = Vec3::splat(self.radius * (1.0 + 1e-4)) + pos.abs() * (8.0 * f32::EPSILON);
+        Aabb::new(pos - r, pos + r)
+    }
+
     fn normal(&self) -> Vec3 {
         Vec3::new(self.normal[0] as f32, self.normal[1] as f32, self.normal[2] as f32) / 32767.0
     }
@@ -73,6 +82,11 @@ pub struct IrradianceMap {
     /// nearest neighbour in the bin, 0 where another point shares its position): a lookup that
     /// falls there has its answer without a search.
     clear2: [Vec<f32>; NormalBin::COUNT],
+    /// Per bin and range of its tree (heap order, [`PointTree::range_bounds`]), the box that
+    /// the range's discs fill: a lookup outside it skips the range, which no point there
+    /// could serve. (A third of Sponza's gather hits find no point, and without the boxes each
+    /// of those searched every point within `max_dist`.)
+    cover: [Vec<Aabb>; NormalBin::COUNT],
     /// Distinct precomputed points (a point may sit in several bins' trees).
     points: usize,
     /// Largest distance a lookup searches, metres.
@@ -132,7 +146,8 @@ impl IrradianceMap {
             PointTree::build(points.iter().filter(|ip| bin.may_accept(ip.normal())).copied().collect())
         });
         let clear2 = std::array::from_fn(|b| clearances(&bins[b], max_dist));
-        IrradianceMap { bins, clear2, points: count, max_dist }
+        let cover = std::array::from_fn(|b| bins[b].range_bounds(IrradiancePoint::disc_bounds));
+        IrradianceMap { bins, clear2, cover, points: count, max_dist }
     }
 
     /// The tree that holds every point a lookup whose normal lies in `bin` can accept.
@@ -205,7 +220,8 @@ impl IrradianceMap {
                 return Some(Vec3::from_array(ip.e));
             }
         }
-        let (i, _) = tree.nearest(p, self.max_dist, start, accept)?;
+        let cover = &self.cover[bin.0 as usize];
+        let (i, _) = tree.nearest(p, self.max_dist, start, accept, |range| cover[range].contains(p))?;
         hint.0 = Some((bin, i));
         Some(Vec3::from_array(tree.photons()[i as usize].e))
     }

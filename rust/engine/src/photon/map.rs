@@ -247,10 +247,14 @@ impl<P: TreePoint> PointTree<P> {
     /// The nearest point to `q` closer than `max_dist` that `accept`s, and its squared
     /// distance: the k = 1 case of [`PointTree::knn`], with the same traversal, so the same
     /// point wins a tie. `start`, a point likely near (the previous query's answer), bounds
-    /// the search from the outset when it qualifies; it then wins a tie itself.
-    pub fn nearest<F>(&self, q: Vec3, max_dist: f32, start: Option<u32>, accept: F) -> Option<(u32, f32)>
+    /// the search from the outset when it qualifies; it then wins a tie itself. `enter(range)`
+    /// (a range's index in heap order, as [`PointTree::range_bounds`] gives them) may say that
+    /// no point of the range is accepted, and the walk then skips it; since such a range holds
+    /// no candidate, the answer is the same.
+    pub fn nearest<F, E>(&self, q: Vec3, max_dist: f32, start: Option<u32>, accept: F, enter: E) -> Option<(u32, f32)>
     where
         F: Fn(&P) -> bool,
+        E: Fn(usize) -> bool,
     {
         let photons = &self.photons[..];
         let mut best: Option<u32> = None;
@@ -271,7 +275,7 @@ impl<P: TreePoint> PointTree<P> {
         while sp > 0 {
             sp -= 1;
             let (lo, hi, plane2, node) = (stack[sp].0 as usize, stack[sp].1 as usize, stack[sp].2, stack[sp].3 as usize);
-            if plane2 >= radius2 {
+            if plane2 >= radius2 || !enter(node) {
                 continue;
             }
             if hi - lo <= LEAF_SIZE {
@@ -297,6 +301,32 @@ impl<P: TreePoint> PointTree<P> {
             }
         }
         best.map(|i| (i, radius2))
+    }
+
+    /// Per range of the tree in heap order (the whole tree at 0, the halves of range `k` at
+    /// `2k + 1` and `2k + 2`, buckets included), the union of `extent` over its points; ranges
+    /// that do not exist are empty boxes. For [`PointTree::nearest`]'s `enter`.
+    pub fn range_bounds(&self, extent: impl Fn(&P) -> Aabb) -> Vec<Aabb> {
+        fn fill<P: TreePoint>(photons: &[P], lo: usize, hi: usize, k: usize, extent: &impl Fn(&P) -> Aabb, out: &mut Vec<Aabb>) -> Aabb {
+            if out.len() <= k {
+                out.resize(k + 1, Aabb::EMPTY);
+            }
+            let b = if hi - lo <= LEAF_SIZE {
+                photons[lo..hi].iter().fold(Aabb::EMPTY, |b, p| b.union(&extent(p)))
+            } else {
+                let m = (lo + hi) / 2;
+                let below = fill(photons, lo, m, 2 * k + 1, extent, out);
+                let above = fill(photons, m + 1, hi, 2 * k + 2, extent, out);
+                extent(&photons[m]).union(&below).union(&above)
+            };
+            out[k] = b;
+            b
+        }
+        let mut out = Vec::new();
+        if !self.photons.is_empty() {
+            fill(&self.photons, 0, self.photons.len(), 0, &extent, &mut out);
+        }
+        out
     }
 
     /// Whether some point within `radius` of `q` satisfies `accept`: a range search that stops
@@ -456,11 +486,11 @@ mod tests {
                     let accept = |p: &Photon| p.position().y > floor;
                     map.knn(q, 1, max_dist, &mut heap, |p, _, d2| accept(p).then_some(d2));
                     let want = heap.items().first().map(|&(d2, i)| (i, d2));
-                    assert_eq!(map.nearest(q, max_dist, None, accept), want, "n={n} q={q:?} r={max_dist} y>{floor}");
+                    assert_eq!(map.nearest(q, max_dist, None, accept, |_| true), want, "n={n} q={q:?} r={max_dist} y>{floor}");
                     // A start anywhere (rejected, out of range, the answer itself) gives the
                     // same distance; a different point only where it ties.
                     for start in [Some(r.next_u32() % (n as u32).max(1)), want.map(|w| w.0), Some(u32::MAX)] {
-                        let got = map.nearest(q, max_dist, start, accept);
+                        let got = map.nearest(q, max_dist, start, accept, |_| true);
                         assert_eq!(got.map(|g| g.1), want.map(|w| w.1), "n={n} q={q:?} start {start:?}");
                         if let Some((i, d2)) = got {
                             assert!(accept(&map.photons()[i as usize]) && (all[i as usize] - q).length_squared() == d2);
@@ -468,6 +498,39 @@ mod tests {
                     }
                 }
             }
+        }
+    }
+
+    /// Skipping the ranges whose bounds say no point there is accepted (each point accepts
+    /// queries within a radius of its own, as precomputed irradiance does) changes no answer,
+    /// which is the brute-force nearest.
+    #[test]
+    fn nearest_skips_ranges_by_their_bounds_with_the_same_answer() {
+        for (n, seed) in [(0usize, 1u64), (13, 3), (1000, 4), (20_000, 5)] {
+            let (map, _) = random_map(n, seed);
+            // A radius per point from its position: 0 to 0.1.
+            let radius = |p: &Photon| (p.position().dot(Vec3::new(12.9898, 78.233, 37.719)).sin() * 43758.547).fract().abs() * 0.1;
+            let covers = |p: &Photon, q: Vec3| (p.position() - q).length_squared() <= radius(p) * radius(p);
+            let bounds = map.range_bounds(|p| {
+                let r = Vec3::splat(radius(p) * (1.0 + 1e-4)) + p.position().abs() * (8.0 * f32::EPSILON);
+                Aabb::new(p.position() - r, p.position() + r)
+            });
+            let mut r = Rng::new(seed, 17);
+            let skipped_any = std::cell::Cell::new(false);
+            for qi in 0..300 {
+                let q = if qi % 3 == 0 && n > 0 { map.photons()[qi % n].position() } else { Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) };
+                let accept = |p: &Photon| covers(p, q);
+                let want = map.nearest(q, 0.3, None, accept, |_| true);
+                let got = map.nearest(q, 0.3, None, accept, |k| {
+                    let inside = bounds[k].contains(q);
+                    skipped_any.set(skipped_any.get() || !inside);
+                    inside
+                });
+                assert_eq!(got, want, "n={n} q={q:?}");
+                let brute = map.photons().iter().map(|p| (p.position() - q).length_squared()).enumerate().filter(|&(i, d2)| d2 < 0.09 && covers(&map.photons()[i], q)).map(|x| x.1).fold(None, |m: Option<f32>, d| Some(m.map_or(d, |m| m.min(d))));
+                assert_eq!(got.map(|g| g.1), brute, "n={n} q={q:?}");
+            }
+            assert!(n < 1000 || skipped_any.get(), "the bounds skipped no range of {n} points");
         }
     }
 
