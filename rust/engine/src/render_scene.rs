@@ -2,7 +2,7 @@
 //! (object, material, normals, texture and lightmap coordinates) and the surface-hit and
 //! spawn-ray helpers that every stage shares.
 
-use crate::accel::{KdTree, KdTreeParams, RayHit, BUNDLE_LANES};
+use crate::accel::{KdTree, KdTreeParams, Occluder, RayHit, BUNDLE_LANES};
 use crate::geometry::{offset_ray_origin, offset_scale, Aabb, Ray};
 use crate::material::{reduce_materials, Coverage, MaterialModel};
 use crate::photon::estimate::BOUNDARY_PROBES;
@@ -295,6 +295,16 @@ impl RenderScene {
             self.tree.occluded_filtered(ray, |p, u, v| self.blocks(p, u, v))
         } else {
             self.tree.occluded(ray)
+        }
+    }
+
+    /// [`RenderScene::occluded`], testing first what blocked the last ray (see
+    /// [`KdTree::occluded_filtered_cached`]).
+    pub fn occluded_cached(&self, ray: &Ray, last: &mut Occluder) -> bool {
+        if self.has_coverage {
+            self.tree.occluded_filtered_cached(ray, |p, u, v| self.blocks(p, u, v), last)
+        } else {
+            self.tree.occluded_filtered_cached(ray, |_, _, _| true, last)
         }
     }
 

@@ -3,4 +3,4 @@
 pub mod kdtree;
 pub mod ray_count;
 
-pub use kdtree::{KdTree, KdTreeParams, RayHit, BUNDLE_LANES};
+pub use kdtree::{KdTree, KdTreeParams, Occluder, RayHit, BUNDLE_LANES};

@@ -11,7 +11,7 @@
 use super::hit_light::HitLights;
 use super::irradiance_points::{IrradianceMap, LookupHint};
 use super::record;
-use crate::accel::{RayHit, BUNDLE_LANES};
+use crate::accel::{Occluder, RayHit, BUNDLE_LANES};
 use crate::geometry::{Frame, Ray};
 use crate::lightmap::SamplePoint;
 use crate::lights::environment::Environment;
@@ -106,7 +106,7 @@ fn stratum_spread(per_batch: usize, cos_theta: f32) -> f32 {
 /// Radiance arriving along `ray` from the first surface it hits (`first`, already traced),
 /// and that hit's distance. The ray stands for a cone `spread` radians wide: the first surface's
 /// texture is read over the cone's footprint (after a mirror or glass, at a point).
-fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, rng: &mut Rng, hint: &mut LookupHint) -> (Vec3, f32) {
+fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, rng: &mut Rng, hint: &mut LookupHint, occluder: &mut Occluder) -> (Vec3, f32) {
     let mut ray = *ray;
     let mut weight = Vec3::ONE;
     let mut first_dist = f32::INFINITY;
@@ -140,7 +140,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, 
             // No precomputed point near: every photon has one within half of max_dist, so no
             // photon reached this side of the surface.
             let e = ctx.irradiance.lookup(hit.p, hit.ns, hint).unwrap_or(Vec3::ZERO);
-            let direct = ctx.hit_lights.as_ref().and_then(|lights| lights.direct_at(ctx.rs, &hit, mat.glossy.is_some(), rng));
+            let direct = ctx.hit_lights.as_ref().and_then(|lights| lights.direct_at(ctx.rs, &hit, mat.glossy.is_some(), rng, occluder));
             let e_direct = direct.map_or(Vec3::ZERO, |d| d.irradiance);
             // A rough specular layer sends its albedo's share of the photons' light towards
             // the gather, as a diffuse base would: exact for light of one radiance from every
@@ -241,6 +241,8 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
         let trace_rays = |rays_in: &[(usize, Vec3)], out: &mut [(Vec3, f32, LookupHint)]| {
             for (bundle, out) in rays_in.chunks(BUNDLE_LANES).zip(out.chunks_mut(BUNDLE_LANES)) {
                 let mut hint = LookupHint::default();
+                // Neighbouring strata's hits are often shadowed by the same thing.
+                let mut occluder = Occluder::default();
                 let mut lane_dirs = [Vec3::ZERO; BUNDLE_LANES];
                 for (d, &(_, dir)) in lane_dirs.iter_mut().zip(bundle) {
                     *d = dir;
@@ -253,7 +255,7 @@ pub fn gather(ctx: &GatherContext, s: &SamplePoint, params: &GatherParams, rng: 
                     if stratum_hints[idx].is_set() {
                         hint = stratum_hints[idx];
                     }
-                    let (li, ri) = incoming(ctx, &Ray::new(origin, dir), spread, hit, &mut path_rng, &mut hint);
+                    let (li, ri) = incoming(ctx, &Ray::new(origin, dir), spread, hit, &mut path_rng, &mut hint, &mut occluder);
                     *o = (li, ri, hint);
                 }
             }

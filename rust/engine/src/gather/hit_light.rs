@@ -10,6 +10,7 @@
 //!
 //! [`DirectPhotons::Positions`]: crate::photon::trace::DirectPhotons::Positions
 
+use crate::accel::Occluder;
 use crate::gather::direct::MAX_REDRAWS;
 use crate::lights::environment::WorldPart;
 use crate::lights::{luminance, spot_attenuation, EmitterKind, LightSample, LightSet};
@@ -125,8 +126,9 @@ impl<'a> HitLights<'a> {
     /// Direct light at `hit` from these lights: one of them, chosen by half its rough
     /// irradiance there and half its flux, sampled once; a shadow ray decides. `None` when it
     /// brings nothing. A `directional` hit (one whose surface reflects by a BRDF as well)
-    /// draws its sample by the light's own sampler, never by area alone.
-    pub fn direct_at(&self, rs: &RenderScene, hit: &SurfaceHit, directional: bool, rng: &mut Rng) -> Option<HitDirect> {
+    /// draws its sample by the light's own sampler, never by area alone. `occluder` is what
+    /// blocked the last shadow ray (see [`RenderScene::occluded_cached`]).
+    pub fn direct_at(&self, rs: &RenderScene, hit: &SurfaceHit, directional: bool, rng: &mut Rng, occluder: &mut Occluder) -> Option<HitDirect> {
         if self.sources.is_empty() {
             return None;
         }
@@ -171,7 +173,7 @@ impl<'a> HitLights<'a> {
             return None;
         }
         // A ray whose ends meet is not blocked.
-        if ls.shadow_ray(p, hit.ng, hit.offset).is_some_and(|r| rs.occluded(&r)) {
+        if ls.shadow_ray(p, hit.ng, hit.offset).is_some_and(|r| rs.occluded_cached(&r, occluder)) {
             return None;
         }
         let sample_irradiance = if redrawn { Vec3::ZERO } else { ls.irradiance / chance };
@@ -251,7 +253,7 @@ mod tests {
                 let want = direct_irradiance(&rs, &ls, &[point], 16_384, scope, &mut Rng::new(3, 0)).sources;
                 let mut rng = Rng::new(11, 0);
                 let draws = 200_000;
-                let got = (0..draws).map(|_| lights.direct_at(&rs, &hit, false, &mut rng).map_or(Vec3::ZERO, |d| d.irradiance)).sum::<Vec3>() / draws as f32;
+                let got = (0..draws).map(|_| lights.direct_at(&rs, &hit, false, &mut rng, &mut Occluder::default()).map_or(Vec3::ZERO, |d| d.irradiance)).sum::<Vec3>() / draws as f32;
                 assert!(want.x > 0.05, "({x}, {z}): {want}");
                 assert!((got.x - want.x).abs() < 0.02 * want.x, "roofed {roofed}, ({x}, {z}): {} against {}", got.x, want.x);
             }
@@ -297,10 +299,10 @@ mod tests {
         let draws = 200_000;
         let (mut got, mut by_area) = (0.0f32, 0.0f32);
         for _ in 0..draws {
-            if let Some(d) = lights.direct_at(&rs, &hit, true, &mut rng) {
+            if let Some(d) = lights.direct_at(&rs, &hit, true, &mut rng, &mut Occluder::default()) {
                 got += layer.eval(wo, d.wi, hit.ns) * d.sample_irradiance.x;
             }
-            if let Some(d) = lights.direct_at(&rs, &hit, false, &mut rng) {
+            if let Some(d) = lights.direct_at(&rs, &hit, false, &mut rng, &mut Occluder::default()) {
                 by_area += layer.eval(wo, d.wi, hit.ns) * d.irradiance.x;
             }
         }

@@ -14,7 +14,7 @@ use glam::Vec3;
 use node::KdNode;
 
 pub use bundle::BUNDLE_LANES;
-pub use traverse::RayHit;
+pub use traverse::{Occluder, RayHit};
 
 /// Deepest tree the traversal stack can hold.
 pub const MAX_TREE_DEPTH: u32 = 60;

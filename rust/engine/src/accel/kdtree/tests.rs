@@ -219,3 +219,33 @@ fn validate_finds_a_leaf_that_lost_its_triangles() {
     tree.nodes[leaf] = KdNode::leaf(tree.leaf_packets.len() as u32, n.prim_count());
     assert!(tree.validate().unwrap_err().contains("not in packets"));
 }
+
+/// Shadow rays from neighbouring points towards one light, through cut-outs: the cached test
+/// answers as the plain walk does on every ray, and its cache does serve some of them.
+#[test]
+fn the_shadow_cache_answers_as_the_walk_does() {
+    let mut tris = random_soup(21, 3000);
+    tris.extend(closed_box(Vec3::new(0.0, 1.0, 0.0), 1.5, 6));
+    tris.push([Vec3::ONE; 3]);
+    let tree = KdTree::build(tris.clone(), &KdTreeParams::default());
+    // Every third triangle is a cut-out over half of its area.
+    let keep = |prim: u32, u: f32, v: f32| prim % 3 != 0 || u > v;
+    let mut r = Rng::new(22, 1);
+    let (mut blocked, mut served) = (0usize, 0usize);
+    for group in 0..300 {
+        let light = Vec3::new(r.next_f32() - 0.5, 1.0, r.next_f32() - 0.5) * 12.0;
+        let centre = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 10.0 - 5.0;
+        let mut last = Occluder::default();
+        for k in 0..8 {
+            let p = centre + Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 0.2;
+            let d = light - p;
+            let ray = if group % 7 == 0 { Ray::new(p, d.normalize()) } else { Ray::segment(p, d.normalize(), d.length()) };
+            let before = last;
+            let want = tree.occluded_filtered(&ray, keep);
+            assert_eq!(tree.occluded_filtered_cached(&ray, keep, &mut last), want, "group {group} ray {k}");
+            blocked += usize::from(want);
+            served += usize::from(want && before.0.is_some() && before.0 == last.0);
+        }
+    }
+    assert!(blocked > 100 && served > blocked / 10, "{blocked} blocked, {served} of them by the cached packet");
+}

@@ -21,6 +21,11 @@ pub struct RayHit {
     pub prim: u32,
 }
 
+/// The leaf packet that blocked a shadow ray, for [`KdTree::occluded_filtered_cached`].
+/// Start from the default wherever the order of the rays that share one is not fixed.
+#[derive(Clone, Copy, Debug, Default)]
+pub struct Occluder(pub(super) Option<u32>);
+
 #[derive(Clone, Copy)]
 struct StackEntry {
     node: u32,
@@ -161,6 +166,36 @@ impl KdTree {
         .is_some()
     }
 
+    /// [`KdTree::occluded_filtered`] that first tests the leaf packet that blocked the last
+    /// ray (`last`), and remembers the packet that blocks this one: neighbouring shadow rays
+    /// are often blocked by the same thing (Haines' shadow cache). The answer is the same: a
+    /// hit in that packet on this ray is one the walk would meet, tested with the same
+    /// arithmetic, and any hit will do.
+    pub fn occluded_filtered_cached(&self, ray: &Ray, keep: impl Fn(u32, f32, f32) -> bool, last: &mut Occluder) -> bool {
+        let pre = RayPrecomp::new(ray.dir);
+        match pre.kz {
+            0 => self.occluded_cached::<0>(ray, &pre, &keep, last),
+            1 => self.occluded_cached::<1>(ray, &pre, &keep, last),
+            _ => self.occluded_cached::<2>(ray, &pre, &keep, last),
+        }
+    }
+
+    #[inline(always)]
+    fn occluded_cached<const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp, keep: &impl Fn(u32, f32, f32) -> bool, last: &mut Occluder) -> bool {
+        if let Some(packet) = last.0.and_then(|i| self.leaf_packets.get(i as usize)) {
+            let mut t_max = ray.t_max;
+            if intersect_packet::<KZ, true>(packet, ray.origin, pre, &mut t_max, keep).is_some() {
+                return true;
+            }
+        }
+        let mut blocker = None;
+        let hit = self.walk_reporting::<true, KZ>(ray, pre, keep, &mut blocker).is_some();
+        if hit {
+            last.0 = blocker;
+        }
+        hit
+    }
+
     #[inline(always)]
     fn walk<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp) -> Option<RayHit> {
         self.walk_filtered::<ANY, KZ>(ray, pre, &|_, _, _| true)
@@ -168,6 +203,12 @@ impl KdTree {
 
     #[inline(always)]
     fn walk_filtered<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp, keep: &impl Fn(u32, f32, f32) -> bool) -> Option<RayHit> {
+        self.walk_reporting::<ANY, KZ>(ray, pre, keep, &mut None)
+    }
+
+    /// The walk, which also sets `packet` to the index of the leaf packet that gave the hit.
+    #[inline(always)]
+    fn walk_reporting<const ANY: bool, const KZ: usize>(&self, ray: &Ray, pre: &RayPrecomp, keep: &impl Fn(u32, f32, f32) -> bool, packet: &mut Option<u32>) -> Option<RayHit> {
         crate::accel::ray_count::add(1);
         let mut w = Walk::start(self, ray)?;
         let mut stack: Stack = [MaybeUninit::uninit(); STACK];
@@ -181,9 +222,10 @@ impl KdTree {
             }
             let start = node.first_packet() as usize;
             let packets = (node.prim_count() as usize).div_ceil(LANES);
-            for p in &self.leaf_packets[start..start + packets] {
+            for (i, p) in self.leaf_packets[start..start + packets].iter().enumerate() {
                 if let Some(h) = intersect_packet::<KZ, ANY>(p, ray.origin, pre, &mut w.best_t, keep) {
                     best = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: h.prim });
+                    *packet = Some((start + i) as u32);
                     if ANY {
                         return best;
                     }
