@@ -22,6 +22,12 @@ pub(crate) fn add(n: u64) {
     THIS_THREAD.with(|c| c.store(c.load(Ordering::Relaxed) + n, Ordering::Relaxed));
 }
 
+/// Rays counted so far by this thread.
+#[cfg(test)]
+pub(crate) fn this_thread() -> u64 {
+    THIS_THREAD.with(|c| c.load(Ordering::Relaxed))
+}
+
 /// Rays counted so far by every thread of the process (a bake reads it at phase boundaries:
 /// the difference is the phase's rays, when no other bake runs in the same process).
 pub fn total() -> u64 {

@@ -17,7 +17,7 @@
 //! origin once per packet.
 
 use super::node::KdNode;
-use super::packet::{intersect_relative, relative, TriPacket, LANES as TRIS_PER_PACKET};
+use super::packet::{intersect_relative, relative};
 use super::traverse::{RayHit, SLACK_DOWN, SLACK_UP, STACK};
 use super::KdTree;
 use crate::geometry::RayPrecomp;
@@ -329,15 +329,6 @@ impl KdTree {
                 break;
             }
         }
-    }
-}
-
-impl KdTree {
-    /// A leaf's triangle packets.
-    #[inline(always)]
-    pub(super) fn leaf_packets_of(&self, node: &KdNode) -> &[TriPacket] {
-        let start = node.first_packet() as usize;
-        &self.leaf_packets[start..start + (node.prim_count() as usize).div_ceil(TRIS_PER_PACKET)]
     }
 }
 

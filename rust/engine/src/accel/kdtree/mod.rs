@@ -164,13 +164,25 @@ impl KdTree {
         }
     }
 
+    /// The indices in `leaf_packets` of a leaf's packets.
+    #[inline(always)]
+    fn packet_range(leaf: &KdNode) -> std::ops::Range<usize> {
+        let first = leaf.first_packet() as usize;
+        first..first + (leaf.prim_count() as usize).div_ceil(packet::LANES)
+    }
+
+    /// A leaf's triangle packets.
+    #[inline(always)]
+    fn leaf_packets_of(&self, leaf: &KdNode) -> &[packet::TriPacket] {
+        &self.leaf_packets[Self::packet_range(leaf)]
+    }
+
     /// A leaf's triangle ids, in its order; `None` when its packets are out of range or do not
     /// hold exactly its triangle count.
     fn leaf_prims(&self, leaf: &KdNode) -> Option<Vec<u32>> {
-        let (first, count) = (leaf.first_packet() as usize, leaf.prim_count() as usize);
-        let packets = self.leaf_packets.get(first..first + count.div_ceil(packet::LANES))?;
+        let packets = self.leaf_packets.get(Self::packet_range(leaf))?;
         let ids: Vec<u32> = packets.iter().flat_map(|p| p.prims().iter().copied()).collect();
-        (ids.len() == count).then_some(ids)
+        (ids.len() == leaf.prim_count() as usize).then_some(ids)
     }
 
     /// Checks the structure: child and primitive indices in range, split planes inside their

@@ -221,7 +221,8 @@ fn validate_finds_a_leaf_that_lost_its_triangles() {
 }
 
 /// Shadow rays from neighbouring points towards one light, through cut-outs: the cached test
-/// answers as the plain walk does on every ray, and its cache does serve some of them.
+/// answers as the plain walk does on every ray, and its cache does serve some of them (the
+/// rays it answers without a walk).
 #[test]
 fn the_shadow_cache_answers_as_the_walk_does() {
     let mut tris = random_soup(21, 3000);
@@ -240,11 +241,11 @@ fn the_shadow_cache_answers_as_the_walk_does() {
             let p = centre + Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 0.2;
             let d = light - p;
             let ray = if group % 7 == 0 { Ray::new(p, d.normalize()) } else { Ray::segment(p, d.normalize(), d.length()) };
-            let before = last;
             let want = tree.occluded_filtered(&ray, keep);
+            let walks = crate::accel::ray_count::this_thread();
             assert_eq!(tree.occluded_filtered_cached(&ray, keep, &mut last), want, "group {group} ray {k}");
             blocked += usize::from(want);
-            served += usize::from(want && before.0.is_some() && before.0 == last.0);
+            served += usize::from(crate::accel::ray_count::this_thread() == walks);
         }
     }
     assert!(blocked > 100 && served > blocked / 10, "{blocked} blocked, {served} of them by the cached packet");

@@ -7,7 +7,7 @@
 
 use super::node::KdNode;
 use super::{KdTree, MAX_TREE_DEPTH};
-use super::packet::{intersect_packet, LANES};
+use super::packet::intersect_packet;
 use crate::geometry::{Ray, RayPrecomp};
 use glam::Vec3;
 use std::mem::MaybeUninit;
@@ -220,12 +220,10 @@ impl KdTree {
                 w.step(node, &mut stack);
                 node = nodes[w.node as usize];
             }
-            let start = node.first_packet() as usize;
-            let packets = (node.prim_count() as usize).div_ceil(LANES);
-            for (i, p) in self.leaf_packets[start..start + packets].iter().enumerate() {
+            for (i, p) in self.leaf_packets_of(&node).iter().enumerate() {
                 if let Some(h) = intersect_packet::<KZ, ANY>(p, ray.origin, pre, &mut w.best_t, keep) {
                     best = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: h.prim });
-                    *packet = Some((start + i) as u32);
+                    *packet = Some(node.first_packet() + i as u32);
                     if ANY {
                         return best;
                     }
