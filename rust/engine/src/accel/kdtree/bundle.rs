@@ -135,14 +135,13 @@ impl KdTree {
         let (mut t_min, mut t_max) = (load(&t_min0), load(&t_max0));
         let mut stack: [MaybeUninit<(u32, Mask, __m256, __m256)>; STACK] = [MaybeUninit::uninit(); STACK];
         let mut sp = 0usize;
-        let mut node_index = 0u32;
         let mut done: Mask = 0;
         let nodes = &self.nodes[..];
+        let mut node = nodes[0];
         // Leaves test one triangle against all the lanes of one dominant axis at once.
         let shear = super::bundle_leaf::Shear::new(&lanes.pre);
         let kz_lanes: [Mask; 3] = [0, 1, 2].map(|k| lanes.pre[..dirs.len()].iter().enumerate().fold(0, |m, (l, p)| m | (((p.kz == k) as Mask) << l)));
         while mask != 0 {
-            let node = nodes[node_index as usize];
             if !node.is_leaf() {
                 let axis = node.axis();
                 let split = node.split();
@@ -151,6 +150,10 @@ impl KdTree {
                 }
                 let above = o[axis] > split;
                 let origin_side = node.children() + above as u32;
+                // Both children are loaded before the lanes decide, from an address the node
+                // gives, so that the load is not on the chain of the walk's decisions.
+                let pair = &nodes[node.children() as usize..node.children() as usize + 2];
+                let (origin_side_node, other_node) = (pair[above as usize], pair[!above as usize]);
                 // A lane's own near child is the origin's side when its direction points
                 // from there to the plane: negative above it, positive below it.
                 let own_near_is_origin_side = if above { neg_bits[axis] } else { !neg_bits[axis] & 0xff };
@@ -174,7 +177,7 @@ impl KdTree {
                 stack[sp] = MaybeUninit::new((far, to_far, far_t_min, t_max));
                 sp += (goes_near & (to_far != 0) as u32) as usize;
                 let near = goes_near.wrapping_neg();
-                node_index = far ^ ((far ^ origin_side) & near);
+                node = std::hint::select_unpredictable(goes_near != 0, origin_side_node, other_node);
                 mask = to_far ^ ((to_far ^ to_near) & near);
                 let near_v = _mm256_castsi256_ps(_mm256_set1_epi32(near as i32));
                 t_max = _mm256_blendv_ps(t_max, near_t_max, near_v);
@@ -201,7 +204,7 @@ impl KdTree {
                 let (n, m, e_min, e_max) = unsafe { stack[sp].assume_init() };
                 let m = m & !done & _mm256_movemask_ps(_mm256_cmp_ps::<_CMP_LE_OQ>(_mm256_mul_ps(e_min, slack_down), best)) as Mask;
                 if m != 0 {
-                    (node_index, mask, t_min, t_max) = (n, m, e_min, e_max);
+                    (node, mask, t_min, t_max) = (nodes[n as usize], m, e_min, e_max);
                     break;
                 }
             }

@@ -142,6 +142,80 @@ pub fn intersect_relative<const KZ: usize, const ANY: bool>(
     best
 }
 
+/// Two packets of one leaf, `p[0]` then `p[1]`, in one pass of eight lanes (AVX2): the hits
+/// that [`intersect_packet`] on each in turn finds, bit for bit. Each lane does the same
+/// arithmetic in the same order (no fused multiply-adds), and the candidates are then decided
+/// in the leaf's order, as the two calls decide them; which lanes are candidates does not
+/// depend on `best_t`. Returns the hit with the index of its packet in `p`.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+pub fn intersect_pair_avx2<const KZ: usize, const ANY: bool>(
+    p: &[TriPacket; 2],
+    origin: Vec3,
+    pre: &RayPrecomp,
+    best_t: &mut f32,
+    accept: &impl Fn(u32, f32, f32) -> bool,
+) -> Option<(PacketHit, usize)> {
+    use std::arch::x86_64::*;
+    let (kx, ky) = ((KZ + 1) % 3, (KZ + 2) % 3);
+    let o = origin.to_array();
+    // Vertex k's coordinate on `axis` for the eight lanes, relative to the origin.
+    let rel = |k: usize, axis: usize| {
+        // SAFETY: each row holds four f32.
+        let (lo, hi) = unsafe { (_mm_loadu_ps(p[0].v[k][axis].as_ptr()), _mm_loadu_ps(p[1].v[k][axis].as_ptr())) };
+        _mm256_sub_ps(_mm256_set_m128(hi, lo), _mm256_set1_ps(o[axis]))
+    };
+    let (sx, sy) = (_mm256_set1_ps(pre.sx), _mm256_set1_ps(pre.sy));
+    let (az, bz, cz) = (rel(0, KZ), rel(1, KZ), rel(2, KZ));
+    let (ax, ay) = (_mm256_sub_ps(rel(0, kx), _mm256_mul_ps(sx, az)), _mm256_sub_ps(rel(0, ky), _mm256_mul_ps(sy, az)));
+    let (bx, by) = (_mm256_sub_ps(rel(1, kx), _mm256_mul_ps(sx, bz)), _mm256_sub_ps(rel(1, ky), _mm256_mul_ps(sy, bz)));
+    let (cx, cy) = (_mm256_sub_ps(rel(2, kx), _mm256_mul_ps(sx, cz)), _mm256_sub_ps(rel(2, ky), _mm256_mul_ps(sy, cz)));
+    let u = _mm256_sub_ps(_mm256_mul_ps(cx, by), _mm256_mul_ps(cy, bx));
+    let v = _mm256_sub_ps(_mm256_mul_ps(ax, cy), _mm256_mul_ps(ay, cx));
+    let w = _mm256_sub_ps(_mm256_mul_ps(bx, ay), _mm256_mul_ps(by, ax));
+    let z = _mm256_setzero_ps();
+    let zero = _mm256_or_ps(_mm256_or_ps(_mm256_cmp_ps::<_CMP_EQ_OQ>(u, z), _mm256_cmp_ps::<_CMP_EQ_OQ>(v, z)), _mm256_cmp_ps::<_CMP_EQ_OQ>(w, z));
+    let neg = _mm256_or_ps(_mm256_or_ps(_mm256_cmp_ps::<_CMP_LT_OQ>(u, z), _mm256_cmp_ps::<_CMP_LT_OQ>(v, z)), _mm256_cmp_ps::<_CMP_LT_OQ>(w, z));
+    let pos = _mm256_or_ps(_mm256_or_ps(_mm256_cmp_ps::<_CMP_GT_OQ>(u, z), _mm256_cmp_ps::<_CMP_GT_OQ>(v, z)), _mm256_cmp_ps::<_CMP_GT_OQ>(w, z));
+    let mixed = _mm256_movemask_ps(_mm256_and_ps(neg, pos)) as u32;
+    let zeros = _mm256_movemask_ps(zero) as u32;
+    let filled = ((1u32 << p[0].count) - 1) | (((1u32 << p[1].count) - 1) << LANES);
+    let mut candidates = (!mixed | zeros) & filled;
+    if candidates == 0 {
+        return None;
+    }
+    let store = |x: __m256| {
+        let mut a = [0.0f32; 2 * LANES];
+        // SAFETY: the array holds eight f32.
+        unsafe { _mm256_storeu_ps(a.as_mut_ptr(), x) };
+        a
+    };
+    let (u, v, w, az, bz, cz) = (store(u), store(v), store(w), store(az), store(bz), store(cz));
+    let mut best = None;
+    while candidates != 0 {
+        let i = candidates.trailing_zeros() as usize;
+        candidates &= candidates - 1;
+        let (which, l) = (i / LANES, i % LANES);
+        let q = &p[which];
+        let h = if zeros & (1 << i) != 0 {
+            intersect_triangle_kz::<KZ>(origin, pre, *best_t, q.vertex(0, l), q.vertex(1, l), q.vertex(2, l))
+        } else {
+            hit_from_edge_functions(u[i], v[i], w[i], [az[i], bz[i], cz[i]], pre.sz, *best_t)
+        };
+        if let Some(h) = h {
+            if !accept(q.prim[l], h.u, h.v) {
+                continue;
+            }
+            *best_t = h.t;
+            best = Some((PacketHit { t: h.t, u: h.u, v: h.v, prim: q.prim[l] }, which));
+            if ANY {
+                return best;
+            }
+        }
+    }
+    best
+}
+
 /// Bit masks of the lanes whose edge functions do not have mixed signs, and of those with a
 /// zero among them.
 #[inline(always)]
@@ -236,5 +310,69 @@ mod tests {
             assert_eq!(any.is_some(), want.is_some());
         }
         assert!(hits > 1000, "{hits} hits: the cases must exercise hits");
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn a_pair_of_packets_finds_the_bits_the_two_find_in_turn() {
+        if !std::arch::is_x86_feature_detected!("avx2") {
+            return;
+        }
+        let mut r = Rng::new(22, 22);
+        let mut pt = || Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 2.0 - 1.0;
+        let (mut hits, mut second) = (0, 0);
+        for case in 0..20_000 {
+            let n = 1 + case % (2 * LANES);
+            let n0 = n.min(LANES).max(1);
+            let n1 = (n - n0).max(1);
+            let mut tris: Vec<[Vec3; 3]> = (0..n0 + n1).map(|_| [pt(), pt(), pt()]).collect();
+            // Shared edges across the two packets: ties, and the double-precision path.
+            tris[n0][0] = tris[0][0];
+            tris[n0][1] = tris[0][1];
+            let ids: Vec<u32> = (0..(n0 + n1) as u32).collect();
+            let pair = [TriPacket::new(&tris[..n0], &ids[..n0]), TriPacket::new(&tris[n0..], &ids[n0..])];
+            let origin = pt() * 2.0;
+            let dir = if case % 3 == 0 { (tris[n0][0] - origin).normalize() } else { uniform_sphere(glam::Vec2::new(case as f32 / 20_000.0, 0.61)) };
+            let pre = RayPrecomp::new(dir);
+            let keep = |p: u32, u: f32, v: f32| p != 2 && !(p == 1 && u > v);
+            for any in [false, true] {
+                let (mut got_t, mut want_t) = (f32::INFINITY, f32::INFINITY);
+                // SAFETY: the CPU has AVX2.
+                let got = unsafe {
+                    match (dominant_axis(dir), any) {
+                        (0, false) => intersect_pair_avx2::<0, false>(&pair, origin, &pre, &mut got_t, &keep),
+                        (1, false) => intersect_pair_avx2::<1, false>(&pair, origin, &pre, &mut got_t, &keep),
+                        (_, false) => intersect_pair_avx2::<2, false>(&pair, origin, &pre, &mut got_t, &keep),
+                        (0, true) => intersect_pair_avx2::<0, true>(&pair, origin, &pre, &mut got_t, &keep),
+                        (1, true) => intersect_pair_avx2::<1, true>(&pair, origin, &pre, &mut got_t, &keep),
+                        (_, true) => intersect_pair_avx2::<2, true>(&pair, origin, &pre, &mut got_t, &keep),
+                    }
+                };
+                // The oracle: the two packets in turn, as the walk without AVX2 tests them.
+                let mut want = None;
+                for (which, p) in pair.iter().enumerate() {
+                    let h = match (dominant_axis(dir), any) {
+                        (0, false) => intersect_packet::<0, false>(p, origin, &pre, &mut want_t, &keep),
+                        (1, false) => intersect_packet::<1, false>(p, origin, &pre, &mut want_t, &keep),
+                        (_, false) => intersect_packet::<2, false>(p, origin, &pre, &mut want_t, &keep),
+                        (0, true) => intersect_packet::<0, true>(p, origin, &pre, &mut want_t, &keep),
+                        (1, true) => intersect_packet::<1, true>(p, origin, &pre, &mut want_t, &keep),
+                        (_, true) => intersect_packet::<2, true>(p, origin, &pre, &mut want_t, &keep),
+                    };
+                    if let Some(h) = h {
+                        want = Some((h, which));
+                        if any {
+                            break;
+                        }
+                    }
+                }
+                let bits = |h: Option<(PacketHit, usize)>| h.map(|(h, w)| (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), h.prim, w));
+                assert_eq!(bits(got), bits(want), "case {case}, any {any}");
+                assert_eq!(got_t.to_bits(), want_t.to_bits(), "case {case}, any {any}");
+                hits += got.is_some() as usize;
+                second += matches!(got, Some((_, 1))) as usize;
+            }
+        }
+        assert!(hits > 2000 && second > 500, "{hits} hits, {second} in the second packet: the cases must exercise both");
     }
 }

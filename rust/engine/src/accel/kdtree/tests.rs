@@ -93,6 +93,50 @@ fn random_soups_match_brute_force() {
     }
 }
 
+/// The walk without AVX2 (a leaf's packets one at a time) finds the bits that the AVX2 walk
+/// (two packets per pass) finds, with the same packet reported for the shadow cache. On a CPU
+/// without AVX2 both are the same walk.
+#[test]
+fn the_walk_finds_the_same_bits_with_and_without_avx2() {
+    let tris = random_soup(9, 3000);
+    // A high traversal cost makes large leaves, of several packets each.
+    let tree = KdTree::build(tris, &KdTreeParams { traversal_cost: 400.0, ..KdTreeParams::default() });
+    assert!(tree.stats().references as f32 / (tree.stats().leaves - tree.stats().empty_leaves) as f32 > 8.0, "{:?}", tree.stats());
+    let mut r = Rng::new(9, 2);
+    let keep = |p: u32, u: f32, v: f32| p % 7 != 3 || u < v;
+    let mut hits = 0;
+    for case in 0..20_000 {
+        let o = Vec3::new(r.next_f32(), r.next_f32(), r.next_f32()) * 14.0 - 7.0;
+        let ray = if case % 2 == 0 { Ray::new(o, uniform_sphere(r.next_2d())) } else { Ray::segment(o, uniform_sphere(r.next_2d()), 3.0) };
+        let pre = RayPrecomp::new(ray.dir);
+        for any in [false, true] {
+            let (mut p_plain, mut p_dispatched) = (None, None);
+            let (plain, dispatched) = match (pre.kz, any) {
+                (0, false) => (tree.walk_leaves::<false, 0, false>(&ray, &pre, &keep, &mut p_plain), tree.intersect_filtered(&ray, keep)),
+                (1, false) => (tree.walk_leaves::<false, 1, false>(&ray, &pre, &keep, &mut p_plain), tree.intersect_filtered(&ray, keep)),
+                (_, false) => (tree.walk_leaves::<false, 2, false>(&ray, &pre, &keep, &mut p_plain), tree.intersect_filtered(&ray, keep)),
+                (0, true) => (tree.walk_leaves::<true, 0, false>(&ray, &pre, &keep, &mut p_plain), None),
+                (1, true) => (tree.walk_leaves::<true, 1, false>(&ray, &pre, &keep, &mut p_plain), None),
+                (_, true) => (tree.walk_leaves::<true, 2, false>(&ray, &pre, &keep, &mut p_plain), None),
+            };
+            if any {
+                // Through the shadow cache's entry, which reports the blocking packet.
+                let mut last = Occluder::default();
+                assert_eq!(tree.occluded_filtered_cached(&ray, keep, &mut last), plain.is_some(), "case {case}");
+                p_dispatched = last.0;
+                if plain.is_some() {
+                    assert_eq!(p_dispatched, p_plain, "case {case}: the blocking packet");
+                }
+            } else {
+                let bits = |h: Option<RayHit>| h.map(|h| (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), h.prim));
+                assert_eq!(bits(dispatched), bits(plain), "case {case}");
+                hits += plain.is_some() as usize;
+            }
+        }
+    }
+    assert!(hits > 5000, "{hits} hits: the cases must exercise hits");
+}
+
 #[test]
 fn rays_through_edges_and_vertices_of_a_closed_mesh_never_escape() {
     let tris = closed_box(Vec3::new(0.3, -0.2, 0.1), 1.0, 4);
