@@ -154,6 +154,8 @@ impl KdTree {
                 // gives, so that the load is not on the chain of the walk's decisions.
                 let pair = &nodes[node.children() as usize..node.children() as usize + 2];
                 let (origin_side_node, other_node) = (pair[above as usize], pair[!above as usize]);
+                self.prefetch_leaf(origin_side_node);
+                self.prefetch_leaf(other_node);
                 // A lane's own near child is the origin's side when its direction points
                 // from there to the plane: negative above it, positive below it.
                 let own_near_is_origin_side = if above { neg_bits[axis] } else { !neg_bits[axis] & 0xff };

@@ -171,6 +171,24 @@ impl KdTree {
         first..first + (leaf.prim_count() as usize).div_ceil(packet::LANES)
     }
 
+    /// Asks the cache for the first packets of `node` when it is a leaf with triangles, so that
+    /// a walk that learns of a leaf a step before it tests it (a child loaded with its sibling)
+    /// does not wait for its triangles from memory.
+    #[inline(always)]
+    fn prefetch_leaf(&self, node: KdNode) {
+        #[cfg(target_arch = "x86_64")]
+        if node.is_leaf() && node.prim_count() > 0 {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            let first = self.leaf_packets.as_ptr().wrapping_add(node.first_packet() as usize) as *const i8;
+            // A packet spans three cache lines; the first two packets are asked for. (A prefetch
+            // never faults, so a line past the end of the packets is harmless.)
+            for line in 0..(2 * std::mem::size_of::<packet::TriPacket>()).div_ceil(64) {
+                // SAFETY: prefetching reads nothing and cannot fault.
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(first.wrapping_add(64 * line)) };
+            }
+        }
+    }
+
     /// A leaf's triangle packets.
     #[inline(always)]
     fn leaf_packets_of(&self, leaf: &KdNode) -> &[packet::TriPacket] {

@@ -119,11 +119,13 @@ impl Walk {
     /// children's plane distances ahead as well was slower: the compiler then needs a value in
     /// memory to keep them ahead of the decision.
     #[inline(always)]
-    fn descend(&mut self, mut node: KdNode, nodes: &[KdNode], stack: &mut Stack) -> KdNode {
+    fn descend(&mut self, tree: &KdTree, mut node: KdNode, nodes: &[KdNode], stack: &mut Stack) -> KdNode {
         while !node.is_leaf() {
             let children = node.children() as usize;
             let pair = &nodes[children..children + 2];
             let (below, above) = (pair[0], pair[1]);
+            tree.prefetch_leaf(below);
+            tree.prefetch_leaf(above);
             let go_above = self.step(node, self.t_plane(node), stack);
             node = select_unpredictable(go_above, above, below);
         }
@@ -267,7 +269,7 @@ impl KdTree {
         let mut best: Option<RayHit> = None;
         let nodes = &self.nodes[..];
         loop {
-            let node = w.descend(nodes[w.node as usize], nodes, &mut stack);
+            let node = w.descend(self, nodes[w.node as usize], nodes, &mut stack);
             let packets = self.leaf_packets_of(&node);
             let mut i = 0;
             #[cfg(target_arch = "x86_64")]
