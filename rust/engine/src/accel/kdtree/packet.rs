@@ -1,7 +1,8 @@
 //! A leaf's triangles four at a time: packets in structure-of-arrays form, through which the
 //! watertight test runs once for four triangles (the lane loops vectorise). What depends on the
 //! ray's current closest hit is decided afterwards lane by lane, in the leaf's order, exactly
-//! as the one-triangle test decides it, so hits are the same bits.
+//! as the one-triangle test decides it, so hits are the same bits. Where the CPU has AVX2, two
+//! packets of a leaf go through the test in one pass of eight lanes.
 
 use crate::geometry::{hit_from_edge_functions, intersect_triangle_kz, RayPrecomp};
 use glam::Vec3;
@@ -117,23 +118,54 @@ pub fn intersect_relative<const KZ: usize, const ANY: bool>(
     // Lanes the ray can hit: edge functions of one sign, or one of them zero (left to the
     // double-precision recomputation). Most lanes fail here, all at once.
     let (candidates, zeros) = candidate_lanes(&u, &v, &w);
-    let mut candidates = candidates & ((1u32 << p.count) - 1);
-    let mut best: Option<PacketHit> = None;
+    let candidates = candidates & ((1u32 << p.count) - 1);
+    let lanes = EdgeLanes { u, v, w, z: [az, bz, cz] };
+    decide_candidates::<KZ, ANY, LANES>(std::slice::from_ref(p), candidates, zeros, &lanes, origin, pre, best_t, accept).map(|(h, _)| h)
+}
+
+/// Per lane: the edge functions, and the vertices' offsets from the origin along the dominant
+/// axis (`z[vertex]`).
+struct EdgeLanes<const N: usize> {
+    u: [f32; N],
+    v: [f32; N],
+    w: [f32; N],
+    z: [[f32; N]; 3],
+}
+
+/// Decides the candidate lanes (bit `i` of `candidates`: triangle `i % LANES` of
+/// `packets[i / LANES]`) in lane order, as the one-triangle test decides each against
+/// `best_t`, which each accepted hit lowers; lanes in `zeros` are recomputed in double
+/// precision. Returns the last accepted hit, or with `ANY` the first, and its packet's index.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn decide_candidates<const KZ: usize, const ANY: bool, const N: usize>(
+    packets: &[TriPacket],
+    mut candidates: u32,
+    zeros: u32,
+    e: &EdgeLanes<N>,
+    origin: Vec3,
+    pre: &RayPrecomp,
+    best_t: &mut f32,
+    accept: &impl Fn(u32, f32, f32) -> bool,
+) -> Option<(PacketHit, usize)> {
+    let mut best = None;
     while candidates != 0 {
-        let l = candidates.trailing_zeros() as usize;
+        let i = candidates.trailing_zeros() as usize;
         candidates &= candidates - 1;
-        let h = if zeros & (1 << l) != 0 {
+        let (which, l) = (i / LANES, i % LANES);
+        let q = &packets[which];
+        let h = if zeros & (1 << i) != 0 {
             // The double-precision recomputation of the one-triangle test.
-            intersect_triangle_kz::<KZ>(origin, pre, *best_t, p.vertex(0, l), p.vertex(1, l), p.vertex(2, l))
+            intersect_triangle_kz::<KZ>(origin, pre, *best_t, q.vertex(0, l), q.vertex(1, l), q.vertex(2, l))
         } else {
-            hit_from_edge_functions(u[l], v[l], w[l], [az[l], bz[l], cz[l]], pre.sz, *best_t)
+            hit_from_edge_functions(e.u[i], e.v[i], e.w[i], [e.z[0][i], e.z[1][i], e.z[2][i]], pre.sz, *best_t)
         };
         if let Some(h) = h {
-            if !accept(p.prim[l], h.u, h.v) {
+            if !accept(q.prim[l], h.u, h.v) {
                 continue;
             }
             *best_t = h.t;
-            best = Some(PacketHit { t: h.t, u: h.u, v: h.v, prim: p.prim[l] });
+            best = Some((PacketHit { t: h.t, u: h.u, v: h.v, prim: q.prim[l] }, which));
             if ANY {
                 return best;
             }
@@ -180,7 +212,7 @@ pub fn intersect_pair_avx2<const KZ: usize, const ANY: bool>(
     let mixed = _mm256_movemask_ps(_mm256_and_ps(neg, pos)) as u32;
     let zeros = _mm256_movemask_ps(zero) as u32;
     let filled = ((1u32 << p[0].count) - 1) | (((1u32 << p[1].count) - 1) << LANES);
-    let mut candidates = (!mixed | zeros) & filled;
+    let candidates = (!mixed | zeros) & filled;
     if candidates == 0 {
         return None;
     }
@@ -190,30 +222,8 @@ pub fn intersect_pair_avx2<const KZ: usize, const ANY: bool>(
         unsafe { _mm256_storeu_ps(a.as_mut_ptr(), x) };
         a
     };
-    let (u, v, w, az, bz, cz) = (store(u), store(v), store(w), store(az), store(bz), store(cz));
-    let mut best = None;
-    while candidates != 0 {
-        let i = candidates.trailing_zeros() as usize;
-        candidates &= candidates - 1;
-        let (which, l) = (i / LANES, i % LANES);
-        let q = &p[which];
-        let h = if zeros & (1 << i) != 0 {
-            intersect_triangle_kz::<KZ>(origin, pre, *best_t, q.vertex(0, l), q.vertex(1, l), q.vertex(2, l))
-        } else {
-            hit_from_edge_functions(u[i], v[i], w[i], [az[i], bz[i], cz[i]], pre.sz, *best_t)
-        };
-        if let Some(h) = h {
-            if !accept(q.prim[l], h.u, h.v) {
-                continue;
-            }
-            *best_t = h.t;
-            best = Some((PacketHit { t: h.t, u: h.u, v: h.v, prim: q.prim[l] }, which));
-            if ANY {
-                return best;
-            }
-        }
-    }
-    best
+    let lanes = EdgeLanes { u: store(u), v: store(v), w: store(w), z: [store(az), store(bz), store(cz)] };
+    decide_candidates::<KZ, ANY, { 2 * LANES }>(p, candidates, zeros, &lanes, origin, pre, best_t, accept)
 }
 
 /// Bit masks of the lanes whose edge functions do not have mixed signs, and of those with a

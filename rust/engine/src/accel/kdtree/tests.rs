@@ -110,7 +110,7 @@ fn the_walk_finds_the_same_bits_with_and_without_avx2() {
         let ray = if case % 2 == 0 { Ray::new(o, uniform_sphere(r.next_2d())) } else { Ray::segment(o, uniform_sphere(r.next_2d()), 3.0) };
         let pre = RayPrecomp::new(ray.dir);
         for any in [false, true] {
-            let (mut p_plain, mut p_dispatched) = (None, None);
+            let mut p_plain = None;
             let (plain, dispatched) = match (pre.kz, any) {
                 (0, false) => (tree.walk_leaves::<false, 0, false>(&ray, &pre, &keep, &mut p_plain), tree.intersect_filtered(&ray, keep)),
                 (1, false) => (tree.walk_leaves::<false, 1, false>(&ray, &pre, &keep, &mut p_plain), tree.intersect_filtered(&ray, keep)),
@@ -123,9 +123,8 @@ fn the_walk_finds_the_same_bits_with_and_without_avx2() {
                 // Through the shadow cache's entry, which reports the blocking packet.
                 let mut last = Occluder::default();
                 assert_eq!(tree.occluded_filtered_cached(&ray, keep, &mut last), plain.is_some(), "case {case}");
-                p_dispatched = last.0;
                 if plain.is_some() {
-                    assert_eq!(p_dispatched, p_plain, "case {case}: the blocking packet");
+                    assert_eq!(last.0, p_plain, "case {case}: the blocking packet");
                 }
             } else {
                 let bits = |h: Option<RayHit>| h.map(|h| (h.t.to_bits(), h.u.to_bits(), h.v.to_bits(), h.prim));
