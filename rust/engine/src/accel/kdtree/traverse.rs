@@ -115,14 +115,15 @@ impl Walk {
     ///
     /// The walk is one chain of dependent loads and compares. Both children are loaded before
     /// the plane is compared, from an address the node itself gives, so that the load does not
-    /// wait for the decision (1.12× the rays per second on the benchmark room). Computing the
+    /// wait for the decision (1.12× the rays per second on the benchmark room), and a child
+    /// that is a leaf has its packets prefetched. Computing the
     /// children's plane distances ahead as well was slower: the compiler then needs a value in
     /// memory to keep them ahead of the decision.
     #[inline(always)]
-    fn descend(&mut self, tree: &KdTree, mut node: KdNode, nodes: &[KdNode], stack: &mut Stack) -> KdNode {
+    fn descend(&mut self, tree: &KdTree, mut node: KdNode, stack: &mut Stack) -> KdNode {
         while !node.is_leaf() {
             let children = node.children() as usize;
-            let pair = &nodes[children..children + 2];
+            let pair = &tree.nodes[children..children + 2];
             let (below, above) = (pair[0], pair[1]);
             tree.prefetch_leaf(below);
             tree.prefetch_leaf(above);
@@ -267,9 +268,8 @@ impl KdTree {
         let mut w = Walk::start(self, ray)?;
         let mut stack: Stack = [MaybeUninit::uninit(); STACK];
         let mut best: Option<RayHit> = None;
-        let nodes = &self.nodes[..];
         loop {
-            let node = w.descend(self, nodes[w.node as usize], nodes, &mut stack);
+            let node = w.descend(self, self.nodes[w.node as usize], &mut stack);
             let packets = self.leaf_packets_of(&node);
             let mut i = 0;
             #[cfg(target_arch = "x86_64")]
