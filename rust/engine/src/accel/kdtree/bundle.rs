@@ -27,6 +27,14 @@ use std::mem::MaybeUninit;
 /// Rays in one bundle.
 pub const BUNDLE_LANES: usize = 8;
 
+/// Up to this many lanes (of one dominant axis) at a leaf are tested one after the other, eight
+/// triangles against one ray per pass as the single walk does; more share each triangle's pass.
+/// Far from the origin a gather bundle's rays part, and a pass of one triangle for eight lanes
+/// then does the work of one or two. On Sponza's recorded gather bundles, 500 batches: 1746 M
+/// instructions in the walk with no lane tested alone, 1562 M with one, 1535 M with two, 1533 M
+/// with three, 1540 M with four; timed in turn, two and three gave 1.06× the rays per second.
+pub(super) const EACH_LANE_MAX: u32 = 2;
+
 /// One bit per lane.
 pub(super) type Mask = u32;
 
@@ -102,7 +110,7 @@ impl KdTree {
         #[cfg(target_arch = "x86_64")]
         let outcome = if std::arch::is_x86_feature_detected!("avx2") {
             // SAFETY: the CPU has AVX2.
-            unsafe { self.walk_bundle_avx2::<ANY>(origin, dirs, t_max, keep, hits) }
+            unsafe { self.walk_bundle_avx2::<ANY, EACH_LANE_MAX>(origin, dirs, t_max, keep, hits) }
         } else {
             self.walk_bundle::<ANY>(origin, dirs, t_max, keep, hits)
         };
@@ -120,10 +128,12 @@ impl KdTree {
 
     /// The walk in AVX2 registers: one 8-lane vector per quantity, lane decisions as
     /// movemask bits. The same operations as [`KdTree::walk_bundle`] in the same order (no
-    /// fused multiply-add), so the same bits.
+    /// fused multiply-add), so the same bits. A leaf reached by at most `EACH` lanes of one
+    /// dominant axis is tested for each of them in turn, otherwise for all of them at once
+    /// (the same hits either way; [`EACH_LANE_MAX`] says which is faster when).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    pub(super) unsafe fn walk_bundle_avx2<const ANY: bool>(&self, origin: Vec3, dirs: &[Vec3], t_max_in: &[f32], keep: &impl Fn(u32, f32, f32) -> bool, hits: &mut [Option<RayHit>]) -> Outcome {
+    pub(super) unsafe fn walk_bundle_avx2<const ANY: bool, const EACH: u32>(&self, origin: Vec3, dirs: &[Vec3], t_max_in: &[f32], keep: &impl Fn(u32, f32, f32) -> bool, hits: &mut [Option<RayHit>]) -> Outcome {
         use std::arch::x86_64::*;
         let (lanes, t_min0, t_max0, mut best_t, mut mask) = self.start_lanes(origin, dirs, t_max_in);
         let o = origin.to_array();
@@ -189,7 +199,13 @@ impl KdTree {
             // One pass over the leaf per dominant axis among the lanes (mostly one).
             for (kz, &lanes_kz) in kz_lanes.iter().enumerate() {
                 let m = mask & lanes_kz;
-                if m != 0 {
+                if m != 0 && m.count_ones() <= EACH {
+                    match kz {
+                        0 => self.test_leaf_each_lane_avx2::<ANY, 0>(&node, origin, &lanes.pre, m, &mut best_t, keep, hits, &mut done),
+                        1 => self.test_leaf_each_lane_avx2::<ANY, 1>(&node, origin, &lanes.pre, m, &mut best_t, keep, hits, &mut done),
+                        _ => self.test_leaf_each_lane_avx2::<ANY, 2>(&node, origin, &lanes.pre, m, &mut best_t, keep, hits, &mut done),
+                    }
+                } else if m != 0 {
                     match kz {
                         0 => self.test_leaf_lanes_avx2::<ANY, 0>(&node, origin, &lanes.pre, &shear, m, &mut best_t, keep, hits, &mut done),
                         1 => self.test_leaf_lanes_avx2::<ANY, 1>(&node, origin, &lanes.pre, &shear, m, &mut best_t, keep, hits, &mut done),

@@ -68,8 +68,55 @@ fn check(tris: &[[Vec3; 3]], bundles: &[Bundle]) -> Tally {
             }
             Outcome::OnSplitPlane => tally.on_plane += 1,
         }
+        #[cfg(target_arch = "x86_64")]
+        if std::arch::is_x86_feature_detected!("avx2") {
+            check_leaf_tests(&tree, bundle, b, &hits, &filtered, [blocked, blocked_filtered]);
+        }
     }
     tally
+}
+
+/// The AVX2 walk with every leaf tested for all lanes at once, and with every leaf tested for
+/// each lane in turn, finds what the dispatched walk finds (closest hits with and without the
+/// cut-out, and blocked rays through it).
+#[cfg(target_arch = "x86_64")]
+fn check_leaf_tests(tree: &KdTree, bundle: &Bundle, b: usize, hits: &[Option<RayHit>], filtered: &[Option<RayHit>], blocked: [u32; 2]) {
+    let n = bundle.dirs.len();
+    let all = |h: &[Option<RayHit>]| h.iter().map(|h| bits(*h)).collect::<Vec<_>>();
+    let walks: [(&str, Walk); 2] = [("all lanes at once", walk_avx2::<0>), ("each lane in turn", walk_avx2::<{ BUNDLE_LANES as u32 }>)];
+    for (name, walk) in walks {
+        let (mut closest, mut closest_cut) = (vec![None; n], vec![None; n]);
+        if walk(tree, bundle, false, false, &mut closest) == Outcome::OnSplitPlane {
+            continue;
+        }
+        walk(tree, bundle, false, true, &mut closest_cut);
+        assert_eq!(all(&closest), all(hits), "{name}: bundle {b}");
+        assert_eq!(all(&closest_cut), all(filtered), "{name}, filtered: bundle {b}");
+        for (cut, expected) in [false, true].into_iter().zip(blocked) {
+            let mut any = vec![None; n];
+            walk(tree, bundle, true, cut, &mut any);
+            let found = any.iter().enumerate().fold(0, |m, (l, h)| m | ((h.is_some() as u32) << l));
+            assert_eq!(found, expected, "{name}, occlusion (cut-out {cut}): bundle {b}");
+        }
+    }
+}
+
+/// `walk_avx2(tree, bundle, any_hit, cut_out, hits)`.
+#[cfg(target_arch = "x86_64")]
+type Walk = fn(&KdTree, &Bundle, bool, bool, &mut [Option<RayHit>]) -> Outcome;
+
+#[cfg(target_arch = "x86_64")]
+fn walk_avx2<const EACH: u32>(tree: &KdTree, bundle: &Bundle, any: bool, cut: bool, hits: &mut [Option<RayHit>]) -> Outcome {
+    let (o, d, t) = (bundle.origin, &bundle.dirs[..], &bundle.t_max[..]);
+    // SAFETY: the caller checked that the CPU has AVX2.
+    unsafe {
+        match (any, cut) {
+            (false, false) => tree.walk_bundle_avx2::<false, EACH>(o, d, t, &|_, _, _| true, hits),
+            (false, true) => tree.walk_bundle_avx2::<false, EACH>(o, d, t, &cut_out, hits),
+            (true, false) => tree.walk_bundle_avx2::<true, EACH>(o, d, t, &|_, _, _| true, hits),
+            (true, true) => tree.walk_bundle_avx2::<true, EACH>(o, d, t, &cut_out, hits),
+        }
+    }
 }
 
 /// Eight directions from neighbouring cells of a stratified hemisphere around `normal`, as a
