@@ -7,6 +7,8 @@
 //! ([`crate::geometry::intersect_triangle_kz`]) in the same order, without fused multiply-adds,
 //! and meets the leaf's triangles in the leaf's order, so it finds the same hits bit for bit.
 //! Lanes of different dominant axes take one pass over the leaf per axis.
+//! Where only one or two lanes of an axis reach a leaf, it is tested for each of them in turn, as
+//! the single walk tests it (eight triangles per pass), with the same hits.
 
 #![cfg(target_arch = "x86_64")]
 
