@@ -14,7 +14,7 @@
 
 use super::bundle::{LaneF32, Mask, BUNDLE_LANES};
 use super::node::KdNode;
-use super::packet::{intersect_packet, intersect_pair_avx2, relative};
+use super::packet::relative;
 use super::traverse::RayHit;
 use super::KdTree;
 use crate::geometry::{hit_from_edge_functions, intersect_triangle_kz, RayPrecomp};
@@ -107,37 +107,21 @@ impl KdTree {
             }
         }
     }
-    /// Tests a leaf against each lane in `mask` in turn, as the single walk tests it: eight
-    /// triangles against the lane's ray per pass. For one or two lanes this is fewer passes than
-    /// [`KdTree::test_leaf_lanes_avx2`], whose every pass is one triangle for all eight lanes
-    /// however few of them are left; the hits are the same (each lane meets the leaf's
-    /// triangles in the leaf's order with the one-triangle test's arithmetic either way).
+
+    /// Tests a leaf against each lane in `mask` in turn, as the single walk tests it
+    /// ([`KdTree::test_leaf_ray`]: eight triangles against the lane's ray per pass). For one or
+    /// two lanes this is fewer passes than [`KdTree::test_leaf_lanes_avx2`], whose every pass is
+    /// one triangle for all eight lanes however few of them are left; the hits are the same
+    /// (each lane meets the leaf's triangles in the leaf's order with the one-triangle test's
+    /// arithmetic either way).
     #[target_feature(enable = "avx2")]
     #[allow(clippy::too_many_arguments)]
     pub(super) fn test_leaf_each_lane_avx2<const ANY: bool, const KZ: usize>(&self, node: &KdNode, origin: Vec3, pre: &[RayPrecomp; BUNDLE_LANES], mask: Mask, best_t: &mut LaneF32, keep: &impl Fn(u32, f32, f32) -> bool, hits: &mut [Option<RayHit>], done: &mut Mask) {
-        let packets = self.leaf_packets_of(node);
         let mut lanes = mask;
         while lanes != 0 {
             let l = lanes.trailing_zeros() as usize;
             lanes &= lanes - 1;
-            let mut found = None;
-            let mut pairs = packets.chunks_exact(2);
-            for pair in pairs.by_ref() {
-                if let Some((h, _)) = intersect_pair_avx2::<KZ, ANY>(pair.try_into().unwrap(), origin, &pre[l], &mut best_t[l], keep) {
-                    found = Some(h);
-                    if ANY {
-                        break;
-                    }
-                }
-            }
-            if !(ANY && found.is_some()) {
-                for p in pairs.remainder() {
-                    if let Some(h) = intersect_packet::<KZ, ANY>(p, origin, &pre[l], &mut best_t[l], keep) {
-                        found = Some(h);
-                    }
-                }
-            }
-            if let Some(h) = found {
+            if let Some((h, _)) = self.test_leaf_ray::<KZ, ANY, true>(node, origin, &pre[l], &mut best_t[l], keep) {
                 hits[l] = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: h.prim });
                 if ANY {
                     *done |= 1 << l;

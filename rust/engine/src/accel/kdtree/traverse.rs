@@ -7,7 +7,7 @@
 
 use super::node::KdNode;
 use super::{KdTree, MAX_TREE_DEPTH};
-use super::packet::intersect_packet;
+use super::packet::{intersect_packet, PacketHit};
 #[cfg(target_arch = "x86_64")]
 use super::packet::intersect_pair_avx2;
 use crate::geometry::{Ray, RayPrecomp};
@@ -116,9 +116,9 @@ impl Walk {
     /// The walk is one chain of dependent loads and compares. Both children are loaded before
     /// the plane is compared, from an address the node itself gives, so that the load does not
     /// wait for the decision (1.12× the rays per second on the benchmark room), and a child
-    /// that is a leaf has its packets prefetched. Computing the
-    /// children's plane distances ahead as well was slower: the compiler then needs a value in
-    /// memory to keep them ahead of the decision.
+    /// that is a leaf has its packets prefetched. Computing the children's plane distances
+    /// ahead as well was slower: the compiler then needs a value in memory to keep them ahead
+    /// of the decision.
     #[inline(always)]
     fn descend(&mut self, tree: &KdTree, mut node: KdNode, stack: &mut Stack) -> KdNode {
         while !node.is_leaf() {
@@ -270,35 +270,50 @@ impl KdTree {
         let mut best: Option<RayHit> = None;
         loop {
             let node = w.descend(self, self.nodes[w.node as usize], &mut stack);
-            let packets = self.leaf_packets_of(&node);
-            let mut i = 0;
-            #[cfg(target_arch = "x86_64")]
-            if PAIRS {
-                while i + 2 <= packets.len() {
-                    let pair: &[_; 2] = packets[i..i + 2].try_into().unwrap();
-                    // SAFETY: `PAIRS` is set only in the walk compiled for AVX2.
-                    if let Some((h, which)) = unsafe { intersect_pair_avx2::<KZ, ANY>(pair, ray.origin, pre, &mut w.best_t, keep) } {
-                        best = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: h.prim });
-                        *packet = Some(node.first_packet() + (i + which) as u32);
-                        if ANY {
-                            return best;
-                        }
-                    }
-                    i += 2;
-                }
-            }
-            for (j, p) in packets.iter().enumerate().skip(i) {
-                if let Some(h) = intersect_packet::<KZ, ANY>(p, ray.origin, pre, &mut w.best_t, keep) {
-                    best = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: h.prim });
-                    *packet = Some(node.first_packet() + j as u32);
-                    if ANY {
-                        return best;
-                    }
+            if let Some((h, p)) = self.test_leaf_ray::<KZ, ANY, PAIRS>(&node, ray.origin, pre, &mut w.best_t, keep) {
+                best = Some(RayHit { t: h.t, u: h.u, v: h.v, prim: h.prim });
+                *packet = Some(p);
+                if ANY {
+                    return best;
                 }
             }
             if !w.pop(&stack) {
                 return best;
             }
         }
+    }
+
+    /// Tests a leaf's triangles in the leaf's order against one ray, four at a time, or with
+    /// `PAIRS` (only where the CPU has AVX2) eight at a time with the same hits. Returns the last
+    /// accepted hit, which is the closest (with `ANY` the first), and the index of its packet in
+    /// `leaf_packets`.
+    #[inline(always)]
+    pub(super) fn test_leaf_ray<const KZ: usize, const ANY: bool, const PAIRS: bool>(&self, leaf: &KdNode, origin: Vec3, pre: &RayPrecomp, best_t: &mut f32, keep: &impl Fn(u32, f32, f32) -> bool) -> Option<(PacketHit, u32)> {
+        let packets = self.leaf_packets_of(leaf);
+        let mut found = None;
+        let mut i = 0;
+        #[cfg(target_arch = "x86_64")]
+        if PAIRS {
+            while i + 2 <= packets.len() {
+                let pair: &[_; 2] = packets[i..i + 2].try_into().unwrap();
+                // SAFETY: `PAIRS` is set only in code compiled for AVX2.
+                if let Some((h, which)) = unsafe { intersect_pair_avx2::<KZ, ANY>(pair, origin, pre, best_t, keep) } {
+                    found = Some((h, leaf.first_packet() + (i + which) as u32));
+                    if ANY {
+                        return found;
+                    }
+                }
+                i += 2;
+            }
+        }
+        for (j, p) in packets.iter().enumerate().skip(i) {
+            if let Some(h) = intersect_packet::<KZ, ANY>(p, origin, pre, best_t, keep) {
+                found = Some((h, leaf.first_packet() + j as u32));
+                if ANY {
+                    return found;
+                }
+            }
+        }
+        found
     }
 }
