@@ -199,7 +199,7 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     let caustic = caustic_stage(&maps, &estimates, &layout, progress)?;
     timer.lap(&mut report, "caustics");
     let texel_values = TexelValues { direct: &direct, indirect: &indirect, caustic: caustic.as_deref() };
-    let (images, objects) = image_stage(scene, &plan, &layout, &texel_values, ImageOptions { dilation: settings.dilation, stitch_seams: settings.stitch_seams }, &mut report)?;
+    let (images, objects) = image_stage(scene, &rs.mesh_offsets, &plan, &layout, &texel_values, ImageOptions { dilation: settings.dilation, stitch_seams: settings.stitch_seams }, &mut report)?;
     timer.lap(&mut report, "images");
     report.memory.peak_rss_bytes = crate::memory::peak_rss_bytes();
     let all = std::mem::take(&mut report.warnings);
@@ -454,26 +454,35 @@ struct TexelValues<'a> {
 
 /// The images: each texel the mean of its sample points, E/π, every object's texels written
 /// into its image (its own, or its atlas page), then dilation into the gutter; and the objects
-/// with where their texels went, with their entries of the report.
-fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &TexelValues, options: ImageOptions, report: &mut Report) -> Result<(Vec<LightmapImage>, Vec<BakedObject>)> {
-    let mut images: Vec<(LightmapImage, Vec<TexelKind>, Option<Vec<Vec3>>)> = plan
+/// with where their texels went, with their entries of the report. (`mesh_offsets`: each
+/// object's first render-scene triangle, which also numbers its charts apart from the others'
+/// on a shared page.)
+fn image_stage(scene: &Scene, mesh_offsets: &[u32], plan: &MapPlan, layout: &LightmapLayout, values: &TexelValues, options: ImageOptions, report: &mut Report) -> Result<(Vec<LightmapImage>, Vec<BakedObject>)> {
+    let mut images: Vec<(LightmapImage, ImageTexels, Option<Vec<Vec3>>)> = plan
         .images
         .iter()
         .map(|spec| {
             let n = spec.resolution as usize;
             let image = LightmapImage { name: spec.name.clone(), resolution: spec.resolution, lightmap: vec![Vec3::ZERO; n * n], caustics: None, texels: 0, page: spec.page };
-            (image, vec![TexelKind::Gutter; n * n], values.caustic.map(|_| vec![Vec3::ZERO; n * n]))
+            (image, ImageTexels { kinds: vec![TexelKind::Gutter; n * n], charts: vec![seams::NO_CHART; n * n] }, values.caustic.map(|_| vec![Vec3::ZERO; n * n]))
         })
         .collect();
     let mut objects = Vec::with_capacity(layout.objects.len());
+    let mut seams: Vec<Vec<Seam>> = Vec::with_capacity(layout.objects.len());
     let mut texel_index = 0usize;
     for (obj, planned) in layout.objects.iter().zip(&plan.objects) {
-        let (image, kinds, caus) = &mut images[obj.image as usize];
+        let (image, texels, caus) = &mut images[obj.image as usize];
         let n = obj.resolution as usize;
+        let m = &scene.meshes[obj.object as usize];
+        let base = mesh_offsets[obj.object as usize];
+        let charts = seams::charts(m, obj.resolution);
+        let global = |c: u32| if c == seams::NO_CHART { c } else { base + c };
+        seams.push(seams::find(m, obj.resolution).into_iter().map(|s| Seam { charts: s.charts.map(global), ..s }).collect());
         for t in &obj.texels {
             let i = t.y as usize * n + t.x as usize;
             let range = t.first as usize..(t.first + t.count) as usize;
-            kinds[i] = if layout.samples[range.clone()].iter().all(|s| s.sealed) {
+            texels.charts[i] = layout.samples.get(t.first as usize).filter(|_| t.count > 0).map_or(seams::NO_CHART, |s| global(charts[(s.prim - base) as usize]));
+            texels.kinds[i] = if layout.samples[range.clone()].iter().all(|s| s.sealed) {
                 TexelKind::Sealed
             } else if t.covered {
                 TexelKind::Covered
@@ -489,7 +498,6 @@ fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &
             }
         }
         image.texels += obj.texels.len();
-        let m = &scene.meshes[obj.object as usize];
         let moved = planned.generated || planned.atlas.is_some();
         let written_uvs = moved.then(|| {
             let uv = m.lightmap_uvs.as_ref().unwrap();
@@ -511,13 +519,12 @@ fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &
             },
         );
     }
-    let seams: Vec<Vec<Seam>> = layout.objects.iter().map(|o| seams::find(&scene.meshes[o.object as usize], o.resolution)).collect();
     let finished: Vec<(LightmapImage, Vec<(usize, SeamReport)>)> = images
         .into_par_iter()
         .enumerate()
-        .map(|(k, (image, kinds, caus))| {
+        .map(|(k, (image, texels, caus))| {
             let on_page: Vec<(usize, &[Seam])> = layout.objects.iter().enumerate().filter(|(_, o)| o.image as usize == k).map(|(i, _)| (i, seams[i].as_slice())).collect();
-            finish_image(image, &kinds, caus, &on_page, options)
+            finish_image(image, texels.view(), caus, &on_page, options)
         })
         .collect();
     let mut out = Vec::with_capacity(finished.len());
@@ -549,6 +556,18 @@ fn image_stage(scene: &Scene, plan: &MapPlan, layout: &LightmapLayout, values: &
     Ok((out, objects))
 }
 
+/// An image's texels as the seams see them (see [`seams::Texels`]).
+struct ImageTexels {
+    kinds: Vec<TexelKind>,
+    charts: Vec<u32>,
+}
+
+impl ImageTexels {
+    fn view(&self) -> seams::Texels<'_> {
+        seams::Texels { kinds: &self.kinds, charts: &self.charts }
+    }
+}
+
 /// What the image stage does to a filled image.
 #[derive(Clone, Copy)]
 struct ImageOptions {
@@ -559,19 +578,19 @@ struct ImageOptions {
 
 /// One image's gutter and seams: dilation, then (when asked) stitching of its objects' seams
 /// (`on_page`: object index and seams), with each object's seam step before and after.
-fn finish_image(mut image: LightmapImage, kinds: &[TexelKind], caustics: Option<Vec<Vec3>>, on_page: &[(usize, &[Seam])], options: ImageOptions) -> (LightmapImage, Vec<(usize, SeamReport)>) {
+fn finish_image(mut image: LightmapImage, texels: seams::Texels, caustics: Option<Vec<Vec3>>, on_page: &[(usize, &[Seam])], options: ImageOptions) -> (LightmapImage, Vec<(usize, SeamReport)>) {
     let n = image.resolution as usize;
-    let baked: Vec<bool> = kinds.iter().map(|k| *k != TexelKind::Gutter).collect();
+    let baked: Vec<bool> = texels.kinds.iter().map(|k| *k != TexelKind::Gutter).collect();
     dilate(&mut image.lightmap, &mut baked.clone(), n, options.dilation);
-    let before: Vec<f64> = on_page.iter().map(|(_, s)| seams::discontinuity(&image.lightmap, n, kinds, s)).collect();
+    let before: Vec<f64> = on_page.iter().map(|(_, s)| seams::discontinuity(&image.lightmap, n, texels, s)).collect();
     let all: Vec<Seam> = on_page.iter().flat_map(|(_, s)| s.iter().copied()).collect();
     if options.stitch_seams {
-        seams::stitch(&mut image.lightmap, n, kinds, &all);
+        seams::stitch(&mut image.lightmap, n, texels, &all);
     }
     if let Some(mut c) = caustics {
         dilate(&mut c, &mut baked.clone(), n, options.dilation);
         if options.stitch_seams {
-            seams::stitch(&mut c, n, kinds, &all);
+            seams::stitch(&mut c, n, texels, &all);
         }
         image.caustics = Some(c).filter(|c| c.iter().any(|v| v.max_element() > 0.0));
     }
@@ -579,7 +598,7 @@ fn finish_image(mut image: LightmapImage, kinds: &[TexelKind], caustics: Option<
         .iter()
         .zip(before)
         .map(|((i, s), before)| {
-            let after = seams::discontinuity(&image.lightmap, n, kinds, s);
+            let after = seams::discontinuity(&image.lightmap, n, texels, s);
             (*i, SeamReport { seams: s.len(), discontinuity_before: before, discontinuity_after: after })
         })
         .collect();

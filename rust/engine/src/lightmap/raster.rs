@@ -1,6 +1,7 @@
 //! Rasterises each object's lightmap UVs: every texel whose centre a triangle covers gets
 //! sample points spread over the central half of the texel (the footprint Cycles' bake
-//! averages, measured: a square ±¼ texel around the centre), each on the triangle under it;
+//! averages, measured: a square ±¼ texel around the centre), each on the triangle under it
+//! if that is in the chart of the triangle under the centre;
 //! texels that triangles only partly cover (chart borders) get the sample points of a full-texel
 //! grid that land on a triangle, so bilinear filtering at chart edges reads light, not black.
 //! Points where alpha cuts the surface away are dropped; a texel that loses them all is searched
@@ -252,7 +253,8 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
     let uvs: Vec<[Vec2; 3]> = (0..mesh.indices.len()).map(|t| rs.tris[first_prim + t].lightmap_uv.map(|q| q * n as f32)).collect();
     let bounds = o.uv_bounds.map(|b| b * n as f32);
     let (pairs, mut warnings) = texel_candidates(&uvs, n, bounds, &mesh.name);
-    let object = ObjectTriangles { rs, first_prim, uvs: &uvs };
+    let charts = crate::lightmap::seams::charts(mesh, n as u32);
+    let object = ObjectTriangles { rs, first_prim, uvs: &uvs, charts: &charts };
     let mut samples = Vec::new();
     let mut texels = Vec::new();
     let mut overlapping = 0usize;
@@ -322,6 +324,8 @@ struct ObjectTriangles<'a> {
     rs: &'a RenderScene,
     first_prim: usize,
     uvs: &'a [[Vec2; 3]],
+    /// Each triangle's chart ([`crate::lightmap::seams::charts`]).
+    charts: &'a [u32],
 }
 
 impl ObjectTriangles<'_> {
@@ -422,12 +426,17 @@ impl ObjectTriangles<'_> {
         match owner {
             Some(owner) => {
                 // Grid over the central half-texel square, each point on the triangle under
-                // it (the owner first), else clamped onto the owner.
+                // it (the owner first), else clamped onto the owner. Only triangles of the
+                // owner's chart count: another chart lying beside it in the image is another
+                // part of the object (Lightmap Pack gives each face its own), and a texel reads
+                // the surface under its centre.
+                let chart = self.charts[owner as usize];
+                let same_chart = candidates.iter().copied().filter(|&t| self.charts[t as usize] == chart);
                 for sy in 0..s {
                     for sx in 0..s {
                         let off = ((Vec2::new(sx as f32, sy as f32) + cell()) / s as f32 - Vec2::splat(0.5)) * 0.5;
                         let q = center + off;
-                        let found = std::iter::once(owner).chain(candidates.iter().copied()).find_map(|t| self.under(t, q));
+                        let found = std::iter::once(owner).chain(same_chart.clone()).find_map(|t| self.under(t, q));
                         grid.push(found.unwrap_or_else(|| {
                             let [a, b, c] = self.uvs[owner as usize];
                             (owner, barycentric(q, a, b, c).unwrap())
@@ -586,6 +595,31 @@ mod tests {
         assert!(!sealed(2, 2.5, 0.2), "the twin beyond the first quad");
         assert!(!sealed(0, 0.4, 0.2), "on its own quad's diagonal, beside the neighbour triangle");
         assert!(!sealed(4, 4.5, 0.2), "a shelf 5 cm in front is not lying on the point");
+    }
+
+    #[test]
+    fn a_texel_samples_only_its_own_chart_where_another_lies_beside_it() {
+        use crate::testing::soup_scene;
+        use glam::Vec3;
+        // Two quads 4 m apart in space, each its own chart; in a 16-texel map the second's
+        // chart starts at u = 4.65 texels, inside the footprint of texel column 4, whose centre
+        // (4.5) lies on the first. With 4 × 4 points per texel, one column of them (u = 4.69)
+        // falls on the second chart.
+        let quad = |x0: f32, x1: f32| [[Vec3::new(x0, 0.0, 0.0), Vec3::new(x1, 0.0, 0.0), Vec3::new(x1, 0.0, 1.0)], [Vec3::new(x0, 0.0, 0.0), Vec3::new(x1, 0.0, 1.0), Vec3::new(x0, 0.0, 1.0)]];
+        let (first, second) = ((0.0, 1.0, 0.0, 4.6), (5.0, 6.0, 4.65, 8.0));
+        let tris: Vec<[Vec3; 3]> = [quad(first.0, first.1), quad(second.0, second.1)].concat();
+        let uv = |q: (f32, f32, f32, f32), p: Vec3| Vec2::new(q.2 + (p.x - q.0) / (q.1 - q.0) * (q.3 - q.2), 16.0 * p.z) / 16.0;
+        let mut scene = soup_scene("Quads", &tris, Default::default(), 16);
+        scene.meshes[0].lightmap_uvs = Some(tris.iter().enumerate().flat_map(|(t, tri)| tri.map(|p| uv(if t < 2 { first } else { second }, p))).collect());
+        let rs = RenderScene::build(&scene, &Default::default(), &mut Vec::new());
+        let layout = rasterize(&scene, &rs, &MapPlan::own_maps(&scene), 4, &Progress::none(), &mut Vec::new()).unwrap();
+        let column: Vec<&Texel> = layout.objects[0].texels.iter().filter(|t| t.x == 4 && t.covered).collect();
+        assert_eq!(column.len(), 16);
+        for t in column {
+            for s in &layout.samples[t.first as usize..(t.first + t.count) as usize] {
+                assert!(s.p.x <= first.1, "texel ({}, {}): a point at {:?}, on the other chart", t.x, t.y, s.p);
+            }
+        }
     }
 
     #[test]

@@ -16,7 +16,12 @@ use glam::{Vec2, Vec3};
 pub struct Seam {
     pub a: [Vec2; 2],
     pub b: [Vec2; 2],
+    /// The chart of each side (side a's, side b's), numbered as [`charts`] numbers them.
+    pub charts: [u32; 2],
 }
+
+/// The chart of a texel that no sample point measures (a gutter texel).
+pub const NO_CHART: u32 = u32::MAX;
 
 /// Two texel-space UVs closer than this (texels) are one point: the edge is not cut there.
 const SAME_UV_TEXELS: f32 = 1e-3;
@@ -70,11 +75,37 @@ fn is_smooth(mesh: &Mesh, e: &SharedEdge) -> bool {
     }
 }
 
-/// The edge as a seam in an `n × n` image, when its two sides' lightmap UVs differ.
-fn as_seam(uv: &[Vec2], e: &SharedEdge, n: u32) -> Option<Seam> {
+/// The edge as a seam in an `n × n` image, when its two sides' lightmap UVs differ (`charts`:
+/// each triangle's chart).
+fn as_seam(uv: &[Vec2], e: &SharedEdge, n: u32, charts: &[u32]) -> Option<Seam> {
     let [a, b] = e.ends.map(|side| side.map(|v| uv[v as usize] * n as f32));
     let split = a[0].distance(b[0]) >= SAME_UV_TEXELS || a[1].distance(b[1]) >= SAME_UV_TEXELS;
-    (split && a.iter().chain(&b).all(|p| p.is_finite())).then_some(Seam { a, b })
+    let charts = e.tris.map(|t| charts.get(t as usize).copied().unwrap_or(NO_CHART));
+    (split && a.iter().chain(&b).all(|p| p.is_finite())).then_some(Seam { a, b, charts })
+}
+
+/// Union-find root, halving the path on the way.
+fn root(parent: &mut [u32], mut t: u32) -> u32 {
+    while parent[t as usize] != t {
+        parent[t as usize] = parent[parent[t as usize] as usize];
+        t = parent[t as usize];
+    }
+    t
+}
+
+/// The charts of `mesh`'s lightmap in its `n × n` image, as a chart number per triangle:
+/// triangles that share an edge the lightmap does not cut are one chart. Numbers are the lowest
+/// triangle of the chart. Without lightmap UVs every triangle is its own chart.
+pub fn charts(mesh: &Mesh, n: u32) -> Vec<u32> {
+    let mut parent: Vec<u32> = (0..mesh.indices.len() as u32).collect();
+    let Some(uv) = mesh.lightmap_uvs.as_ref() else { return parent };
+    for e in shared_edges(mesh) {
+        if as_seam(uv, &e, n, &[]).is_none() {
+            let (a, b) = (root(&mut parent, e.tris[0]), root(&mut parent, e.tris[1]));
+            parent[a.max(b) as usize] = a.min(b);
+        }
+    }
+    (0..parent.len() as u32).map(|t| root(&mut parent, t)).collect()
 }
 
 /// The smooth seams of `mesh` in its `n × n` image: edges shared by exactly two triangles
@@ -82,7 +113,8 @@ fn as_seam(uv: &[Vec2], e: &SharedEdge, n: u32) -> Option<Seam> {
 /// geometric ones for a flat-shaded mesh). In triangle order.
 pub fn find(mesh: &Mesh, n: u32) -> Vec<Seam> {
     let Some(uv) = mesh.lightmap_uvs.as_ref() else { return Vec::new() };
-    shared_edges(mesh).iter().filter(|e| is_smooth(mesh, e)).filter_map(|e| as_seam(uv, e, n)).collect()
+    let charts = charts(mesh, n);
+    shared_edges(mesh).iter().filter(|e| is_smooth(mesh, e)).filter_map(|e| as_seam(uv, e, n, &charts)).collect()
 }
 
 /// The smooth pieces of `mesh`'s surface, as a piece number per triangle: triangles that meet
@@ -92,16 +124,9 @@ pub fn find(mesh: &Mesh, n: u32) -> Vec<Seam> {
 /// (`n`: the side of its image, for what counts as the same UV.)
 pub fn smooth_pieces(mesh: &Mesh, n: u32, across_seams: bool) -> Vec<u32> {
     let mut parent: Vec<u32> = (0..mesh.indices.len() as u32).collect();
-    fn root(parent: &mut [u32], mut t: u32) -> u32 {
-        while parent[t as usize] != t {
-            parent[t as usize] = parent[parent[t as usize] as usize];
-            t = parent[t as usize];
-        }
-        t
-    }
     let uv = mesh.lightmap_uvs.as_deref().unwrap_or(&[]);
     for e in shared_edges(mesh) {
-        let joined = is_smooth(mesh, &e) && (across_seams || uv.is_empty() || as_seam(uv, &e, n).is_none());
+        let joined = is_smooth(mesh, &e) && (across_seams || uv.is_empty() || as_seam(uv, &e, n, &[]).is_none());
         if joined {
             let (a, b) = (root(&mut parent, e.tris[0]), root(&mut parent, e.tris[1]));
             parent[a.max(b) as usize] = a.min(b);
@@ -152,23 +177,36 @@ struct Matched {
     wb: Footprint,
 }
 
+/// What the texels of an image hold before stitching: each one's kind, and the chart its sample
+/// points lie on ([`NO_CHART`] for a gutter texel), numbered as the seams' charts are.
+#[derive(Clone, Copy)]
+pub struct Texels<'a> {
+    pub kinds: &'a [TexelKind],
+    pub charts: &'a [u32],
+}
+
 /// The matching points of `seams` in an `n`-wide image, without those whose lookup reads a
-/// sealed texel.
-fn matched_points<'a>(seams: &'a [Seam], n: usize, kinds: &'a [TexelKind]) -> impl Iterator<Item = Matched> + 'a {
-    let clear = |f: &Footprint| f.iter().all(|&(i, w)| w == 0.0 || kinds[i] != TexelKind::Sealed);
-    seams.iter().flat_map(sample_points).filter_map(move |(a, b)| {
+/// sealed texel or a measured texel of another chart than its side's. The second are where
+/// charts lie closer than a texel in the image (Lightmap Pack's face-sized charts, small in
+/// texels): such a lookup blends light of another part of the object, and moving that texel
+/// to close the step would move that part's light, where Cycles' bake measures it as it is.
+fn matched_points<'a>(seams: &'a [Seam], n: usize, texels: Texels<'a>) -> impl Iterator<Item = Matched> + 'a {
+    let clear = move |f: &Footprint, chart: u32| {
+        f.iter().all(|&(i, w)| w == 0.0 || texels.kinds[i] == TexelKind::Gutter || (texels.kinds[i] != TexelKind::Sealed && texels.charts[i] == chart))
+    };
+    seams.iter().flat_map(|s| sample_points(s).map(move |p| (s.charts, p))).filter_map(move |([ca, cb], (a, b))| {
         let (wa, wb) = (bilinear(a, n), bilinear(b, n));
-        (clear(&wa) && clear(&wb)).then_some(Matched { a, b, wa, wb })
+        (clear(&wa, ca) && clear(&wb, cb)).then_some(Matched { a, b, wa, wb })
     })
 }
 
-/// The step across `seams` in `image` (`n` wide, texels of `kinds`): the mean over matching
+/// The step across `seams` in `image` (`n` wide, holding `texels`): the mean over matching
 /// points of the difference of the two sides' bilinear lookups, relative to the mean of the
-/// lookups (both as the mean of R, G and B). Points that read a sealed texel do not count.
-/// 0 without seams or light.
-pub fn discontinuity(image: &[Vec3], n: usize, kinds: &[TexelKind], seams: &[Seam]) -> f64 {
+/// lookups (both as the mean of R, G and B). Points that read a sealed texel, or a measured
+/// texel of another chart, do not count. 0 without seams or light.
+pub fn discontinuity(image: &[Vec3], n: usize, texels: Texels, seams: &[Seam]) -> f64 {
     let (mut diff, mut level) = (0.0f64, 0.0f64);
-    for m in matched_points(seams, n, kinds) {
+    for m in matched_points(seams, n, texels) {
         let (la, lb) = (lookup(image, n, m.a), lookup(image, n, m.b));
         diff += ((la - lb).abs().element_sum() / 3.0) as f64;
         level += ((la + lb).element_sum() / 6.0) as f64;
@@ -215,18 +253,19 @@ const MAX_PIN_ROUNDS: usize = 8;
 /// Closes the step across `seams` in `image` (`n` wide): the texels that the lookups along
 /// the seams read take the values that minimise the squared difference of the two sides'
 /// lookups plus, per texel, its squared change times its hold ([`TexelKind::hold`], from
-/// `kinds`). Every other texel keeps its value. Deterministic: sequential solves.
+/// `texels`). Every other texel keeps its value. Deterministic: sequential solves.
 ///
 /// Each texel stays within the range of the measured values (covered and partial texels) that
 /// the lookups reading it read: a texel a lookup weights lightly (a gutter texel at a chart's
 /// edge) would otherwise take whatever value closes the step, many times the light around it
 /// or below zero. A texel that leaves its range is pinned to its bound and the rest solved
 /// again.
-pub fn stitch(image: &mut [Vec3], n: usize, kinds: &[TexelKind], seams: &[Seam]) {
+pub fn stitch(image: &mut [Vec3], n: usize, texels: Texels, seams: &[Seam]) {
+    let kinds = texels.kinds;
     // One row per matching point: side a's weights minus side b's, on the free texels.
     let mut free: Vec<usize> = Vec::new();
     let mut rows: Vec<[(usize, f32); 8]> = Vec::new();
-    for m in matched_points(seams, n, kinds) {
+    for m in matched_points(seams, n, texels) {
         let mut row = [(0usize, 0.0f32); 8];
         for k in 0..4 {
             row[k] = m.wa[k];
@@ -364,21 +403,27 @@ mod tests {
     }
 
     /// An `n × n` image for [`split_strip`]: the left chart 1.0 and the right one 3.0, dilated
-    /// over the whole image; texels in y ∈ 1..5 and x ∈ 1..5 or 9..13 covered, the rest gutter.
-    fn strip_image(n: usize) -> (Vec<Vec3>, Vec<TexelKind>) {
+    /// over the whole image; texels in y ∈ 1..5 and x ∈ 1..5 (chart 0) or 9..13 (chart 2)
+    /// covered, the rest gutter.
+    fn strip_image(n: usize) -> (Vec<Vec3>, Vec<TexelKind>, Vec<u32>) {
         let image = (0..n * n).map(|i| Vec3::splat(if i % n < 8 { 1.0 } else { 3.0 })).collect();
-        let kinds = (0..n * n)
-            .map(|i| (1..5).contains(&(i / n)) && ((1..5).contains(&(i % n)) || (9..13).contains(&(i % n))))
-            .map(|baked| if baked { TexelKind::Covered } else { TexelKind::Gutter })
-            .collect();
-        (image, kinds)
+        let chart = |i: usize| match ((1..5).contains(&(i / n)), i % n) {
+            (true, 1..5) => 0,
+            (true, 9..13) => 2,
+            _ => NO_CHART,
+        };
+        let charts: Vec<u32> = (0..n * n).map(chart).collect();
+        let kinds = charts.iter().map(|&c| if c == NO_CHART { TexelKind::Gutter } else { TexelKind::Covered }).collect();
+        (image, kinds, charts)
     }
 
     #[test]
     fn the_split_edge_is_the_one_seam_with_its_ends_matched() {
+        assert_eq!(charts(&split_strip(), 16), [0, 0, 2, 2]);
         let seams = find(&split_strip(), 16);
         assert_eq!(seams.len(), 1);
         let s = seams[0];
+        assert_eq!([s.charts[0].min(s.charts[1]), s.charts[0].max(s.charts[1])], [0, 2]);
         // The edge from (1, 0) to (1, 1): x = 5 on the left chart, x = 9 on the right.
         let ends: Vec<(Vec2, Vec2)> = (0..2).map(|k| (s.a[k], s.b[k])).collect();
         for (a, b) in ends {
@@ -398,12 +443,13 @@ mod tests {
     fn stitching_closes_the_step_and_leaves_the_interior() {
         let n = 16;
         let seams = find(&split_strip(), n as u32);
-        let (mut image, kinds) = strip_image(n);
-        let before = discontinuity(&image, n, &kinds, &seams);
+        let (mut image, kinds, charts) = strip_image(n);
+        let texels = Texels { kinds: &kinds, charts: &charts };
+        let before = discontinuity(&image, n, texels, &seams);
         assert!((before - 1.0).abs() < 1e-6, "{before}");
         let original = image.clone();
-        stitch(&mut image, n, &kinds, &seams);
-        let after = discontinuity(&image, n, &kinds, &seams);
+        stitch(&mut image, n, texels, &seams);
+        let after = discontinuity(&image, n, texels, &seams);
         assert!(after < 0.01, "{before} -> {after}");
         // Texels two or more columns away from either side of the seam do not move.
         for i in 0..n * n {
@@ -426,13 +472,40 @@ mod tests {
         uvs[2].x = 4.55 / 16.0;
         let seams = find(&mesh, n as u32);
         assert_eq!(seams.len(), 1);
-        let (mut image, kinds) = strip_image(n);
-        let before = discontinuity(&image, n, &kinds, &seams);
-        stitch(&mut image, n, &kinds, &seams);
-        let after = discontinuity(&image, n, &kinds, &seams);
+        let (mut image, kinds, charts) = strip_image(n);
+        let texels = Texels { kinds: &kinds, charts: &charts };
+        let before = discontinuity(&image, n, texels, &seams);
+        stitch(&mut image, n, texels, &seams);
+        let after = discontinuity(&image, n, texels, &seams);
         for (i, v) in image.iter().enumerate() {
             assert!(v.min_element() >= 1.0 && v.max_element() <= 3.0, "texel {i}: {v}");
         }
         assert!(after < 0.5 * before, "{before} -> {after}");
+    }
+
+    #[test]
+    fn a_texel_of_another_chart_beside_a_seam_keeps_its_value() {
+        // Texel column 5, just outside the left chart's edge at x = 5, is covered by a third
+        // chart (another part of the object, packed a texel away): every lookup on the left
+        // side reads it, so none can measure the step, and nothing moves. Counted as the left
+        // chart's (as every texel was before charts were told apart), it is pulled towards the
+        // right side's 3.0.
+        let n = 16;
+        let seams = find(&split_strip(), n as u32);
+        let (mut image, mut kinds, mut charts) = strip_image(n);
+        for y in 1..5 {
+            kinds[y * n + 5] = TexelKind::Covered;
+            charts[y * n + 5] = 7;
+        }
+        let original = image.clone();
+        let texels = Texels { kinds: &kinds, charts: &charts };
+        assert_eq!(discontinuity(&image, n, texels, &seams), 0.0);
+        stitch(&mut image, n, texels, &seams);
+        assert_eq!(image, original);
+        for y in 1..5 {
+            charts[y * n + 5] = 0;
+        }
+        stitch(&mut image, n, Texels { kinds: &kinds, charts: &charts }, &seams);
+        assert!(image[n + 5].x > 1.0, "{:?}", image[n + 5]);
     }
 }
