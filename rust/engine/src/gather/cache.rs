@@ -63,7 +63,11 @@ pub fn in_front(r: &Record, p: Vec3, n: Vec3) -> bool {
     d < -0.01 * r.r
 }
 
-/// The record's irradiance extrapolated to `(p, n)` by its gradients.
+/// The record's irradiance extrapolated to `(p, n)` by its gradients, by at most its own value
+/// either way (between none and twice the record's irradiance, per channel). A first-order
+/// step holds while it is small against the value: a gather whose rays met the edge of a
+/// near occluder has a gradient that, read at a point its rays did not start from (a sliver
+/// of a triangle, Sponza's roof at 128×128), went to three times the light around it.
 #[inline]
 pub fn extrapolate(r: &Record, p: Vec3, n: Vec3, gradients: bool) -> Vec3 {
     if !gradients {
@@ -73,9 +77,10 @@ pub fn extrapolate(r: &Record, p: Vec3, n: Vec3, gradients: bool) -> Vec3 {
     let rot = r.n.cross(n);
     let mut e = r.e;
     for c in 0..3 {
-        e[c] += rot.dot(r.grad_r[c]) + dp.dot(r.grad_t[c]);
+        let step = rot.dot(r.grad_r[c]) + dp.dot(r.grad_t[c]);
+        e[c] += step.clamp(-r.e[c].max(0.0), r.e[c].max(0.0));
     }
-    e.max(Vec3::ZERO)
+    e
 }
 
 #[derive(Clone, Debug)]
@@ -277,6 +282,23 @@ mod tests {
         // A record above a floor point (in front) is rejected; one beside it is not.
         assert!(in_front(&record(Vec3::new(0.0, 0.0, 0.5), Vec3::Z, 2.0), Vec3::ZERO, Vec3::Z));
         assert!(!in_front(&record(Vec3::new(0.5, 0.0, 0.0), Vec3::Z, 2.0), Vec3::ZERO, Vec3::Z));
+    }
+
+    #[test]
+    fn a_gradient_moves_a_record_by_at_most_its_own_value() {
+        // E = 1 with a gradient of 0.5 per metre along x: first order within half a metre of
+        // the record, and held between 0 and 2 beyond it, where it would read 1 ± 2.5 at 3 m.
+        let mut r = record(Vec3::ZERO, Vec3::Z, 2.0);
+        r.grad_t = [Vec3::new(0.5, 0.0, 0.0); 3];
+        let at = |x: f32| extrapolate(&r, Vec3::new(x, 0.0, 0.0), Vec3::Z, true).x;
+        assert!((at(0.5) - 1.25).abs() < 1e-6 && (at(-0.5) - 0.75).abs() < 1e-6);
+        assert_eq!((at(5.0), at(-5.0)), (2.0, 0.0));
+        assert_eq!(extrapolate(&r, Vec3::new(5.0, 0.0, 0.0), Vec3::Z, false).x, 1.0);
+        // The rotation's share is held the same way.
+        let mut turned = record(Vec3::ZERO, Vec3::Z, 2.0);
+        turned.grad_r = [Vec3::new(0.0, 8.0, 0.0); 3];
+        let tilted = Vec3::new(0.6, 0.0, 0.8);
+        assert_eq!(extrapolate(&turned, Vec3::ZERO, tilted, true).x, 2.0);
     }
 
     #[test]
