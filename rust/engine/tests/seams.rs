@@ -77,7 +77,7 @@ fn stitched_seams_of_a_sphere_under_a_sun_agree_and_the_interior_stays() {
     // Only texels that a lookup on a seam reads moved.
     let (a, b) = (&plain.images[0], &stitched.images[0]);
     let n = a.resolution as usize;
-    let found = seams::find(&scene.meshes[0], n as u32);
+    let found = seams::find(&scene.meshes[0], n as u32, &seams::charts(&scene.meshes[0], n as u32));
     assert_eq!(found.len(), r.seams);
     let near_seam = |i: usize| {
         let q = Vec2::new((i % n) as f32 + 0.5, (i / n) as f32 + 0.5);

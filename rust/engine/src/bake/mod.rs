@@ -477,7 +477,7 @@ fn image_stage(scene: &Scene, mesh_offsets: &[u32], plan: &MapPlan, layout: &Lig
         let base = mesh_offsets[obj.object as usize];
         let charts = seams::charts(m, obj.resolution);
         let global = |c: u32| if c == seams::NO_CHART { c } else { base + c };
-        seams.push(seams::find(m, obj.resolution).into_iter().map(|s| Seam { charts: s.charts.map(global), ..s }).collect());
+        seams.push(seams::find(m, obj.resolution, &charts).into_iter().map(|s| Seam { charts: s.charts.map(global), ..s }).collect());
         for t in &obj.texels {
             let i = t.y as usize * n + t.x as usize;
             let range = t.first as usize..(t.first + t.count) as usize;

@@ -110,11 +110,11 @@ pub fn charts(mesh: &Mesh, n: u32) -> Vec<u32> {
 
 /// The smooth seams of `mesh` in its `n × n` image: edges shared by exactly two triangles
 /// whose ends have different lightmap UVs on the two sides, and the same shading normals (the
-/// geometric ones for a flat-shaded mesh). In triangle order.
-pub fn find(mesh: &Mesh, n: u32) -> Vec<Seam> {
+/// geometric ones for a flat-shaded mesh). In triangle order; each side's chart from `charts`
+/// (the mesh's [`charts`] in that image).
+pub fn find(mesh: &Mesh, n: u32, charts: &[u32]) -> Vec<Seam> {
     let Some(uv) = mesh.lightmap_uvs.as_ref() else { return Vec::new() };
-    let charts = charts(mesh, n);
-    shared_edges(mesh).iter().filter(|e| is_smooth(mesh, e)).filter_map(|e| as_seam(uv, e, n, &charts)).collect()
+    shared_edges(mesh).iter().filter(|e| is_smooth(mesh, e)).filter_map(|e| as_seam(uv, e, n, charts)).collect()
 }
 
 /// The smooth pieces of `mesh`'s surface, as a piece number per triangle: triangles that meet
@@ -420,7 +420,7 @@ mod tests {
     #[test]
     fn the_split_edge_is_the_one_seam_with_its_ends_matched() {
         assert_eq!(charts(&split_strip(), 16), [0, 0, 2, 2]);
-        let seams = find(&split_strip(), 16);
+        let seams = find(&split_strip(), 16, &charts(&split_strip(), 16));
         assert_eq!(seams.len(), 1);
         let s = seams[0];
         assert_eq!([s.charts[0].min(s.charts[1]), s.charts[0].max(s.charts[1])], [0, 2]);
@@ -436,13 +436,13 @@ mod tests {
     fn a_hard_edge_is_not_a_seam() {
         let mut m = split_strip();
         m.normals = Some([Vec3::Z; 4].into_iter().chain([Vec3::X; 4]).collect());
-        assert!(find(&m, 16).is_empty());
+        assert!(find(&m, 16, &charts(&m, 16)).is_empty());
     }
 
     #[test]
     fn stitching_closes_the_step_and_leaves_the_interior() {
         let n = 16;
-        let seams = find(&split_strip(), n as u32);
+        let seams = find(&split_strip(), n as u32, &charts(&split_strip(), n as u32));
         let (mut image, kinds, charts) = strip_image(n);
         let texels = Texels { kinds: &kinds, charts: &charts };
         let before = discontinuity(&image, n, texels, &seams);
@@ -470,7 +470,7 @@ mod tests {
         let uvs = mesh.lightmap_uvs.as_mut().unwrap();
         uvs[1].x = 4.55 / 16.0;
         uvs[2].x = 4.55 / 16.0;
-        let seams = find(&mesh, n as u32);
+        let seams = find(&mesh, n as u32, &charts(&mesh, n as u32));
         assert_eq!(seams.len(), 1);
         let (mut image, kinds, charts) = strip_image(n);
         let texels = Texels { kinds: &kinds, charts: &charts };
@@ -491,7 +491,7 @@ mod tests {
         // chart's (as every texel was before charts were told apart), it is pulled towards the
         // right side's 3.0.
         let n = 16;
-        let seams = find(&split_strip(), n as u32);
+        let seams = find(&split_strip(), n as u32, &charts(&split_strip(), n as u32));
         let (mut image, mut kinds, mut charts) = strip_image(n);
         for y in 1..5 {
             kinds[y * n + 5] = TexelKind::Covered;
