@@ -254,6 +254,9 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
     let bounds = o.uv_bounds.map(|b| b * n as f32);
     let (pairs, mut warnings) = texel_candidates(&uvs, n, bounds, &mesh.name);
     let charts = crate::lightmap::seams::charts(mesh, n as u32);
+    if let Some(w) = small_charts_warning(&mesh.name, n, &uvs, &charts, |t| rs.tris[first_prim + t].area) {
+        warnings.push(w);
+    }
     let object = ObjectTriangles { rs, first_prim, uvs: &uvs, charts: &charts };
     let mut samples = Vec::new();
     let mut texels = Vec::new();
@@ -316,6 +319,40 @@ fn texel_candidates(uvs: &[[Vec2; 3]], n: usize, bounds: [Vec2; 2], name: &str) 
     }
     pairs.sort_unstable();
     (pairs, warnings)
+}
+
+/// Charts smaller than this in texels (2 × 2) hold the light of their faces in a texel or two,
+/// and a renderer's bilinear lookups on them read the charts packed beside them.
+const SMALL_CHART_TEXELS: f64 = 4.0;
+/// Share of an object's surface in such charts from which the bake says so.
+const SMALL_CHARTS_WARN: f64 = 0.5;
+
+/// A warning when most of an object's surface (by world area, `area` per triangle) lies in
+/// lightmap charts smaller than 2 × 2 texels of its `n × n` image (`uvs` in texel units, each
+/// triangle's chart in `charts`): Blender's Lightmap Pack gives every face a chart, and at a low
+/// texel density each is a fraction of a texel. Such a map cannot show smooth light: each texel
+/// holds a face or two, and filtering blends faces that lie apart.
+fn small_charts_warning(name: &str, n: usize, uvs: &[[Vec2; 3]], charts: &[u32], area: impl Fn(usize) -> f32) -> Option<String> {
+    let mut uv_area = std::collections::HashMap::<u32, f64>::new();
+    for (t, uv) in uvs.iter().enumerate() {
+        *uv_area.entry(charts[t]).or_default() += 0.5 * (uv[1] - uv[0]).perp_dot(uv[2] - uv[0]).abs() as f64;
+    }
+    let (mut small, mut total) = (0.0f64, 0.0f64);
+    for t in 0..uvs.len() {
+        let a = area(t) as f64;
+        total += a;
+        if uv_area[&charts[t]] < SMALL_CHART_TEXELS {
+            small += a;
+        }
+    }
+    (total > 0.0 && small > SMALL_CHARTS_WARN * total).then(|| {
+        let count = uv_area.values().filter(|&&a| a < SMALL_CHART_TEXELS).count();
+        format!(
+            "mesh '{name}': {:.0} % of its surface lies in lightmap charts smaller than 2 × 2 texels ({count} of its {} charts at {n}×{n}); each such texel holds the light of a face or two, and a renderer's filtering blends faces that lie apart: raise texel_density or its lightmap resolution, or give it lightmap UVs with fewer, larger charts",
+            100.0 * small / total,
+            uv_area.len()
+        )
+    })
 }
 
 /// An object's triangles as the rasteriser sees them: texel-space UVs, render-scene data from
@@ -620,6 +657,21 @@ mod tests {
                 assert!(s.p.x <= first.1, "texel ({}, {}): a point at {:?}, on the other chart", t.x, t.y, s.p);
             }
         }
+    }
+
+    #[test]
+    fn most_of_a_surface_in_charts_under_two_by_two_texels_is_warned_about() {
+        // Ten faces of 1 m² each in a chart of its own of 0.5 texel² (Lightmap Pack at a low
+        // density), then the same ten in one chart of 5 texels² each, then half of each.
+        let small: Vec<[Vec2; 3]> = (0..10).map(|i| [Vec2::new(i as f32, 0.0), Vec2::new(i as f32 + 1.0, 0.0), Vec2::new(i as f32, 1.0)]).collect();
+        let own: Vec<u32> = (0..10).collect();
+        let w = small_charts_warning("Pot", 16, &small, &own, |_| 1.0).expect("a warning");
+        assert!(w.contains("mesh 'Pot'") && w.contains("100 % of its surface") && w.contains("(10 of its 10 charts at 16×16)"), "{w}");
+        let large: Vec<[Vec2; 3]> = small.iter().map(|t| t.map(|q| q * 10f32.sqrt())).collect();
+        assert_eq!(small_charts_warning("Pot", 16, &large, &[0; 10], |_| 1.0), None);
+        let half: Vec<[Vec2; 3]> = (0..10).map(|i| if i < 5 { small[i] } else { large[i] }).collect();
+        let charts: Vec<u32> = (0..10).map(|i| if i < 5 { i } else { 5 }).collect();
+        assert_eq!(small_charts_warning("Pot", 16, &half, &charts, |_| 1.0), None, "half the surface is not most of it");
     }
 
     #[test]
