@@ -475,13 +475,12 @@ fn image_stage(scene: &Scene, mesh_offsets: &[u32], plan: &MapPlan, layout: &Lig
         let n = obj.resolution as usize;
         let m = &scene.meshes[obj.object as usize];
         let base = mesh_offsets[obj.object as usize];
-        let charts = seams::charts(m, obj.resolution);
         let global = |c: u32| if c == seams::NO_CHART { c } else { base + c };
-        seams.push(seams::find(m, obj.resolution, &charts).into_iter().map(|s| Seam { charts: s.charts.map(global), ..s }).collect());
+        seams.push(seams::find(m, obj.resolution, &obj.charts).into_iter().map(|s| Seam { charts: s.charts.map(global), ..s }).collect());
         for t in &obj.texels {
             let i = t.y as usize * n + t.x as usize;
             let range = t.first as usize..(t.first + t.count) as usize;
-            texels.charts[i] = layout.samples.get(t.first as usize).filter(|_| t.count > 0).map_or(seams::NO_CHART, |s| global(charts[(s.prim - base) as usize]));
+            texels.charts[i] = layout.samples[range.clone()].first().map_or(seams::NO_CHART, |s| global(obj.charts[(s.prim - base) as usize]));
             texels.kinds[i] = if layout.samples[range.clone()].iter().all(|s| s.sealed) {
                 TexelKind::Sealed
             } else if t.covered {

@@ -286,8 +286,9 @@ mod tests {
 
     #[test]
     fn a_gradient_moves_a_record_by_at_most_its_own_value() {
-        // E = 1 with a gradient of 0.5 per metre along x: first order within half a metre of
-        // the record, and held between 0 and 2 beyond it, where it would read 1 ± 2.5 at 3 m.
+        // E = 1 with a gradient of 0.5 per metre along x: first order while the step is below
+        // the value (within 2 m of the record), held between 0 and 2 beyond, where at 5 m it
+        // would read 1 ± 2.5.
         let mut r = record(Vec3::ZERO, Vec3::Z, 2.0);
         r.grad_t = [Vec3::new(0.5, 0.0, 0.0); 3];
         let at = |x: f32| extrapolate(&r, Vec3::new(x, 0.0, 0.0), Vec3::Z, true).x;

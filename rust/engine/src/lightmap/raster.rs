@@ -56,6 +56,8 @@ pub struct ObjectLayout {
     pub resolution: u32,
     /// In row-major order (by y, then x), each texel once.
     pub texels: Vec<Texel>,
+    /// Each triangle's lightmap chart in this image ([`crate::lightmap::seams::charts`]).
+    pub charts: Vec<u32>,
 }
 
 impl ObjectLayout {
@@ -278,7 +280,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
             100.0 * overlapping as f64 / texels.len().max(1) as f64
         ));
     }
-    (ObjectLayout { object: o.mesh, image: o.image, name: mesh.name.clone(), resolution: n as u32, texels }, samples, warnings)
+    (ObjectLayout { object: o.mesh, image: o.image, name: mesh.name.clone(), resolution: n as u32, texels, charts }, samples, warnings)
 }
 
 /// Every (texel, triangle) pair whose triangle overlaps the texel, sorted by texel, within the

@@ -75,37 +75,46 @@ fn is_smooth(mesh: &Mesh, e: &SharedEdge) -> bool {
     }
 }
 
-/// The edge as a seam in an `n × n` image, when its two sides' lightmap UVs differ (`charts`:
-/// each triangle's chart).
-fn as_seam(uv: &[Vec2], e: &SharedEdge, n: u32, charts: &[u32]) -> Option<Seam> {
+/// The edge's two sides in an `n × n` image (texel space), when the lightmap cuts it there:
+/// their UVs differ (and are finite).
+fn cut_ends(uv: &[Vec2], e: &SharedEdge, n: u32) -> Option<[[Vec2; 2]; 2]> {
     let [a, b] = e.ends.map(|side| side.map(|v| uv[v as usize] * n as f32));
     let split = a[0].distance(b[0]) >= SAME_UV_TEXELS || a[1].distance(b[1]) >= SAME_UV_TEXELS;
-    let charts = e.tris.map(|t| charts.get(t as usize).copied().unwrap_or(NO_CHART));
-    (split && a.iter().chain(&b).all(|p| p.is_finite())).then_some(Seam { a, b, charts })
+    (split && a.iter().chain(&b).all(|p| p.is_finite())).then_some([a, b])
 }
 
-/// Union-find root, halving the path on the way.
-fn root(parent: &mut [u32], mut t: u32) -> u32 {
-    while parent[t as usize] != t {
-        parent[t as usize] = parent[parent[t as usize] as usize];
-        t = parent[t as usize];
+/// The edge as a seam in an `n × n` image, when the lightmap cuts it (`charts`: each
+/// triangle's chart).
+fn as_seam(uv: &[Vec2], e: &SharedEdge, n: u32, charts: &[u32]) -> Option<Seam> {
+    cut_ends(uv, e, n).map(|[a, b]| Seam { a, b, charts: e.tris.map(|t| charts[t as usize]) })
+}
+
+/// A group number per triangle of `mesh`: triangles that share an edge `joins` accepts are
+/// one group (through any chain of such edges). Numbers are the lowest triangle of the group.
+fn joined_by(mesh: &Mesh, joins: impl Fn(&SharedEdge) -> bool) -> Vec<u32> {
+    fn root(parent: &mut [u32], mut t: u32) -> u32 {
+        while parent[t as usize] != t {
+            parent[t as usize] = parent[parent[t as usize] as usize];
+            t = parent[t as usize];
+        }
+        t
     }
-    t
+    let mut parent: Vec<u32> = (0..mesh.indices.len() as u32).collect();
+    for e in shared_edges(mesh).iter().filter(|e| joins(e)) {
+        let (a, b) = (root(&mut parent, e.tris[0]), root(&mut parent, e.tris[1]));
+        parent[a.max(b) as usize] = a.min(b);
+    }
+    (0..parent.len() as u32).map(|t| root(&mut parent, t)).collect()
 }
 
 /// The charts of `mesh`'s lightmap in its `n × n` image, as a chart number per triangle:
 /// triangles that share an edge the lightmap does not cut are one chart. Numbers are the lowest
 /// triangle of the chart. Without lightmap UVs every triangle is its own chart.
 pub fn charts(mesh: &Mesh, n: u32) -> Vec<u32> {
-    let mut parent: Vec<u32> = (0..mesh.indices.len() as u32).collect();
-    let Some(uv) = mesh.lightmap_uvs.as_ref() else { return parent };
-    for e in shared_edges(mesh) {
-        if as_seam(uv, &e, n, &[]).is_none() {
-            let (a, b) = (root(&mut parent, e.tris[0]), root(&mut parent, e.tris[1]));
-            parent[a.max(b) as usize] = a.min(b);
-        }
+    match mesh.lightmap_uvs.as_deref() {
+        Some(uv) => joined_by(mesh, |e| cut_ends(uv, e, n).is_none()),
+        None => (0..mesh.indices.len() as u32).collect(),
     }
-    (0..parent.len() as u32).map(|t| root(&mut parent, t)).collect()
 }
 
 /// The smooth seams of `mesh` in its `n × n` image: edges shared by exactly two triangles
@@ -123,16 +132,8 @@ pub fn find(mesh: &Mesh, n: u32, charts: &[u32]) -> Vec<Seam> {
 /// them. Numbers are the lowest triangle of the piece.
 /// (`n`: the side of its image, for what counts as the same UV.)
 pub fn smooth_pieces(mesh: &Mesh, n: u32, across_seams: bool) -> Vec<u32> {
-    let mut parent: Vec<u32> = (0..mesh.indices.len() as u32).collect();
     let uv = mesh.lightmap_uvs.as_deref().unwrap_or(&[]);
-    for e in shared_edges(mesh) {
-        let joined = is_smooth(mesh, &e) && (across_seams || uv.is_empty() || as_seam(uv, &e, n, &[]).is_none());
-        if joined {
-            let (a, b) = (root(&mut parent, e.tris[0]), root(&mut parent, e.tris[1]));
-            parent[a.max(b) as usize] = a.min(b);
-        }
-    }
-    (0..parent.len() as u32).map(|t| root(&mut parent, t)).collect()
+    joined_by(mesh, |e| is_smooth(mesh, e) && (across_seams || uv.is_empty() || cut_ends(uv, e, n).is_none()))
 }
 
 fn geometric_normal(mesh: &Mesh, t: u32) -> Vec3 {
