@@ -206,6 +206,12 @@ class _Materials:
                 channels[key] = np.ones(px.shape[:2], np.float32)
             else:
                 channels[key] = np.ascontiguousarray(px[:, :, channel])
+        if surface.normal_map is not None:
+            px = self.pixels_of(surface.normal_map, f"material '{surface.name}'")
+            if px is None:
+                surface.normal_map = None
+            else:
+                channels["normal_texture"] = px
         for w in surface.warnings:
             if w not in self.reported:
                 self.reported.add(w)

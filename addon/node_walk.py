@@ -20,6 +20,7 @@ EMISSION = "ShaderNodeEmission"
 BACKGROUND = "ShaderNodeBackground"
 IMAGE = "ShaderNodeTexImage"
 UV_MAP = "ShaderNodeUVMap"
+NORMAL_MAP = "ShaderNodeNormalMap"
 TEX_COORD = "ShaderNodeTexCoord"
 REROUTE = "NodeReroute"
 
@@ -60,6 +61,9 @@ class Surface:
     #: `(image, channel)` whose channel times `metallic` / `roughness` is the input.
     metallic_source: Optional[Tuple[Any, int]] = None
     roughness_source: Optional[Tuple[Any, int]] = None
+    #: The image of a tangent-space Normal Map node's Color on Normal, and its Strength.
+    normal_map: Any = None
+    normal_strength: float = 1.0
     warnings: List[str] = field(default_factory=list)
 
     def arguments(self) -> dict:
@@ -68,7 +72,7 @@ class Surface:
                     roughness=self.roughness, transmission=self.transmission, ior=self.ior,
                     emission=tuple(self.emission), emission_strength=self.emission_strength,
                     specular=self.specular, alpha=self.alpha, alpha_mode=self.alpha_mode,
-                    alpha_cutoff=self.alpha_cutoff)
+                    alpha_cutoff=self.alpha_cutoff, normal_strength=self.normal_strength)
 
     def channel_sources(self) -> List[Tuple[str, Any, int]]:
         """`(keyword of Scene.add_material, image, channel)` of every image channel the material
@@ -189,6 +193,40 @@ def _read_alpha(socket, surface: Surface) -> None:
         + (f" (its plain Alpha {plain:.3g} is not used)" if plain < 1.0 else ""))
 
 
+def _read_normal(socket, surface: Surface) -> None:
+    """Fills the normal map from a tangent-space Normal Map node whose Color is an image (the
+    graph Blender's glTF importer builds); warns of anything else on Normal."""
+    src = _source(socket)
+    if src is None:
+        return
+    node, why = src.node, None
+    if node.bl_idname != NORMAL_MAP:
+        why = f"a {_kind(node)} node ('{node.name}')"
+    elif getattr(node, "space", "TANGENT") != "TANGENT":
+        why = f"a Normal Map node ('{node.name}') in {node.space.lower().replace('_', ' ')} space"
+    elif _source(node.inputs["Strength"]) is not None:
+        why = f"a Normal Map node ('{node.name}') whose Strength is linked"
+    else:
+        v = node_values.evaluate(node.inputs["Color"])
+        if not (isinstance(v, Texel) and v.channel is None and v.tint is None
+                and all(abs(f - 1.0) < 1e-6 for f in v.factor)):
+            why = f"a Normal Map node ('{node.name}') whose Color is not one image"
+        else:
+            # The engine reads a material's images with one UV map (the base colour's), and
+            # the tangents come from it too.
+            if surface.texture is not None and v.uv != surface.texture_uv:
+                surface.warnings.append(
+                    f"material '{surface.name}': the normal map's image uses UV map '{v.uv or '(render)'}' and "
+                    f"Base Color's '{surface.texture_uv or '(render)'}'; both are read with Base Color's")
+            elif surface.texture is None:
+                surface.texture_uv = v.uv
+            surface.normal_map = v.image
+            surface.normal_strength = max(float(node.inputs["Strength"].default_value), 0.0)
+            return
+    surface.warnings.append(
+        f"material '{surface.name}': Normal comes from {why}, which is not understood; the mesh's normals are used")
+
+
 def read_principled(node, surface: Surface) -> Surface:
     """Fills `surface` from a Principled BSDF node."""
     ins = node.inputs
@@ -197,17 +235,14 @@ def read_principled(node, surface: Surface) -> Surface:
     surface.roughness, surface.roughness_source = _read_scalar(ins["Roughness"], surface, "Roughness")
     if "Alpha" in ins:
         _read_alpha(ins["Alpha"], surface)
-    for name in _SCALAR_INPUTS + ("Emission Color", "Normal") + _UNSUPPORTED_WEIGHTS:
+    if "Normal" in ins:
+        _read_normal(ins["Normal"], surface)
+    for name in _SCALAR_INPUTS + ("Emission Color",) + _UNSUPPORTED_WEIGHTS:
         if name in ins and _source(ins[name]) is not None:
             src = _source(ins[name]).node
-            if name == "Normal":
-                surface.warnings.append(
-                    f"material '{surface.name}': the normal map ({_kind(src)} '{src.name}') is not baked; "
-                    "the mesh's normals are used")
-            else:
-                value = ins[name].default_value
-                shown = _fmt(value) if name == "Emission Color" else f"{float(value):.3g}"
-                _fallback(surface, name, f"a {_kind(src)} node ('{src.name}')", shown)
+            value = ins[name].default_value
+            shown = _fmt(value) if name == "Emission Color" else f"{float(value):.3g}"
+            _fallback(surface, name, f"a {_kind(src)} node ('{src.name}')", shown)
     surface.transmission = float(ins["Transmission Weight"].default_value)
     surface.ior = float(ins["IOR"].default_value)
     surface.emission = _rgb(ins["Emission Color"].default_value)

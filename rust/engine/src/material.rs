@@ -9,7 +9,7 @@ mod glossy;
 
 pub use glossy::GlossyLayer;
 
-use crate::scene::{AlphaMode, Material, Scene, Texture};
+use crate::scene::{AlphaMode, Material, NormalTexture, Scene, Texture};
 use glam::{Vec2, Vec3};
 
 /// Roughness up to which a specular lobe is treated as a perfect mirror.
@@ -47,6 +47,8 @@ pub struct MaterialModel {
     pub emission: Vec3,
     /// Where light passes through the surface.
     pub coverage: Coverage,
+    /// The tangent-space normal map that turns the baked texels' normals.
+    pub normal_map: Option<NormalTexture>,
 }
 
 /// A surface's coverage (alpha): where light passes as if the surface were not there.
@@ -209,6 +211,7 @@ impl MaterialModel {
             smooth_metal: smooth,
             emission: m.emission,
             coverage: Coverage::of(m),
+            normal_map: m.normal_texture,
         }
     }
 

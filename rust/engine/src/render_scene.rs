@@ -3,11 +3,11 @@
 //! spawn-ray helpers that every stage shares.
 
 use crate::accel::{KdTree, KdTreeParams, Occluder, RayHit, BUNDLE_LANES};
-use crate::geometry::{offset_ray_origin, offset_scale, Aabb, Ray};
+use crate::geometry::{mikktspace, offset_ray_origin, offset_scale, Aabb, Ray, TangentFrame};
 use crate::material::{reduce_materials, Coverage, MaterialModel};
 use crate::photon::estimate::BOUNDARY_PROBES;
 use crate::scene::{MipChain, Scene, Texture};
-use glam::{Vec2, Vec3};
+use glam::{Vec2, Vec3, Vec4};
 use rayon::prelude::*;
 
 // The boundary probes fit one bundle.
@@ -70,6 +70,9 @@ pub struct RenderScene {
     pub texture_mips: Vec<MipChain>,
     /// Vertex colours per prim, empty when no mesh has any.
     pub tri_colors: Vec<[Vec3; 3]>,
+    /// Per prim, its corners' MikkTSpace tangents ([`mikktspace`]) where the object has a
+    /// normal-mapped material (zero elsewhere); empty when no material has a normal map.
+    pub tri_tangents: Vec<[Vec4; 3]>,
     pub bounds: Aabb,
     /// Bounding sphere (centre, radius in metres) of all geometry.
     pub sphere_center: Vec3,
@@ -103,6 +106,30 @@ fn local_origin(scene: &Scene) -> Vec3 {
     }
     let grid = 2f32.powi(extent.log2().ceil() as i32);
     (c / grid).round() * grid
+}
+
+/// Each prim's corner tangents for the objects that have a normal-mapped material (see
+/// [`RenderScene::tri_tangents`]), one MikkTSpace run per object.
+fn normal_map_tangents(scene: &Scene, materials: &[MaterialModel], verts: &[[Vec3; 3]], tris: &[TriangleAttributes], mesh_offsets: &[u32]) -> Vec<[Vec4; 3]> {
+    let mapped = |t: &TriangleAttributes| materials[t.material as usize].normal_map.is_some();
+    if !tris.iter().any(mapped) {
+        return Vec::new();
+    }
+    let mut tangents = vec![[Vec4::ZERO; 3]; tris.len()];
+    let objects: Vec<(usize, usize)> = (0..scene.meshes.len()).map(|o| (mesh_offsets[o] as usize, mesh_offsets[o] as usize + scene.meshes[o].indices.len())).collect();
+    let chunks: Vec<(usize, Vec<[Vec4; 3]>)> = objects
+        .into_par_iter()
+        .filter(|&(lo, hi)| tris[lo..hi].iter().any(mapped))
+        .map(|(lo, hi)| {
+            let normals: Vec<[Vec3; 3]> = tris[lo..hi].iter().map(|t| t.normals).collect();
+            let uvs: Vec<[Vec2; 3]> = tris[lo..hi].iter().map(|t| t.uv).collect();
+            (lo, mikktspace(&verts[lo..hi], &normals, &uvs))
+        })
+        .collect();
+    for (lo, t) in chunks {
+        tangents[lo..lo + t.len()].copy_from_slice(&t);
+    }
+    tangents
 }
 
 impl RenderScene {
@@ -166,6 +193,7 @@ impl RenderScene {
         } else {
             Vec::new()
         };
+        let tri_tangents = normal_map_tangents(scene, &materials, &verts, &tris, &mesh_offsets);
         let tree = KdTree::build_reporting(verts, params, report);
         let bounds = tree.bounds();
         let sphere_center = bounds.center();
@@ -181,6 +209,7 @@ impl RenderScene {
             textures: scene.textures.clone(),
             texture_mips: scene.textures.par_iter().map(MipChain::build).collect(),
             tri_colors,
+            tri_tangents,
             bounds,
             sphere_center,
             sphere_radius,
@@ -240,6 +269,28 @@ impl RenderScene {
         let texels = 0.5 * (texture.width as f32 * texture.height as f32).log2();
         let lod = self.tris[hit.prim as usize].uv_lod + texels + (hit.t * spread / cos).log2();
         mat.base_color * self.texture_mips[t].sample(texture, hit.uv, lod) * hit.tint
+    }
+
+    /// The mean normal that triangle `prim`'s normal map gives at barycentrics `b` over a
+    /// footprint `width` metres across (the map's mip level there), around the unit shading
+    /// normal `ns`; `ns` itself where the material has no map or the point no tangents.
+    ///
+    /// Its length is at most 1, and shorter the more the map's normals under the footprint
+    /// spread: irradiance, linear in the normal over the hemisphere a point sees, averages
+    /// over them as it does over this mean (exactly for a light that no normal there faces
+    /// away from). Cycles' bake averages them the same way, by its samples' jitter.
+    pub fn mapped_normal(&self, prim: u32, b: Vec3, ns: Vec3, width: f32) -> Vec3 {
+        let a = &self.tris[prim as usize];
+        let Some(map) = self.materials[a.material as usize].normal_map else { return ns };
+        let Some(frame) = self.tri_tangents.get(prim as usize).and_then(|t| TangentFrame::at(t, b, ns)) else { return ns };
+        let texture = &self.textures[map.texture];
+        let texels = 0.5 * (texture.width as f32 * texture.height as f32).log2();
+        let lod = a.uv_lod + texels + width.log2();
+        let uv = a.uv[0] * b.x + a.uv[1] * b.y + a.uv[2] * b.z;
+        let mapped = frame.to_world(self.texture_mips[map.texture].sample(texture, uv, lod));
+        let turned = ns + (mapped - ns) * map.strength;
+        // A strength above 1 may lengthen it; no mean of unit normals is longer than 1.
+        if turned.is_finite() { turned.clamp_length_max(1.0) } else { ns }
     }
 
     /// Surface data at a hit point, normals facing the ray's origin.

@@ -12,7 +12,7 @@ use glam::{Mat4, Vec3, Vec4};
 use numpy::{PyArray, PyArrayMethods};
 use photonbake::pool::run_in_pool;
 use photonbake::progress::{Progress, ProgressSink};
-use photonbake::scene::{AlphaMode, AreaShape, EnvironmentImage, Light, LightKind, Material, Mesh, Scene as EngineScene, Texture, TexturedScalar, World};
+use photonbake::scene::{AlphaMode, AreaShape, EnvironmentImage, Light, LightKind, Material, Mesh, NormalTexture, Scene as EngineScene, Texture, TexturedScalar, World};
 use photonbake::BakeSettings;
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
@@ -45,8 +45,11 @@ impl Scene {
     /// channel is `alpha_texture` ((H, W), 0–1) when given, else the base colour texture's fourth
     /// channel. `metallic_texture` and `roughness_texture` ((H, W), 0–1) multiply `metallic` and
     /// `roughness`; the engine bakes one value per material, their mean (and warns where the
-    /// texture's variation would change the model).
-    #[pyo3(signature = (base_color=None, base_color_texture=None, metallic=0.0, roughness=1.0, transmission=0.0, ior=1.45, emission=None, emission_strength=0.0, name=None, specular=None, alpha=1.0, alpha_mode="OPAQUE", alpha_cutoff=0.5, alpha_texture=None, metallic_texture=None, roughness_texture=None))]
+    /// texture's variation would change the model). `normal_texture` (H, W, 3|4) is a
+    /// tangent-space normal map's stored values (0–1, OpenGL's green-up convention, row 0 at the
+    /// top), read with `uv` and MikkTSpace tangents; `normal_strength` (≥ 0) is its Normal Map
+    /// node's Strength.
+    #[pyo3(signature = (base_color=None, base_color_texture=None, metallic=0.0, roughness=1.0, transmission=0.0, ior=1.45, emission=None, emission_strength=0.0, name=None, specular=None, alpha=1.0, alpha_mode="OPAQUE", alpha_cutoff=0.5, alpha_texture=None, metallic_texture=None, roughness_texture=None, normal_texture=None, normal_strength=1.0))]
     #[allow(clippy::too_many_arguments)]
     fn add_material(
         &mut self,
@@ -66,6 +69,8 @@ impl Scene {
         alpha_texture: Option<&Bound<'_, PyAny>>,
         metallic_texture: Option<&Bound<'_, PyAny>>,
         roughness_texture: Option<&Bound<'_, PyAny>>,
+        normal_texture: Option<&Bound<'_, PyAny>>,
+        normal_strength: f64,
     ) -> PyResult<usize> {
         let index = self.inner.materials.len();
         let name = name.unwrap_or_else(|| format!("material_{index}"));
@@ -111,6 +116,19 @@ impl Scene {
         };
         let metallic_texture = summarise("metallic_texture", metallic_texture, &mut metallic)?;
         let roughness_texture = summarise("roughness_texture", roughness_texture, &mut roughness)?;
+        let normal_strength = finite(&owner, "normal_strength", normal_strength)?;
+        if !(normal_strength >= 0.0) {
+            return Err(PyValueError::new_err(format!("{owner}: normal_strength must be ≥ 0, got {normal_strength}")));
+        }
+        let normal_texture = match normal_texture {
+            Some(t) if !t.is_none() => {
+                let (w, h, channels, px) = image_rows(&owner, "normal_texture", t, &[3, 4])?;
+                let rgb = px.chunks_exact(channels).map(|c| Vec3::new(c[0], c[1], c[2]));
+                let texture = self.add_texture(Texture::normal_map(&format!("{name} (normal map)"), w, h, rgb));
+                Some(NormalTexture { texture, strength: normal_strength })
+            }
+            _ => None,
+        };
         let strength = finite(&owner, "emission_strength", emission_strength)?;
         self.inner.materials.push(Material {
             name,
@@ -127,6 +145,7 @@ impl Scene {
             alpha_mode,
             metallic_texture,
             roughness_texture,
+            normal_texture,
         });
         Ok(index)
     }

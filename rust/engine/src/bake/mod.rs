@@ -178,7 +178,10 @@ fn run_stages(scene: &mut Scene, settings: &BakeSettings, progress: &Progress, w
     let mut direct = direct_stage(&rs, &lights, &layout, settings, progress)?;
     timer.lap(&mut report, "direct");
     let mut indirect = match settings.indirect {
-        IndirectMethod::PhotonDensity => density_stage(&rs, &maps, &layout, &estimates, &mut direct, progress)?,
+        IndirectMethod::PhotonDensity => {
+            let e = density_stage(&rs, &maps, &layout, &estimates, &mut direct, progress)?;
+            e.into_iter().zip(&layout.samples).map(|(e, s)| mapped(s, e)).collect()
+        }
         IndirectMethod::FinalGather => {
             let irradiance = IrradianceMap::build(&maps.global, &maps.global_traced, &estimates.global, &SurfaceBoundary { rs: &rs, edges: false });
             timer.lap(&mut report, "precompute");
@@ -439,10 +442,16 @@ fn caustic_stage(maps: &PhotonMaps, estimates: &Estimates, layout: &LightmapLayo
     match &maps.caustic {
         Some(cmap) if !cmap.is_empty() => {
             let est = &estimates.caustic;
-            Ok(Some(for_samples_heap(layout, progress, "caustics", |s, heap| if s.sealed { Vec3::ZERO } else { irradiance(cmap, s.p, s.ns, est, heap) })?))
+            Ok(Some(for_samples_heap(layout, progress, "caustics", |s, heap| if s.sealed { Vec3::ZERO } else { mapped(s, irradiance(cmap, s.p, s.ns, est, heap)) })?))
         }
         _ => Ok(None),
     }
+}
+
+/// A photon-density estimate `e` at point `s`, which has no direction to turn to a normal
+/// map: scaled by the length of the map's mean normal (the share of light its spread takes).
+fn mapped(s: &crate::lightmap::SamplePoint, e: Vec3) -> Vec3 {
+    if s.is_mapped() { e * s.mapped_direction().1 } else { e }
 }
 
 /// What every texel (direct light) and sample point (indirect, caustics) received.

@@ -218,9 +218,11 @@ impl IrradianceCache {
     }
 
     /// Interpolated irradiance at `(p, n)` and the total weight, or `None` when no record is
-    /// close enough. `visible(p, record)` decides, for records that ask for it, whether the
-    /// record is seen from `p`.
-    pub fn interpolate(&self, p: Vec3, n: Vec3, visible: impl Fn(Vec3, &Record) -> bool) -> Option<(Vec3, f32)> {
+    /// close enough. The records are chosen and weighted at `n`, and extrapolated to the unit
+    /// normal `toward` (`n` itself, or where a normal map turns it: the map's normals must not
+    /// choose records, or a record would serve only its own texel). `visible(p, record)`
+    /// decides, for records that ask for it, whether the record is seen from `p`.
+    pub fn interpolate(&self, p: Vec3, n: Vec3, toward: Vec3, visible: impl Fn(Vec3, &Record) -> bool) -> Option<(Vec3, f32)> {
         let threshold = 1.0 / self.params.a;
         let mut sum = Vec3::ZERO;
         let mut wsum = 0.0f32;
@@ -244,7 +246,7 @@ impl IrradianceCache {
                 }
                 // Weights are capped so a point on top of a record blends with its neighbours.
                 let w = w.min(1e6);
-                sum += extrapolate(r, p, n, self.params.gradients) * w;
+                sum += extrapolate(r, p, toward, self.params.gradients) * w;
                 wsum += w;
             }
             for &c in &node.children {
@@ -328,7 +330,7 @@ mod tests {
                     w += wi.min(1e6);
                 }
             }
-            match cache.interpolate(p, n, |_, _| true) {
+            match cache.interpolate(p, n, n, |_, _| true) {
                 None => assert_eq!(w, 0.0),
                 Some((e, wt)) => {
                     assert!((wt - w).abs() <= 1e-3 * w, "{wt} vs {w}");

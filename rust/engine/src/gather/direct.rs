@@ -291,8 +291,9 @@ struct SourceEstimate {
 struct SourceBuffers {
     order: Vec<u32>,
     cdf: Vec<f32>,
-    /// (irradiance, weight, its shadow ray's index in `shadow`) per sample.
-    drawn: Vec<(Vec3, f64, Option<usize>)>,
+    /// (irradiance, weight, the weight turned by the normal map, its shadow ray's index in
+    /// `shadow`) per sample.
+    drawn: Vec<(Vec3, f64, f64, Option<usize>)>,
     shadow: Vec<ShadowRay>,
 }
 
@@ -343,26 +344,31 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
             continue;
         }
         let ray = ls.shadow_ray(s.p, s.ng, s.offset);
+        // A normal map turns what each sample brings, not the draw (which follows `ns`): the
+        // estimate is of the light at the map's mean normal over the smooth hemisphere.
+        let share = s.mapped_share(ls.wi);
+        let (irradiance, turned) = if s.is_mapped() { (ls.irradiance * share, w * share as f64) } else { (ls.irradiance, w) };
         // A ray whose ends meet is not blocked.
-        drawn.push((ls.irradiance, w, ray.map(|_| shadow.len())));
+        drawn.push((irradiance, w, turned, ray.map(|_| shadow.len())));
         if let Some(ray) = ray {
             shadow.push(ShadowRay { point, ray });
         }
     }
     let blocked = trace_shadow_rays(rs, shadow, points.len());
-    let (mut sum, mut unblocked_weight) = (Vec3::ZERO, 0.0f64);
+    let (mut sum, mut unblocked_weight, mut unblocked_turned) = (Vec3::ZERO, 0.0f64, 0.0f64);
     let mut unblocked = 0usize;
     let mut drawn_sum = Vec3::ZERO;
-    for &(irradiance, w, shadow_ray) in drawn.iter() {
+    for &(irradiance, w, turned, shadow_ray) in drawn.iter() {
         drawn_sum += irradiance;
         if !shadow_ray.is_some_and(|k| blocked[k]) {
             sum += irradiance;
             unblocked_weight += w;
+            unblocked_turned += turned;
             unblocked += 1;
         }
     }
     let irradiance = match exact {
-        Some(ex) if total_weight > 0.0 => ex * (unblocked_weight / total_weight) as f32,
+        Some(ex) if total_weight > 0.0 => ex * (unblocked_turned / total_weight) as f32,
         Some(_) => Vec3::ZERO,
         None => sum / n as f32,
     };
@@ -410,7 +416,7 @@ mod tests {
         for i in -1..=1 {
             for j in -1..=1 {
                 let p = Vec3::new(x + 0.01 * i as f32, 0.0, 0.01 * j as f32);
-                v.push(SamplePoint { p, ns: Vec3::Y, ng: Vec3::Y, offset: 1e-4, prim: 0, texel_world: 0.04, sealed: false });
+                v.push(SamplePoint { p, ns: Vec3::Y, nm: Vec3::Y, ng: Vec3::Y, offset: 1e-4, prim: 0, texel_world: 0.04, sealed: false });
             }
         }
         v
@@ -502,7 +508,7 @@ mod tests {
         let (rs, ls) = built(&mut s);
         let exact = ls.environment().unwrap().direct_irradiance(WorldPart::Bright, Vec3::Y).x;
         assert!(exact > 0.0);
-        let point = [SamplePoint { p: Vec3::ZERO, ns: Vec3::Y, ng: Vec3::Y, offset: 1e-4, prim: 0, texel_world: 0.04, sealed: false }];
+        let point = [SamplePoint { p: Vec3::ZERO, ns: Vec3::Y, nm: Vec3::Y, ng: Vec3::Y, offset: 1e-4, prim: 0, texel_world: 0.04, sealed: false }];
         // Nothing blocks the sun, so every estimate is the exact irradiance times a visible
         // share of 1. Samples that read nothing used to count as the whole measurement when all
         // four did: one seed in ten read no sun at all.

@@ -132,10 +132,12 @@ fn record_from(s: &SamplePoint, g: &super::final_gather::Gather) -> Record {
     Record { p: s.p, n: s.ns, e: g.e, r, grad_t, grad_r: g.grad_r, check_visibility }
 }
 
-/// The cache's irradiance at a sample point, records behind obstacles left out.
+/// The cache's irradiance at a sample point (turned to its normal map's mean normal), records
+/// behind obstacles left out.
 fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<Vec3> {
-    cache
-        .interpolate(s.p, s.ns, |p, r| {
+    let (toward, length) = s.mapped_direction();
+    let e = cache
+        .interpolate(s.p, s.ns, toward, |p, r| {
             // A segment between the two points, both lifted off the surface by its offset. A
             // record made within that lift of the point is its own: the segment could only meet
             // another layer of the surface (a floor laid twice), and a centre its own record
@@ -143,7 +145,8 @@ fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<
             let lift = s.ng * (s.offset * 4.0);
             r.p.distance_squared(p) <= lift.length_squared() || !rs.occluded_segment(p + lift, s.ng, s.offset, r.p + lift, None)
         })
-        .map(|(e, _)| e)
+        .map(|(e, _)| e);
+    if s.is_mapped() { e.map(|e| e * length) } else { e }
 }
 
 /// Which of a fixed list of points the cache is known to serve, for the re-cover rounds that
@@ -343,7 +346,16 @@ pub fn indirect_cached(
     Ok((out, stats, cache))
 }
 
-/// Indirect irradiance with a gather at every texel (no cache), shared by the texel's points.
+/// A gather's irradiance `e` at normal `n` with rotation gradient `grad_r`, turned to point `s`'s
+/// normal map (as a cache record is, [`crate::gather::cache::extrapolate`]).
+fn turned(e: Vec3, grad_r: &[Vec3; 3], n: Vec3, s: &SamplePoint) -> Vec3 {
+    let (toward, length) = s.mapped_direction();
+    let record = Record { p: s.p, n, e, r: 1.0, grad_t: [Vec3::ZERO; 3], grad_r: *grad_r, check_visibility: false };
+    super::cache::extrapolate(&record, s.p, toward, true) * length
+}
+
+/// Indirect irradiance with a gather at every texel (no cache), shared by the texel's points
+/// (each turned to its own normal map).
 pub fn indirect_every_texel(
     ctx: &GatherContext,
     layout: &LightmapLayout,
@@ -356,7 +368,7 @@ pub fn indirect_every_texel(
         layout.objects.iter().flat_map(|o| o.texels.iter().map(|t| (t.first as usize, t.count as usize))).collect();
     let mut out = vec![Vec3::ZERO; layout.samples.len()];
     for (ci, chunk) in texels.chunks(BATCH).enumerate() {
-        let res: Vec<(Vec3, u32)> = chunk
+        let res: Vec<(Vec3, [Vec3; 3], u32)> = chunk
             .par_iter()
             .enumerate()
             .map(|(i, (first, count))| {
@@ -364,17 +376,18 @@ pub fn indirect_every_texel(
                 let mut rng = Rng::for_item(seed, DOMAIN_GATHER, key);
                 let s = &layout.samples[first + count / 2];
                 if s.sealed {
-                    return (Vec3::ZERO, 0);
+                    return (Vec3::ZERO, [Vec3::ZERO; 3], 0);
                 }
                 let g = gather(ctx, s, params, &mut rng);
-                (g.e, g.rays)
+                (g.e, g.grad_r, g.rays)
             })
             .collect();
-        for ((first, count), (e, rays)) in chunk.iter().zip(res) {
+        for ((first, count), (e, grad_r, rays)) in chunk.iter().zip(res) {
             stats.gathers += 1;
             stats.rays += rays as u64;
-            for v in &mut out[*first..first + count] {
-                *v = e;
+            let centre = &layout.samples[first + count / 2];
+            for (v, s) in out[*first..first + count].iter_mut().zip(&layout.samples[*first..first + count]) {
+                *v = if s.is_mapped() { turned(e, &grad_r, centre.ns, s) } else { e };
             }
         }
         progress.update("gather", ((ci + 1) * BATCH) as f32 / texels.len().max(1) as f32)?;
@@ -396,7 +409,7 @@ mod tests {
             .map(|i| {
                 let p = Vec3::new(rng.next_f32(), rng.next_f32(), rng.next_f32()) * 4.0 - 2.0;
                 let texel_world = [0.01, 0.05, 0.2][i % 3];
-                (i as u64, SamplePoint { p, ns: Vec3::Z, ng: Vec3::Z, offset: 1e-4, prim: 0, texel_world, sealed: false })
+                (i as u64, SamplePoint { p, ns: Vec3::Z, nm: Vec3::Z, ng: Vec3::Z, offset: 1e-4, prim: 0, texel_world, sealed: false })
             })
             .collect();
         let mut known = KnownCovered::new(&points);
@@ -427,7 +440,7 @@ mod tests {
         let tris: Vec<[Vec3; 3]> = [0.0, 0.035, 0.045].iter().flat_map(|&z| quad(z)).collect();
         let scene = crate::testing::soup_scene("floors", &tris, Default::default(), 16);
         let rs = RenderScene::build(&scene, &Default::default(), &mut Vec::new());
-        let s = SamplePoint { p: Vec3::new(0.1, 0.2, 0.0), ns: Vec3::Z, ng: Vec3::Z, offset, prim: 0, texel_world: 0.05, sealed: false };
+        let s = SamplePoint { p: Vec3::new(0.1, 0.2, 0.0), ns: Vec3::Z, nm: Vec3::Z, ng: Vec3::Z, offset, prim: 0, texel_world: 0.05, sealed: false };
         let lift = s.ng * (offset * 4.0);
         assert!(rs.occluded_segment(s.p + lift, s.ng, offset, s.p + lift, None), "the test's layers do not block the segment");
         let params = CacheParams { a: 0.3, in_front_test: true, gradients: true };

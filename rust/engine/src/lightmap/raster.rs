@@ -21,6 +21,10 @@ pub struct SamplePoint {
     pub p: Vec3,
     /// Shading normal (unit), the side the lightmap shows.
     pub ns: Vec3,
+    /// The mean normal the material's normal map gives over the point's share of its texel
+    /// ([`RenderScene::mapped_normal`]: length ≤ 1); `ns` where there is no map. Direct light
+    /// and the irradiance cache's records are turned to it.
+    pub nm: Vec3,
     /// Geometric normal oriented like `ns`.
     pub ng: Vec3,
     pub offset: f32,
@@ -31,6 +35,40 @@ pub struct SamplePoint {
     /// ground, the floor under it): no light reaches it. Or the surface is cut away here by its
     /// alpha: nothing is there to light. Either way the point reads 0, as in Cycles' bake.
     pub sealed: bool,
+}
+
+impl SamplePoint {
+    /// Whether a normal map turns this point's normal.
+    #[inline]
+    pub fn is_mapped(&self) -> bool {
+        self.nm != self.ns
+    }
+
+    /// The share of the irradiance arriving along unit `wi` that reaches the map's normals,
+    /// against the shading normal's: `nm·wi / ns·wi`, at least 0 (1 without a map).
+    #[inline]
+    pub fn mapped_share(&self, wi: Vec3) -> f32 {
+        let cos = self.ns.dot(wi);
+        if !self.is_mapped() {
+            1.0
+        } else if cos > 0.0 {
+            self.nm.dot(wi).max(0.0) / cos
+        } else {
+            0.0
+        }
+    }
+
+    /// The map's mean normal as a unit direction and its length (`ns` and 1 without a map): a
+    /// value known at `ns` and its rotation gradient turns to the direction and scales by the
+    /// length; one with no direction known (a photon-density estimate) only scales.
+    #[inline]
+    pub fn mapped_direction(&self) -> (Vec3, f32) {
+        if !self.is_mapped() {
+            return (self.ns, 1.0);
+        }
+        let len = self.nm.length();
+        if len > 0.0 { (self.nm / len, len) } else { (self.ns, 0.0) }
+    }
 }
 
 #[derive(Clone, Copy, Debug)]
@@ -259,7 +297,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
     if let Some(w) = small_charts_warning(&mesh.name, n, &uvs, &charts, |t| rs.tris[first_prim + t].area) {
         warnings.push(w);
     }
-    let object = ObjectTriangles { rs, first_prim, uvs: &uvs, charts: &charts };
+    let object = ObjectTriangles { rs, first_prim, uvs: &uvs, charts: &charts, point_share: 1.0 / s as f32 };
     let mut samples = Vec::new();
     let mut texels = Vec::new();
     let mut overlapping = 0usize;
@@ -365,6 +403,8 @@ struct ObjectTriangles<'a> {
     uvs: &'a [[Vec2; 3]],
     /// Each triangle's chart ([`crate::lightmap::seams::charts`]).
     charts: &'a [u32],
+    /// The side of the square a point stands for, in texels: 1/s for an s × s grid.
+    point_share: f32,
 }
 
 impl ObjectTriangles<'_> {
@@ -387,7 +427,7 @@ impl ObjectTriangles<'_> {
     }
 
     fn place(&self, t: u32, bary: Vec3, samples: &mut Vec<SamplePoint>) {
-        samples.push(sample_point(self.rs, self.prim(t), self.inside(t, bary), &self.uvs[t as usize]));
+        samples.push(sample_point(self.rs, self.prim(t), self.inside(t, bary), &self.uvs[t as usize], self.point_share));
     }
 
     /// Drops the points of texel `(x, y)` (from `first` on) where alpha cuts the surface away.
@@ -547,7 +587,9 @@ fn is_sealed(rs: &RenderScene, s: &SamplePoint) -> bool {
     false
 }
 
-fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SamplePoint {
+/// The point at barycentrics `b` of `prim`, whose lightmap UVs are `uv` (texel units), standing
+/// for a square `share` texels across.
+fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3], share: f32) -> SamplePoint {
     let a = &rs.tris[prim as usize];
     let v = rs.tree.triangle(prim);
     let p = v[0] * b.x + v[1] * b.y + v[2] * b.z;
@@ -555,7 +597,9 @@ fn sample_point(rs: &RenderScene, prim: u32, b: Vec3, uv: &[Vec2; 3]) -> SampleP
     if ns == Vec3::ZERO {
         ns = a.ng;
     }
-    SamplePoint { p, ns, ng: a.ng, offset: a.offset, prim, texel_world: texel_world(a.area, uv), sealed: rs.absent(prim, b) }
+    let texel_world = texel_world(a.area, uv);
+    let nm = rs.mapped_normal(prim, b, ns, texel_world * share);
+    SamplePoint { p, ns, nm, ng: a.ng, offset: a.offset, prim, texel_world, sealed: rs.absent(prim, b) }
 }
 
 /// World-space length (metres) of one texel edge on a triangle of `area` m² whose lightmap UVs
@@ -624,7 +668,7 @@ mod tests {
         let sealed = |prim: u32, x: f32, z: f32| {
             let a = &rs.tris[prim as usize];
             let y = rs.tree.triangle(prim)[0].y;
-            let s = SamplePoint { p: Vec3::new(x, y, z), ns: a.ng, ng: a.ng, offset: a.offset, prim, texel_world: 0.1, sealed: false };
+            let s = SamplePoint { p: Vec3::new(x, y, z), ns: a.ng, nm: a.ng, ng: a.ng, offset: a.offset, prim, texel_world: 0.1, sealed: false };
             is_sealed(&rs, &s)
         };
         assert_eq!(rs.tris[0].ng, -Vec3::Y);

@@ -6,7 +6,7 @@
 
 use super::{gltf_accessor, gltf_file};
 use super::units::{punctual_watts, spot_from_cones, sun_irradiance};
-use super::{AlphaMode, Light, LightKind, Material, Mesh, MeshSource, PrimitiveRange, Scene, Texture, TexturedScalar};
+use super::{AlphaMode, Light, LightKind, Material, Mesh, MeshSource, NormalTexture, PrimitiveRange, Scene, Texture, TexturedScalar};
 use crate::error::{Error, Result};
 use glam::{DMat3, DMat4, DVec3, Vec2, Vec3};
 use std::path::Path;
@@ -96,6 +96,15 @@ fn image_channel(img: &gltf::image::Data, channel: usize) -> Option<Vec<f32>> {
     Some(img.pixels.chunks_exact(stride).take(n).map(|c| c[channel] as f32 / 255.0).collect())
 }
 
+/// A glTF normal-map image (linear 8-bit codes, RGB or RGBA) as a [`Texture::normal_map`];
+/// `None` for other formats.
+fn decode_normal_texture(name: &str, img: &gltf::image::Data) -> Option<Texture> {
+    let [r, g, b] = [0, 1, 2].map(|c| image_channel(img, c));
+    let (r, g, b) = (r?, g?, b?);
+    let rgb = r.iter().zip(&g).zip(&b).map(|((&r, &g), &b)| Vec3::new(r, g, b));
+    Some(Texture::normal_map(name, img.width, img.height, rgb))
+}
+
 fn convert(
     doc: &gltf::Document,
     buffers: &[gltf::buffer::Data],
@@ -164,6 +173,7 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
         .filter_map(|m| m.pbr_metallic_roughness().base_color_texture().map(|i| i.texture().source().index()))
         .collect();
     let mut texture_of_image: Vec<Option<usize>> = vec![None; images.len()];
+    let mut normal_of_image: Vec<Option<usize>> = vec![None; images.len()];
     for m in doc.materials() {
         let name = m.name().map(str::to_string).unwrap_or_else(|| format!("material_{}", m.index().unwrap_or(0)));
         let pbr = m.pbr_metallic_roughness();
@@ -214,6 +224,7 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
                 None => report.warnings.push(format!("material '{name}': metallic-roughness image {label} could not be read; using the factors only")),
             }
         }
+        let normal_texture = import_normal_texture(&m, &name, &images, &mut normal_of_image, scene, report);
         let strength = m.emissive_strength().unwrap_or(1.0);
         let e = m.emissive_factor();
         scene.materials.push(Material {
@@ -231,8 +242,46 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
             alpha_mode,
             metallic_texture,
             roughness_texture,
+            normal_texture,
         });
     }
+}
+
+/// A material's `normalTexture`, its image decoded once (`normal_of_image`). It is read with
+/// the base colour's coordinates (TEXCOORD_0 and the base colour's transform, as the mesh
+/// holds them; the gltf crate does not read a normal map's own KHR_texture_transform).
+fn import_normal_texture(
+    m: &gltf::Material,
+    name: &str,
+    images: &[gltf::image::Data],
+    normal_of_image: &mut [Option<usize>],
+    scene: &mut Scene,
+    report: &mut ImportReport,
+) -> Option<NormalTexture> {
+    let info = m.normal_texture()?;
+    if info.tex_coord() != 0 {
+        report.warnings.push(format!("material '{name}': its normal map uses TEXCOORD_{}; read with TEXCOORD_0", info.tex_coord()));
+    }
+    let img = info.texture().source().index();
+    let texture = match (normal_of_image.get(img).copied().flatten(), images.get(img)) {
+        (Some(t), _) => t,
+        (None, Some(data)) => match decode_normal_texture(name, data) {
+            Some(t) => {
+                scene.textures.push(t);
+                normal_of_image[img] = Some(scene.textures.len() - 1);
+                scene.textures.len() - 1
+            }
+            None => {
+                report.warnings.push(format!("material '{name}': unsupported normal map image format; the mesh's normals are used"));
+                return None;
+            }
+        },
+        (None, None) => {
+            report.warnings.push(format!("material '{name}': normal map image {img} missing; the mesh's normals are used"));
+            return None;
+        }
+    };
+    Some(NormalTexture { texture, strength: info.scale().max(0.0) })
 }
 
 /// An image's name for messages: its name, else its URI, else its index.

@@ -98,7 +98,8 @@ pub struct MeshSource {
     pub triangle_origin: Vec<u32>,
 }
 
-/// A base-colour texture in linear RGB, row 0 at the top.
+/// A base-colour texture in linear RGB, or a normal map's tangent-space unit normals (see
+/// [`Texture::normal_map`]), row 0 at the top.
 #[derive(Clone, Debug)]
 pub struct Texture {
     pub name: String,
@@ -141,6 +142,15 @@ pub(crate) fn bilinear_rgb(texels: &[Vec3], width: u32, height: u32, uv: Vec2) -
 }
 
 impl Texture {
+    /// A tangent-space normal map from its stored values `rgb` (0–1 per channel, row 0 at the
+    /// top, OpenGL's convention: green is +bitangent, as glTF and Blender have it): each texel
+    /// the unit vector `2·rgb − 1`, so that a mean of texels (a mip level) is the mean normal.
+    /// A texel of zero length reads as the unperturbed normal (0, 0, 1).
+    pub fn normal_map(name: &str, width: u32, height: u32, rgb: impl Iterator<Item = Vec3>) -> Texture {
+        let texels = rgb.map(|c| (c * 2.0 - Vec3::ONE).try_normalize().unwrap_or(Vec3::Z)).collect();
+        Texture { name: name.to_string(), width, height, texels, alpha: None }
+    }
+
     /// Bilinear lookup with repeat wrapping at image-convention `uv`.
     #[inline]
     pub fn sample(&self, uv: Vec2) -> Vec3 {
@@ -212,6 +222,20 @@ pub struct Material {
     pub metallic_texture: Option<TexturedScalar>,
     /// Set where `roughness` is the mean of a texture channel (× factor): its range over it.
     pub roughness_texture: Option<TexturedScalar>,
+    /// A tangent-space normal map (glTF's `normalTexture`, Blender's Normal Map node), read
+    /// with the mesh's `uvs` and MikkTSpace tangents.
+    pub normal_texture: Option<NormalTexture>,
+}
+
+/// A material's tangent-space normal map.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct NormalTexture {
+    /// Index into [`Scene::textures`] of a [`Texture::normal_map`].
+    pub texture: usize,
+    /// How far the map turns the normal, as Cycles' Normal Map node's Strength (Blender's glTF
+    /// importer makes glTF's `scale` this): the normal is `n + strength·(n_map − n)`,
+    /// normalised. 1: the map's own normal; 0: none.
+    pub strength: f32,
 }
 
 /// A scalar material input read from a texture channel. The engine models one value per
@@ -256,6 +280,7 @@ impl Default for Material {
             alpha_mode: AlphaMode::Opaque,
             metallic_texture: None,
             roughness_texture: None,
+            normal_texture: None,
         }
     }
 }

@@ -85,10 +85,13 @@ fn check_material(i: usize, m: &Material, textures: usize) -> Result<()> {
     if !(0.0..=1.0).contains(&m.alpha) || !(0.0..=1.0).contains(&cutoff) {
         return Err(Error::Scene(format!("material '{name}': alpha {} and alpha cutoff {cutoff} must lie in [0, 1]", m.alpha)));
     }
-    for t in [m.base_color_texture, m.alpha_texture].into_iter().flatten() {
+    for t in [m.base_color_texture, m.alpha_texture, m.normal_texture.map(|n| n.texture)].into_iter().flatten() {
         if t >= textures {
             return Err(Error::Scene(format!("material '{name}': texture index {t} out of range")));
         }
+    }
+    if let Some(n) = m.normal_texture.filter(|n| !(n.strength.is_finite() && n.strength >= 0.0)) {
+        return Err(Error::Scene(format!("material '{name}': normal map strength must be finite and ≥ 0, got {}", n.strength)));
     }
     Ok(())
 }
