@@ -80,7 +80,7 @@ class MaterialRecord:
     @property
     def samples_uv(self) -> bool:
         """Whether the engine samples a texture of this material at the mesh's UVs."""
-        return self.texture is not None or "alpha_texture" in self.channels
+        return self.texture is not None or "alpha_texture" in self.channels or "normal_texture" in self.channels
 
 
 @dataclass

@@ -194,6 +194,11 @@ impl RenderScene {
             Vec::new()
         };
         let tri_tangents = normal_map_tangents(scene, &materials, &verts, &tris, &mesh_offsets);
+        for m in scene.meshes.iter().filter(|m| m.uvs.is_none()) {
+            if let Some(mat) = m.material_indices.iter().map(|&i| &materials[i as usize]).find(|mat| mat.normal_map.is_some()) {
+                warnings.push(format!("mesh '{}': material '{}' has a normal map but the mesh has no texture coordinates; its own normals are used", m.name, mat.name));
+            }
+        }
         let tree = KdTree::build_reporting(verts, params, report);
         let bounds = tree.bounds();
         let sphere_center = bounds.center();
@@ -288,9 +293,14 @@ impl RenderScene {
         let lod = a.uv_lod + texels + width.log2();
         let uv = a.uv[0] * b.x + a.uv[1] * b.y + a.uv[2] * b.z;
         let mapped = frame.to_world(self.texture_mips[map.texture].sample(texture, uv, lod));
-        let turned = ns + (mapped - ns) * map.strength;
-        // A strength above 1 may lengthen it; no mean of unit normals is longer than 1.
-        if turned.is_finite() { turned.clamp_length_max(1.0) } else { ns }
+        if map.strength == 1.0 {
+            return if mapped.is_finite() { mapped.clamp_length_max(1.0) } else { ns };
+        }
+        // Cycles turns each normal by the strength and normalises it; the mean keeps the map's
+        // length (its spread).
+        let length = mapped.length().min(1.0);
+        let turned = (ns + (mapped / length - ns) * map.strength).normalize_or(ns) * length;
+        if turned.is_finite() { turned } else { ns }
     }
 
     /// Surface data at a hit point, normals facing the ray's origin.

@@ -62,6 +62,8 @@ fn a_map_turns_the_floor_towards_the_sun_or_away() {
     assert_near(floor_irradiance(&mut floor(from, |_| tilted(30.0, Vec3::X), 1.0)), SUN, "towards");
     assert_near(floor_irradiance(&mut floor(from, |_| tilted(30.0, Vec3::NEG_X), 1.0)), SUN * 0.5, "away");
     assert_near(floor_irradiance(&mut floor(from, |_| tilted(30.0, Vec3::X), 0.0)), SUN * 30f32.to_radians().cos(), "strength 0");
+    // Strength ½ turns it halfway (Cycles' normalised mix): 15° from the sun.
+    assert_near(floor_irradiance(&mut floor(from, |_| tilted(30.0, Vec3::X), 0.5)), SUN * 15f32.to_radians().cos(), "strength ½");
 }
 
 /// Green is the image's up, which on this floor is −y: a map tilted 30° in green faces a sun

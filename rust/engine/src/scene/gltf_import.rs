@@ -547,6 +547,44 @@ mod tests {
         assert_eq!(scene.meshes[0].colors.as_deref(), Some(&[Vec3::X, Vec3::Y, Vec3::Z][..]));
     }
 
+    /// A material's normalTexture becomes its normal map: the image decoded to unit vectors
+    /// `2·rgb − 1` (not as sRGB colour), its scale the strength; a map on TEXCOORD_1 is read
+    /// with TEXCOORD_0, and said so.
+    #[test]
+    fn a_normal_texture_is_read_as_unit_normals_with_its_scale() {
+        let dir = std::env::temp_dir().join(format!("pb-normal-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        // Two texels: tilted towards +x (255, 128, 128 less a little) and straight up.
+        image::RgbImage::from_raw(2, 1, vec![218, 128, 238, 128, 128, 255]).unwrap().save(dir.join("n.png")).unwrap();
+        let buffer = "AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAIA/AACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/";
+        for (tex_coord, warned) in [(0, false), (1, true)] {
+            let json = format!(
+                r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],
+                "nodes":[{{"mesh":0,"name":"Card"}}],
+                "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"material":0}}]}}],
+                "materials":[{{"name":"bumpy","normalTexture":{{"index":0,"scale":0.5,"texCoord":{tex_coord}}}}}],
+                "textures":[{{"source":0}}],"images":[{{"uri":"n.png"}}],
+                "buffers":[{{"byteLength":96,"uri":"data:application/octet-stream;base64,{buffer}"}}],
+                "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":24}}],
+                "accessors":[{{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3","min":[0,0,0],"max":[1,1,0]}},
+                             {{"bufferView":1,"componentType":5126,"count":3,"type":"VEC2"}}]}}"#
+            );
+            let path = dir.join("card.gltf");
+            std::fs::write(&path, json).unwrap();
+            let (scene, report) = load(&path).unwrap();
+            let map = scene.materials[0].normal_texture.expect("a normal map");
+            assert_eq!(map.strength, 0.5);
+            let t = &scene.textures[map.texture];
+            let code = |c: f32| c / 255.0 * 2.0 - 1.0;
+            let want = [Vec3::new(code(218.0), code(128.0), code(238.0)).normalize(), Vec3::new(code(128.0), code(128.0), code(255.0)).normalize()];
+            for (got, want) in t.texels.iter().zip(want) {
+                assert!((*got - want).length() < 1e-6, "{got} against {want}");
+            }
+            assert_eq!(report.warnings.iter().any(|w| w.contains("normal map uses TEXCOORD_1")), warned, "{:?}", report.warnings);
+        }
+        std::fs::remove_dir_all(&dir).ok();
+    }
+
     #[test]
     fn imports_the_cornell_mesh_reference() {
         let (scene, report) = load(&reference("cornell_mesh/cornell_mesh.glb")).unwrap();
