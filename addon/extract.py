@@ -74,7 +74,8 @@ class LightRecord:
 class MaterialRecord:
     surface: node_walk.Surface
     texture: Optional[np.ndarray] = None  # (H, W, 4) linear, row 0 at the top
-    #: `alpha_texture`, `metallic_texture`, `roughness_texture`: (H, W) channels, row 0 at the top.
+    #: `alpha_texture`, `metallic_texture`, `roughness_texture`: (H, W) channels, row 0 at the top;
+    #: `normal_texture`: the normal map's (H, W, 3|4) stored values.
     channels: Dict[str, np.ndarray] = field(default_factory=dict)
 
     @property
