@@ -163,6 +163,18 @@ def _read_scalar(socket, surface: Surface, name: str) -> Tuple[float, Optional[T
     return plain, None
 
 
+def _share_uv(surface: Surface, what: str, uv: str) -> None:
+    """The engine samples a material's images with one UV map, the base colour's: `what`,
+    read with `uv`, takes it (and says so where it differs), or sets it without a base colour
+    texture."""
+    if surface.texture is not None and uv != surface.texture_uv:
+        surface.warnings.append(
+            f"material '{surface.name}': {what} uses UV map '{uv or '(render)'}' and Base Color's "
+            f"'{surface.texture_uv or '(render)'}'; both are read with Base Color's")
+    elif surface.texture is None:
+        surface.texture_uv = uv
+
+
 def _read_alpha(socket, surface: Surface) -> None:
     plain = float(socket.default_value)
     v = node_values.evaluate(socket)
@@ -173,13 +185,7 @@ def _read_alpha(socket, surface: Surface) -> None:
             surface.alpha_mode, surface.alpha = "BLEND", min(max(v, 0.0), 1.0)
         return
     if isinstance(v, (Cut, Texel)) and v.channel is not None and not getattr(v, "inverted", False):
-        # The engine samples a material's textures with one UV map: the base colour's.
-        if surface.texture is not None and v.uv != surface.texture_uv:
-            surface.warnings.append(
-                f"material '{surface.name}': Alpha's texture uses UV map '{v.uv or '(render)'}' and Base Color's "
-                f"'{surface.texture_uv or '(render)'}'; both are read with Base Color's")
-        elif surface.texture is None:
-            surface.texture_uv = v.uv
+        _share_uv(surface, "Alpha's texture", v.uv)
         surface.alpha_source = (v.image, v.channel)
         if isinstance(v, Cut):
             surface.alpha_mode, surface.alpha_cutoff = "MASK", min(max(v.cutoff, 0.0), 1.0)
@@ -212,14 +218,8 @@ def _read_normal(socket, surface: Surface) -> None:
                 and all(abs(f - 1.0) < 1e-6 for f in v.factor)):
             why = f"a Normal Map node ('{node.name}') whose Color is not one image"
         else:
-            # The engine reads a material's images with one UV map (the base colour's), and
-            # the tangents come from it too.
-            if surface.texture is not None and v.uv != surface.texture_uv:
-                surface.warnings.append(
-                    f"material '{surface.name}': the normal map's image uses UV map '{v.uv or '(render)'}' and "
-                    f"Base Color's '{surface.texture_uv or '(render)'}'; both are read with Base Color's")
-            elif surface.texture is None:
-                surface.texture_uv = v.uv
+            # The tangents come from the one UV map too.
+            _share_uv(surface, "the normal map's image", v.uv)
             surface.normal_map = v.image
             surface.normal_strength = max(float(node.inputs["Strength"].default_value), 0.0)
             return

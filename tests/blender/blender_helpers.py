@@ -116,6 +116,26 @@ def small_scene():
     return floor, cube, lamp
 
 
+def bake_target(nt, res, name="bake"):
+    """A Non-Color float image `res` × `res` on an Image Texture node made active in `nt`, where
+    Cycles' bake writes: (image, node)."""
+    target = bpy.data.images.new(name, res, res, float_buffer=True)
+    target.colorspace_settings.name = "Non-Color"
+    node = nt.nodes.new("ShaderNodeTexImage")
+    node.image = target
+    nt.nodes.active = node
+    return target, node
+
+
+def cycles_on_cpu(samples):
+    """Cycles on the CPU at `samples` per pixel, for a bake."""
+    scene = bpy.context.scene
+    scene.render.engine = "CYCLES"
+    scene.cycles.samples = samples
+    scene.cycles.device = "CPU"
+    return scene
+
+
 FAST = dict(photons=20000, caustic_photons=20000, direct_samples=4, supersampling=1)
 
 

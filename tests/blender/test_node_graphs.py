@@ -48,15 +48,8 @@ def _cycles_emit(mat, socket_name, setup=None):
     nt.links.new(src, emit.inputs["Color"])
     out = nt.nodes["Material Output"]
     nt.links.new(emit.outputs["Emission"], out.inputs["Surface"])
-    target = bpy.data.images.new("bake", RES, RES, float_buffer=True)
-    target.colorspace_settings.name = "Non-Color"
-    node = nt.nodes.new("ShaderNodeTexImage")
-    node.image = target
-    nt.nodes.active = node
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.samples = 1
-    scene.cycles.device = "CPU"
+    target, node = h.bake_target(nt, RES)
+    h.cycles_on_cpu(1)
     for o in bpy.context.scene.objects:
         o.select_set(False)
     ob.select_set(True)

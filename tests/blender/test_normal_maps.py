@@ -45,7 +45,8 @@ def _scene(strength):
     floor = h.plane("Floor", size=4.0, material=mat)
     h.light("SUN", "Sun", SUN, (0, 0, 5), (0, math.radians(30), 0), angle=0.01)
     world = bpy.data.worlds.new("uniform")
-    world.use_nodes = True
+    if bpy.app.version < (5, 0, 0):
+        world.use_nodes = True
     world.node_tree.nodes["Background"].inputs["Color"].default_value = (SKY, SKY, SKY, 1.0)
     world.node_tree.nodes["Background"].inputs["Strength"].default_value = 1.0
     bpy.context.scene.world = world
@@ -54,16 +55,9 @@ def _scene(strength):
 
 
 def _cycles(floor):
-    target = bpy.data.images.new("cycles", RES, RES, float_buffer=True)
-    target.colorspace_settings.name = "Non-Color"
     nt = floor.active_material.node_tree
-    node = nt.nodes.new("ShaderNodeTexImage")
-    node.image = target
-    nt.nodes.active = node
-    scene = bpy.context.scene
-    scene.render.engine = "CYCLES"
-    scene.cycles.samples = 64
-    scene.cycles.device = "CPU"
+    target, node = h.bake_target(nt, RES, "cycles")
+    scene = h.cycles_on_cpu(64)
     scene.render.bake.use_pass_color = False
     scene.render.bake.use_pass_direct = True
     scene.render.bake.use_pass_indirect = True
