@@ -281,7 +281,11 @@ fn import_normal_texture(
             return None;
         }
     };
-    Some(NormalTexture { texture, strength: info.scale().max(0.0) })
+    let scale = info.scale();
+    if !(scale >= 0.0) {
+        report.warnings.push(format!("material '{name}': normal map scale {scale} is read as 0 (a strength, as Blender's importer takes it, is at least 0)"));
+    }
+    Some(NormalTexture { texture, strength: scale.max(0.0) })
 }
 
 /// An image's name for messages: its name, else its URI, else its index.
@@ -548,8 +552,8 @@ mod tests {
     }
 
     /// A material's normalTexture becomes its normal map: the image decoded to unit vectors
-    /// `2·rgb − 1` (not as sRGB colour), its scale the strength; a map on TEXCOORD_1 is read
-    /// with TEXCOORD_0, and said so.
+    /// `2·rgb − 1` (not as sRGB colour), its scale the strength (a negative one 0, and said
+    /// so); a map on TEXCOORD_1 is read with TEXCOORD_0, and said so.
     #[test]
     fn a_normal_texture_is_read_as_unit_normals_with_its_scale() {
         let dir = std::env::temp_dir().join(format!("pb-normal-{}", std::process::id()));
@@ -557,12 +561,12 @@ mod tests {
         // Two texels: tilted towards +x (255, 128, 128 less a little) and straight up.
         image::RgbImage::from_raw(2, 1, vec![218, 128, 238, 128, 128, 255]).unwrap().save(dir.join("n.png")).unwrap();
         let buffer = "AAAAAAAAAAAAAAAAAACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/AAAAAAAAAAAAAIA/AACAPwAAAAAAAAAAAAAAAAAAgD8AAAAAAAAAAAAAAAAAAIA/";
-        for (tex_coord, warned) in [(0, false), (1, true)] {
+        for (tex_coord, scale) in [(0, 0.5f32), (1, 0.5), (0, -1.0)] {
             let json = format!(
                 r#"{{"asset":{{"version":"2.0"}},"scene":0,"scenes":[{{"nodes":[0]}}],
                 "nodes":[{{"mesh":0,"name":"Card"}}],
                 "meshes":[{{"primitives":[{{"attributes":{{"POSITION":0,"TEXCOORD_0":1}},"material":0}}]}}],
-                "materials":[{{"name":"bumpy","normalTexture":{{"index":0,"scale":0.5,"texCoord":{tex_coord}}}}}],
+                "materials":[{{"name":"bumpy","normalTexture":{{"index":0,"scale":{scale},"texCoord":{tex_coord}}}}}],
                 "textures":[{{"source":0}}],"images":[{{"uri":"n.png"}}],
                 "buffers":[{{"byteLength":96,"uri":"data:application/octet-stream;base64,{buffer}"}}],
                 "bufferViews":[{{"buffer":0,"byteOffset":0,"byteLength":36}},{{"buffer":0,"byteOffset":36,"byteLength":24}}],
@@ -573,14 +577,15 @@ mod tests {
             std::fs::write(&path, json).unwrap();
             let (scene, report) = load(&path).unwrap();
             let map = scene.materials[0].normal_texture.expect("a normal map");
-            assert_eq!(map.strength, 0.5);
+            assert_eq!(map.strength, scale.max(0.0));
             let t = &scene.textures[map.texture];
             let code = |c: f32| c / 255.0 * 2.0 - 1.0;
             let want = [Vec3::new(code(218.0), code(128.0), code(238.0)).normalize(), Vec3::new(code(128.0), code(128.0), code(255.0)).normalize()];
             for (got, want) in t.texels.iter().zip(want) {
                 assert!((*got - want).length() < 1e-6, "{got} against {want}");
             }
-            assert_eq!(report.warnings.iter().any(|w| w.contains("normal map uses TEXCOORD_1")), warned, "{:?}", report.warnings);
+            assert_eq!(report.warnings.iter().any(|w| w.contains("normal map uses TEXCOORD_1")), tex_coord == 1, "{:?}", report.warnings);
+            assert_eq!(report.warnings.iter().any(|w| w.contains("normal map scale -1 is read as 0")), scale < 0.0, "{:?}", report.warnings);
         }
         std::fs::remove_dir_all(&dir).ok();
     }
