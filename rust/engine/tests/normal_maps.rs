@@ -5,7 +5,7 @@
 
 use glam::{Vec2, Vec3};
 use photonbake::progress::Progress;
-use photonbake::scene::{Light, LightKind, Material, NormalTexture, Scene, Texture};
+use photonbake::scene::{Light, LightKind, Material, NormalTexture, Scene, Texture, World};
 use photonbake::testing::soup_mesh;
 use photonbake::{bake, BakeSettings};
 use std::f32::consts::PI;
@@ -83,4 +83,19 @@ fn stripes_finer_than_a_point_average_to_their_mean_normal() {
     let stripes = |c: usize| if c % 2 == 0 { tilted(30.0, Vec3::X) } else { tilted(30.0, Vec3::NEG_X) };
     assert_near(floor_irradiance(&mut floor(tilted(30.0, Vec3::X), stripes, 1.0)), SUN * 0.75, "sun 30° off");
     assert_near(floor_irradiance(&mut floor(Vec3::Z, stripes, 1.0)), SUN * 30f32.to_radians().cos(), "sun overhead");
+}
+
+/// A uniform sky over the floor, its map tilted 60° everywhere: the tilted normal sees the sky
+/// above the floor's plane, (1 + cos 60°)/2 of it. Drawn by the smooth normal and weighted by
+/// the map, a sample near that normal's horizon weighed without bound (texels of Sponza's
+/// draft at five times their neighbours); drawn by the map's direction, every texel is near
+/// the mean.
+#[test]
+fn a_sky_over_a_tilted_map_is_what_the_tilted_normal_sees_without_outliers() {
+    let mut scene = floor(Vec3::Z, |_| tilted(60.0, Vec3::X), 1.0);
+    scene.lights.clear();
+    scene.world = Some(World::uniform(Vec3::ONE));
+    let (mean, lo, hi) = floor_irradiance(&mut scene);
+    let want = PI * 0.75;
+    assert!((mean - want).abs() < 0.02 * want && hi < 1.1 * mean && lo > 0.9 * mean, "mean {mean} ({lo}–{hi}), want {want}");
 }

@@ -181,6 +181,16 @@ pub const PENUMBRA_REFINE: u32 = 8;
 /// stays unbiased. The broad sky is kept apart, and chosen between rays and photons by
 /// [`SkyChoice`] where the scope has photons for it.
 pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePoint], samples: u32, scope: DirectScope, rng: &mut Rng) -> DirectLight {
+    // A normal-mapped point is lit as if its shading normal were the map's mean direction, and
+    // drawn by it (drawn by the smooth normal and turned, a sample near that normal's horizon
+    // would weigh without bound).
+    let turned: Vec<SamplePoint>;
+    let points = if points.iter().any(|s| s.is_mapped()) {
+        turned = points.iter().map(|s| SamplePoint { ns: s.mapped_direction().0, ..*s }).collect();
+        &turned[..]
+    } else {
+        points
+    };
     let k = points.len().max(1) as u32;
     let mut buffers = SourceBuffers::default();
     let mut light = DirectLight { sources: Vec3::ZERO, broad_sky: BroadSky::Rays(Vec3::ZERO) };
@@ -344,10 +354,14 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
             continue;
         }
         let ray = ls.shadow_ray(s.p, s.ng, s.offset);
-        // A normal map turns what each sample brings, not the draw (which follows `ns`): the
-        // estimate is of the light at the map's mean normal over the smooth hemisphere.
-        let share = s.mapped_share(ls.wi);
-        let (irradiance, turned) = if s.is_mapped() { (ls.irradiance * share, w * share as f64) } else { (ls.irradiance, w) };
+        // The points face their normal map's mean direction (see `direct_irradiance`); the
+        // spread of the map's normals scales what each sample brings.
+        let (irradiance, turned) = if s.is_mapped() {
+            let length = s.nm.length();
+            (ls.irradiance * length, w * length as f64)
+        } else {
+            (ls.irradiance, w)
+        };
         // A ray whose ends meet is not blocked.
         drawn.push((irradiance, w, turned, ray.map(|_| shadow.len())));
         if let Some(ray) = ray {

@@ -44,20 +44,6 @@ impl SamplePoint {
         self.nm != self.ns
     }
 
-    /// The share of the irradiance arriving along unit `wi` that reaches the map's normals,
-    /// against the shading normal's: `nm·wi / ns·wi`, at least 0 (1 without a map).
-    #[inline]
-    pub fn mapped_share(&self, wi: Vec3) -> f32 {
-        let cos = self.ns.dot(wi);
-        if !self.is_mapped() {
-            1.0
-        } else if cos > 0.0 {
-            self.nm.dot(wi).max(0.0) / cos
-        } else {
-            0.0
-        }
-    }
-
     /// The map's mean normal as a unit direction and its length (`ns` and 1 without a map): a
     /// value known at `ns` and its rotation gradient turns to the direction and scales by the
     /// length; one with no direction known (a photon-density estimate) only scales.
