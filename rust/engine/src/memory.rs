@@ -73,7 +73,10 @@ impl MemoryEstimate {
         let colored = scene.meshes.iter().any(|m| m.colors.is_some());
         e.scene += if colored { (verts * size_of::<Vec3>()) as u64 } else { 0 };
         let color_bytes = if colored { size_of::<[Vec3; 3]>() } else { 0 };
-        e.kdtree = (tris * (size_of::<TriangleAttributes>() + color_bytes + KD_BUILD_BYTES_PER_TRIANGLE)) as u64;
+        // Normal-mapped scenes hold MikkTSpace tangents per triangle corner (of every triangle).
+        let mapped = scene.materials.iter().any(|m| m.normal_texture.is_some());
+        let tangent_bytes = if mapped { size_of::<[glam::Vec4; 3]>() } else { 0 };
+        e.kdtree = (tris * (size_of::<TriangleAttributes>() + color_bytes + tangent_bytes + KD_BUILD_BYTES_PER_TRIANGLE)) as u64;
 
         // Traced photons are kept (for the irradiance precomputation) beside the 20-byte map
         // and its splitting planes (under 2 B per photon), with an index per photon while the

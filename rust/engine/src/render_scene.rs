@@ -270,10 +270,15 @@ impl RenderScene {
         let mat = self.material(hit);
         let Some(t) = mat.texture else { return mat.base_color * hit.tint };
         let cos = dir.dot(hit.ng).abs().max(1e-3);
+        let lod = self.footprint_lod(hit.prim, t, hit.t * spread / cos);
+        mat.base_color * self.texture_mips[t].sample(&self.textures[t], hit.uv, lod) * hit.tint
+    }
+
+    /// The mip level of texture `t` over a footprint `width` metres across on triangle `prim`.
+    fn footprint_lod(&self, prim: u32, t: usize, width: f32) -> f32 {
         let texture = &self.textures[t];
         let texels = 0.5 * (texture.width as f32 * texture.height as f32).log2();
-        let lod = self.tris[hit.prim as usize].uv_lod + texels + (hit.t * spread / cos).log2();
-        mat.base_color * self.texture_mips[t].sample(texture, hit.uv, lod) * hit.tint
+        self.tris[prim as usize].uv_lod + texels + width.log2()
     }
 
     /// The mean normal that triangle `prim`'s normal map gives at barycentrics `b` over a
@@ -288,11 +293,9 @@ impl RenderScene {
         let a = &self.tris[prim as usize];
         let Some(map) = self.materials[a.material as usize].normal_map else { return ns };
         let Some(frame) = self.tri_tangents.get(prim as usize).and_then(|t| TangentFrame::at(t, b, ns)) else { return ns };
-        let texture = &self.textures[map.texture];
-        let texels = 0.5 * (texture.width as f32 * texture.height as f32).log2();
-        let lod = a.uv_lod + texels + width.log2();
+        let lod = self.footprint_lod(prim, map.texture, width);
         let uv = a.uv[0] * b.x + a.uv[1] * b.y + a.uv[2] * b.z;
-        let mapped = frame.to_world(self.texture_mips[map.texture].sample(texture, uv, lod));
+        let mapped = frame.to_world(self.texture_mips[map.texture].sample(&self.textures[map.texture], uv, lod));
         if map.strength == 1.0 {
             return if mapped.is_finite() { mapped.clamp_length_max(1.0) } else { ns };
         }

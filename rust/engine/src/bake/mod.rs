@@ -451,7 +451,7 @@ fn caustic_stage(maps: &PhotonMaps, estimates: &Estimates, layout: &LightmapLayo
 /// A photon-density estimate `e` at point `s`, which has no direction to turn to a normal
 /// map: scaled by the length of the map's mean normal (the share of light its spread takes).
 fn mapped(s: &crate::lightmap::SamplePoint, e: Vec3) -> Vec3 {
-    if s.is_mapped() { e * s.mapped_direction().1 } else { e }
+    e * s.mapped_length()
 }
 
 /// What every texel (direct light) and sample point (indirect, caustics) received.

@@ -356,12 +356,8 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
         let ray = ls.shadow_ray(s.p, s.ng, s.offset);
         // The points face their normal map's mean direction (see `direct_irradiance`); the
         // spread of the map's normals scales what each sample brings.
-        let (irradiance, turned) = if s.is_mapped() {
-            let length = s.nm.length();
-            (ls.irradiance * length, w * length as f64)
-        } else {
-            (ls.irradiance, w)
-        };
+        let length = s.mapped_length();
+        let (irradiance, turned) = (ls.irradiance * length, w * length as f64);
         // A ray whose ends meet is not blocked.
         drawn.push((irradiance, w, turned, ray.map(|_| shadow.len())));
         if let Some(ray) = ray {

@@ -136,7 +136,7 @@ fn record_from(s: &SamplePoint, g: &super::final_gather::Gather) -> Record {
 /// behind obstacles left out.
 fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<Vec3> {
     let (toward, length) = s.mapped_direction();
-    let e = cache
+    cache
         .interpolate(s.p, s.ns, toward, |p, r| {
             // A segment between the two points, both lifted off the surface by its offset. A
             // record made within that lift of the point is its own: the segment could only meet
@@ -145,8 +145,7 @@ fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<
             let lift = s.ng * (s.offset * 4.0);
             r.p.distance_squared(p) <= lift.length_squared() || !rs.occluded_segment(p + lift, s.ng, s.offset, r.p + lift, None)
         })
-        .map(|(e, _)| e);
-    if s.is_mapped() { e.map(|e| e * length) } else { e }
+        .map(|(e, _)| e * length)
 }
 
 /// Which of a fixed list of points the cache is known to serve, for the re-cover rounds that

@@ -49,11 +49,14 @@ impl SamplePoint {
     /// length; one with no direction known (a photon-density estimate) only scales.
     #[inline]
     pub fn mapped_direction(&self) -> (Vec3, f32) {
-        if !self.is_mapped() {
-            return (self.ns, 1.0);
-        }
-        let len = self.nm.length();
-        if len > 0.0 { (self.nm / len, len) } else { (self.ns, 0.0) }
+        let len = self.mapped_length();
+        if !self.is_mapped() || len == 0.0 { (self.ns, len) } else { (self.nm / len, len) }
+    }
+
+    /// The length of the map's mean normal, 1 without a map.
+    #[inline]
+    pub fn mapped_length(&self) -> f32 {
+        if self.is_mapped() { self.nm.length() } else { 1.0 }
     }
 }
 

@@ -185,17 +185,10 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
                 report.warnings.push(format!("material '{name}': base colour texture uses TEXCOORD_{set}; read with TEXCOORD_0"));
             }
             let img = info.texture().source().index();
-            match (texture_of_image.get(img).copied().flatten(), images.get(img)) {
-                (Some(t), _) => base_color_texture = Some(t),
-                (None, Some(data)) => match decode_texture(&name, data, alpha_images.contains(&img)) {
-                    Some(t) => {
-                        scene.textures.push(t);
-                        texture_of_image[img] = Some(scene.textures.len() - 1);
-                        base_color_texture = Some(scene.textures.len() - 1);
-                    }
-                    None => report.warnings.push(format!("material '{name}': unsupported base colour image format; using the factor only")),
-                },
-                (None, None) => report.warnings.push(format!("material '{name}': base colour image {img} missing; using the factor only")),
+            match texture_once(img, &images, &mut texture_of_image, scene, |d| decode_texture(&name, d, alpha_images.contains(&img))) {
+                Ok(t) => base_color_texture = Some(t),
+                Err(Undecoded::Unsupported) => report.warnings.push(format!("material '{name}': unsupported base colour image format; using the factor only")),
+                Err(Undecoded::Missing) => report.warnings.push(format!("material '{name}': base colour image {img} missing; using the factor only")),
             }
         }
         if m.emissive_texture().is_some() {
@@ -247,6 +240,32 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
     }
 }
 
+/// Why an image did not become a texture.
+enum Undecoded {
+    Missing,
+    Unsupported,
+}
+
+/// The scene texture that `decode` makes of image `img`, decoded once: `cache` holds, per
+/// image, the texture it already became this way (a colour and a normal map of one image are
+/// two textures, each with its own cache).
+fn texture_once(
+    img: usize,
+    images: &[gltf::image::Data],
+    cache: &mut [Option<usize>],
+    scene: &mut Scene,
+    decode: impl FnOnce(&gltf::image::Data) -> Option<Texture>,
+) -> std::result::Result<usize, Undecoded> {
+    if let Some(t) = cache.get(img).copied().flatten() {
+        return Ok(t);
+    }
+    let data = images.get(img).ok_or(Undecoded::Missing)?;
+    let texture = decode(data).ok_or(Undecoded::Unsupported)?;
+    scene.textures.push(texture);
+    cache[img] = Some(scene.textures.len() - 1);
+    Ok(scene.textures.len() - 1)
+}
+
 /// A material's `normalTexture`, its image decoded once (`normal_of_image`). It is read with
 /// the base colour's coordinates (TEXCOORD_0 and the base colour's transform, as the mesh
 /// holds them; the gltf crate does not read a normal map's own KHR_texture_transform).
@@ -263,20 +282,13 @@ fn import_normal_texture(
         report.warnings.push(format!("material '{name}': its normal map uses TEXCOORD_{}; read with TEXCOORD_0", info.tex_coord()));
     }
     let img = info.texture().source().index();
-    let texture = match (normal_of_image.get(img).copied().flatten(), images.get(img)) {
-        (Some(t), _) => t,
-        (None, Some(data)) => match decode_normal_texture(name, data) {
-            Some(t) => {
-                scene.textures.push(t);
-                normal_of_image[img] = Some(scene.textures.len() - 1);
-                scene.textures.len() - 1
-            }
-            None => {
-                report.warnings.push(format!("material '{name}': unsupported normal map image format; the mesh's normals are used"));
-                return None;
-            }
-        },
-        (None, None) => {
+    let texture = match texture_once(img, images, normal_of_image, scene, |d| decode_normal_texture(name, d)) {
+        Ok(t) => t,
+        Err(Undecoded::Unsupported) => {
+            report.warnings.push(format!("material '{name}': unsupported normal map image format; the mesh's normals are used"));
+            return None;
+        }
+        Err(Undecoded::Missing) => {
             report.warnings.push(format!("material '{name}': normal map image {img} missing; the mesh's normals are used"));
             return None;
         }
