@@ -100,7 +100,10 @@ impl MemoryEstimate {
         let texels: usize = scene.meshes.iter().filter(|m| m.bake).map(|m| (predicted_side(m, settings) as usize).pow(2)).sum();
         // Partly covered texels sample up to a 3×3 grid: allow an eighth more points.
         let points = texels * ss * ss * 9 / 8;
-        e.texels = (points * per_point + texels * per_texel) as u64;
+        // The direct stage rasterises penumbra texels again from every baked triangle's
+        // texel-space UVs.
+        let baked_tris: usize = scene.meshes.iter().filter(|m| m.bake).map(|m| m.indices.len()).sum();
+        e.texels = (points * per_point + texels * per_texel + baked_tris * size_of::<[glam::Vec2; 3]>()) as u64;
         if settings.indirect == IndirectMethod::FinalGather && settings.irradiance_cache {
             // Records are a fraction of the points (≤ 10 % in production); bound it at 1/4.
             e.cache = (points / 4 * (size_of::<Record>() + 8)) as u64;

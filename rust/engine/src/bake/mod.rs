@@ -10,7 +10,7 @@ pub use report::{indexmap_like, AtlasReport, CacheReport, MemoryReport, ObjectRe
 
 use crate::error::Result;
 use crate::gather::cache::CacheParams;
-use crate::gather::direct::{direct_irradiance, BroadSky, DirectLight, DirectScope};
+use crate::gather::direct::{direct_irradiance, BroadSky, DirectLight, DirectScope, PENUMBRA_POINTS_SIDE};
 use crate::gather::hit_light::HitLights;
 use crate::gather::final_gather::{GatherContext, GatherParams};
 use crate::gather::irradiance_points::IrradianceMap;
@@ -19,7 +19,7 @@ use crate::gather::schedule::{indirect_cached, indirect_every_texel};
 use crate::lightmap::maps::MapPlan;
 use crate::lightmap::denoise::{denoise_indirect, DenoiseParams};
 use crate::lightmap::seams::{self, Seam, TexelKind};
-use crate::lightmap::{dilate::dilate, leak, raster, LightmapLayout};
+use crate::lightmap::{dilate::dilate, leak, raster, raster::FineTexels, LightmapLayout};
 use crate::lights::environment::WorldPart;
 use crate::lights::LightSet;
 use crate::photon::estimate::{irradiance, Estimate, KindMask};
@@ -297,22 +297,23 @@ fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, se
         world: if gather { WorldPart::Bright } else { WorldPart::Whole },
         sky_photons: (!gather).then_some(settings.num_nearest),
     };
-    let texels: Vec<(usize, usize)> = layout
-        .objects
-        .iter()
-        .flat_map(|o| o.texels.iter().map(|t| (t.first as usize, t.count as usize)))
-        .collect();
+    // (object, texel) of every texel, in layout order.
+    let texels: Vec<(usize, usize)> = layout.objects.iter().enumerate().flat_map(|(o, ob)| (0..ob.texels.len()).map(move |t| (o, t))).collect();
+    let fine = FineTexels::new(rs, layout, settings.leak_guard);
+    let fine_side = (settings.supersampling * PENUMBRA_POINTS_SIDE) as usize;
     for_items(texels.len(), progress, "direct", |i| {
-        let (first, count) = texels[i];
+        let (object, texel) = texels[i];
+        let t = &layout.objects[object].texels[texel];
         let mut rng = Rng::for_item(settings.seed, DOMAIN_DIRECT, i as u64);
-        let points = &layout.samples[first..first + count];
+        let points = &layout.samples[t.first as usize..(t.first + t.count) as usize];
         let open: Vec<_> = points.iter().filter(|s| !s.sealed).copied().collect();
         if open.is_empty() {
             return DirectLight { sources: Vec3::ZERO, broad_sky: BroadSky::Rays(Vec3::ZERO) };
         }
         // Sealed points are dark: the texel's mean counts them as zero.
         let share = open.len() as f32 / points.len() as f32;
-        let light = direct_irradiance(rs, lights, &open, settings.direct_samples, scope, &mut rng);
+        let penumbra_points = || fine.points(object, texel, fine_side);
+        let light = direct_irradiance(rs, lights, &open, Some(&penumbra_points), settings.direct_samples, scope, &mut rng);
         DirectLight { sources: light.sources * share, broad_sky: light.broad_sky.scaled(share) }
     })
 }

@@ -170,26 +170,40 @@ fn trace_shadow_rays(rs: &RenderScene, rays: &[ShadowRay], points: usize) -> Vec
 /// tenth in the light), while a texel wholly lit or wholly in shadow has no such error.
 pub const PENUMBRA_REFINE: u32 = 8;
 
+/// How many times as many sample points per side a penumbra's second samples are spread over
+/// ([`crate::lightmap::raster::FineTexels`]): the lit share of a texel is a share of its
+/// footprint, which 3 × 3 points measure to a ninth however many rays each casts (Sponza's floor
+/// at `production`: 28 % from Cycles, 21 % with 8 × 8 points, the reference's noise included).
+pub const PENUMBRA_POINTS_SIDE: u32 = 3;
+
 /// Mean irradiance (W/m²) from the lights over the sample points of one texel, with about
 /// `samples` shadow rays per non-delta light for the whole texel (at least one per point).
 ///
 /// The strata of each light are shared by the texel's points in a shuffled order: the texel's
 /// mean is stratified as a whole (the mesh-light triangle chosen by the first coordinate
 /// included), however few samples each point gets. A light whose shadow rays were partly
-/// blocked is sampled again, [`PENUMBRA_REFINE`] times as densely, and that second estimate
+/// blocked is sampled again, over the texel's `fine` points where given (made once, when a
+/// light first needs them; sealed ones are left out) and [`PENUMBRA_REFINE`] times as densely
+/// for a light with area (once per fine point for a delta light), and that second estimate
 /// alone is kept: it is independent of the first, which only chose to take it, so the mean
 /// stays unbiased. The broad sky is kept apart, and chosen between rays and photons by
 /// [`SkyChoice`] where the scope has photons for it.
-pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePoint], samples: u32, scope: DirectScope, rng: &mut Rng) -> DirectLight {
-    // A normal-mapped point is lit as if its shading normal were the map's mean direction, and
-    // drawn by it (drawn by the smooth normal and turned, a sample near that normal's horizon
-    // would weigh without bound).
-    let turned: Vec<SamplePoint>;
-    let points = if points.iter().any(|s| s.is_mapped()) {
-        turned = points.iter().map(|s| SamplePoint { ns: s.mapped_direction().0, ..*s }).collect();
-        &turned[..]
-    } else {
-        points
+pub fn direct_irradiance(
+    rs: &RenderScene,
+    lights: &LightSet,
+    points: &[SamplePoint],
+    fine: Option<&dyn Fn() -> Vec<SamplePoint>>,
+    samples: u32,
+    scope: DirectScope,
+    rng: &mut Rng,
+) -> DirectLight {
+    let mapped = facing_mapped(points);
+    let points: &[SamplePoint] = &mapped;
+    // The finer points of a penumbra, made once for the texel, when a light first needs them.
+    let fine_points = std::cell::OnceCell::new();
+    let penumbra_points = || -> &[SamplePoint] {
+        let fine = fine_points.get_or_init(|| fine.map_or(Vec::new(), |f| f().into_iter().filter(|s| !s.sealed).map(facing_mapped_point).collect()));
+        if fine.is_empty() { points } else { fine }
     };
     let k = points.len().max(1) as u32;
     let mut buffers = SourceBuffers::default();
@@ -206,12 +220,8 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
     });
     for (e, part) in sources {
         let plan = SourcePlan::new(rs, e, part, points, &mut buffers.cdf);
-        if e.is_delta() {
-            light.sources += sample_source(rs, &plan, points, k, rng, &mut buffers).irradiance;
-            continue;
-        }
-        let n = samples.max(k).div_ceil(k) * k;
         let broad_sky = is_broad_sky(matches!(e.kind, EmitterKind::World { .. }), part);
+        let n = if e.is_delta() { k } else { samples.max(k).div_ceil(k) * k };
         // Photons may stand in for the broad sky's rays where those see little of it, but not
         // on a surface with cut-outs: a density estimate there divides by the holes' area too.
         let sky_photons = scope.sky_photons.filter(|_| broad_sky && !points.iter().any(|s| rs.cut_away_somewhere(s.prim)));
@@ -231,15 +241,35 @@ pub fn direct_irradiance(rs: &RenderScene, lights: &LightSet, points: &[SamplePo
         if broad_sky {
             // Not refined as a penumbra: nearly every texel sees part of the broad sky.
             light.broad_sky = BroadSky::Rays(first.irradiance);
-        } else {
-            light.sources += if first.penumbra {
-                sample_source(rs, &plan, points, n * PENUMBRA_REFINE, rng, &mut buffers).irradiance
-            } else {
-                first.irradiance
-            };
+            continue;
         }
+        let fine = if first.penumbra { penumbra_points() } else { points };
+        // A delta light's rays at the same points would find the same.
+        light.sources += if !first.penumbra || (e.is_delta() && std::ptr::eq(fine, points)) {
+            first.irradiance
+        } else {
+            let plan = SourcePlan::new(rs, e, part, fine, &mut buffers.cdf);
+            let m = fine.len() as u32;
+            let refined = if e.is_delta() { m } else { (n * PENUMBRA_REFINE).max(m).div_ceil(m) * m };
+            sample_source(rs, &plan, fine, refined, rng, &mut buffers).irradiance
+        };
     }
     light
+}
+
+/// `points` facing their normal map's mean direction: a normal-mapped point is lit as if its
+/// shading normal were that direction, and drawn by it (drawn by the smooth normal and turned,
+/// a sample near that normal's horizon would weigh without bound).
+fn facing_mapped(points: &[SamplePoint]) -> std::borrow::Cow<'_, [SamplePoint]> {
+    if points.iter().any(|s| s.is_mapped()) {
+        std::borrow::Cow::Owned(points.iter().copied().map(facing_mapped_point).collect())
+    } else {
+        std::borrow::Cow::Borrowed(points)
+    }
+}
+
+fn facing_mapped_point(s: SamplePoint) -> SamplePoint {
+    SamplePoint { ns: s.mapped_direction().0, ..s }
 }
 
 /// How one source is sampled over a texel's points, worked out once for all its passes.
@@ -455,7 +485,7 @@ mod tests {
         let plan = SourcePlan::new(&rs, sun, WorldPart::Whole, &points, &mut buffers.cdf);
         let (mut refined, mut single) = (Vec::new(), Vec::new());
         for seed in 0..64 {
-            refined.push(direct_irradiance(&rs, &ls, &points, 64, SCOPE, &mut Rng::new(seed, 0)).sources.x / exact);
+            refined.push(direct_irradiance(&rs, &ls, &points, None, 64, SCOPE, &mut Rng::new(seed, 0)).sources.x / exact);
             let first = sample_source(&rs, &plan, &points, 72, &mut Rng::new(seed, 0), &mut buffers);
             assert!(first.penumbra);
             single.push(first.irradiance.x / exact);
@@ -478,15 +508,15 @@ mod tests {
         let with_photons = DirectScope { sky_photons: Some(300), ..SCOPE };
         let (mut open, mut rays) = (Vec::new(), Vec::new());
         for seed in 0..16 {
-            let light = direct_irradiance(&rs, &ls, &texel(-3.0), 64, with_photons, &mut Rng::new(seed, 0));
+            let light = direct_irradiance(&rs, &ls, &texel(-3.0), None, 64, with_photons, &mut Rng::new(seed, 0));
             assert!(matches!(light.broad_sky, BroadSky::Photons { .. }), "under the roof, seed {seed}");
             // The sun is not the broad sky: it keeps its rays.
             assert!(light.sources.x == 0.0, "the roofed texel is in the sun's shadow");
-            let light = direct_irradiance(&rs, &ls, &texel(3.0), 64, with_photons, &mut Rng::new(seed, 0));
+            let light = direct_irradiance(&rs, &ls, &texel(3.0), None, 64, with_photons, &mut Rng::new(seed, 0));
             let BroadSky::Rays(e) = light.broad_sky else { panic!("in the open, the rays win") };
             open.push(e.x);
             assert!((light.sources.x / 3.0 - 1.0).abs() < 0.02, "the sun: {}", light.sources.x);
-            let light = direct_irradiance(&rs, &ls, &texel(3.0), 64, SCOPE, &mut Rng::new(seed, 0));
+            let light = direct_irradiance(&rs, &ls, &texel(3.0), None, 64, SCOPE, &mut Rng::new(seed, 0));
             let BroadSky::Rays(e) = light.broad_sky else { panic!("without photons, always rays") };
             rays.push(e.x);
         }
@@ -497,7 +527,7 @@ mod tests {
         // A floor with cut-outs keeps its rays: a density estimate over it would count its holes.
         let cut = Material { alpha: 0.3, alpha_mode: crate::scene::AlphaMode::Mask { cutoff: 0.5 }, ..Default::default() };
         let (rs, ls) = half_roofed_with(Some(0.5), cut);
-        let light = direct_irradiance(&rs, &ls, &texel(-3.0), 64, with_photons, &mut Rng::new(0, 0));
+        let light = direct_irradiance(&rs, &ls, &texel(-3.0), None, 64, with_photons, &mut Rng::new(0, 0));
         assert!(matches!(light.broad_sky, BroadSky::Rays(_)));
     }
 
@@ -523,7 +553,7 @@ mod tests {
         // share of 1. Samples that read nothing used to count as the whole measurement when all
         // four did: one seed in ten read no sun at all.
         for seed in 0..400 {
-            let got = direct_irradiance(&rs, &ls, &point, 4, SCOPE, &mut Rng::new(seed, 0)).sources.x;
+            let got = direct_irradiance(&rs, &ls, &point, None, 4, SCOPE, &mut Rng::new(seed, 0)).sources.x;
             assert!((got / exact - 1.0).abs() < 1e-4, "seed {seed}: {got} of {exact}");
         }
     }

@@ -250,7 +250,7 @@ mod tests {
             for (x, z) in [(0.7, 0.2), (-0.2, -0.3), (0.05, 1.0)] {
                 let hit = floor_hit(&rs, x, z);
                 let point = SamplePoint { p: hit.p, ns: hit.ns, nm: hit.ns, ng: hit.ng, offset: hit.offset, prim: hit.prim, texel_world: 0.0, sealed: false };
-                let want = direct_irradiance(&rs, &ls, &[point], 16_384, scope, &mut Rng::new(3, 0)).sources;
+                let want = direct_irradiance(&rs, &ls, &[point], None, 16_384, scope, &mut Rng::new(3, 0)).sources;
                 let mut rng = Rng::new(11, 0);
                 let draws = 200_000;
                 let got = (0..draws).map(|_| lights.direct_at(&rs, &hit, false, &mut rng, &mut Occluder::default()).map_or(Vec3::ZERO, |d| d.irradiance)).sum::<Vec3>() / draws as f32;

@@ -15,20 +15,29 @@ const PROBES: usize = 8;
 /// buried lies under the geometry and stays dark); returns how many moved.
 pub fn guard(rs: &RenderScene, layout: &mut LightmapLayout) -> usize {
     use rayon::prelude::*;
+    // Each texel's points are a range of the samples, the ranges in order.
     let ranges: Vec<(usize, usize)> =
         layout.objects.iter().flat_map(|o| o.texels.iter().map(|t| (t.first as usize, t.count as usize))).collect();
-    let mut moved_points: Vec<Option<glam::Vec3>> = layout.samples.par_iter().map(|s| buried_exit(rs, s)).collect();
+    let mut texels: Vec<&mut [SamplePoint]> = Vec::with_capacity(ranges.len());
+    let (mut rest, mut start) = (&mut layout.samples[..], 0);
     for (first, count) in ranges {
-        let centre = first + count / 2;
-        if moved_points[centre].is_some() {
-            for m in &mut moved_points[first..first + count] {
-                *m = None;
-            }
-        }
+        let (texel, tail) = std::mem::take(&mut rest)[first - start..].split_at_mut(count);
+        texels.push(texel);
+        (rest, start) = (tail, first + count);
+    }
+    texels.into_par_iter().map(|points| guard_texel(rs, points)).sum()
+}
+
+/// Moves one texel's buried sample points, unless its centre point is buried too; returns how
+/// many moved.
+pub fn guard_texel(rs: &RenderScene, points: &mut [SamplePoint]) -> usize {
+    let Some(centre) = points.get(points.len() / 2) else { return 0 };
+    if buried_exit(rs, centre).is_some() {
+        return 0;
     }
     let mut moved = 0;
-    for (s, m) in layout.samples.iter_mut().zip(moved_points) {
-        if let Some(p) = m {
+    for s in points.iter_mut() {
+        if let Some(p) = buried_exit(rs, s) {
             s.p = p;
             moved += 1;
         }

@@ -85,6 +85,11 @@ pub struct ObjectLayout {
     pub texels: Vec<Texel>,
     /// Each triangle's lightmap chart in this image ([`crate::lightmap::seams::charts`]).
     pub charts: Vec<u32>,
+    /// The object's triangles that overlap each texel, texel after texel: those of
+    /// `texels[i]` are `texel_triangles[texel_triangles_first[i]..texel_triangles_first[i + 1]]`
+    /// (kept so that a texel can be rasterised again, finer: [`FineTexels`]).
+    pub texel_triangles: Vec<u32>,
+    pub texel_triangles_first: Vec<u32>,
 }
 
 impl ObjectLayout {
@@ -92,6 +97,11 @@ impl ObjectLayout {
     pub fn texel_at(&self, x: u32, y: u32) -> Option<usize> {
         let n = self.resolution as u64;
         self.texels.binary_search_by_key(&(y as u64 * n + x as u64), |t| t.y as u64 * n + t.x as u64).ok()
+    }
+
+    /// The object's triangles that overlap `texels[i]`.
+    pub fn triangles_of(&self, i: usize) -> &[u32] {
+        &self.texel_triangles[self.texel_triangles_first[i] as usize..self.texel_triangles_first[i + 1] as usize]
     }
 }
 
@@ -248,6 +258,57 @@ pub fn rasterize(scene: &Scene, rs: &RenderScene, plan: &MapPlan, supersampling:
     Ok(layout)
 }
 
+/// Texels rasterised again, on demand, on a finer grid of sample points, by the rules the
+/// coarse points follow: the chart under the centre, the margin from edges, alpha, surfaces
+/// lying on them, the leak guard. Where a shadow's edge crosses a texel, its coarse points
+/// (3 × 3 at `production`) measure the lit share of its footprint by a few positions, while
+/// Cycles' bake averages it over a thousand or so jittered ones.
+pub struct FineTexels<'a> {
+    rs: &'a RenderScene,
+    layout: &'a LightmapLayout,
+    /// Per object of the layout, its triangles' texel-space UVs.
+    uvs: Vec<Vec<[Vec2; 3]>>,
+    leak_guard: bool,
+}
+
+impl<'a> FineTexels<'a> {
+    /// `leak_guard`: whether the fine points are moved out of geometry, as the coarse ones were.
+    pub fn new(rs: &'a RenderScene, layout: &'a LightmapLayout, leak_guard: bool) -> FineTexels<'a> {
+        use rayon::prelude::*;
+        let uvs = layout
+            .objects
+            .par_iter()
+            .map(|o| texel_uvs(rs, rs.mesh_offsets[o.object as usize] as usize, o.charts.len(), o.resolution as usize))
+            .collect();
+        FineTexels { rs, layout, uvs, leak_guard }
+    }
+
+    /// The sample points of texel `texel` of the layout's object `object` on a `side × side`
+    /// grid (sealed ones included, as the coarse points keep them).
+    pub fn points(&self, object: usize, texel: usize, side: usize) -> Vec<SamplePoint> {
+        let o = &self.layout.objects[object];
+        let t = &o.texels[texel];
+        let tris = ObjectTriangles {
+            rs: self.rs,
+            first_prim: self.rs.mesh_offsets[o.object as usize] as usize,
+            uvs: &self.uvs[object],
+            charts: &o.charts,
+            point_share: 1.0 / side as f32,
+        };
+        let (x, y, candidates) = (t.x as usize, t.y as usize, o.triangles_of(texel));
+        let mut points = Vec::with_capacity(side * side);
+        tris.texel_points(x, y, candidates, side, &mut points);
+        tris.keep_surface_points(x, y, candidates, side, &mut points, 0);
+        for s in &mut points {
+            s.sealed = s.sealed || is_sealed(self.rs, s);
+        }
+        if self.leak_guard {
+            super::leak::guard_texel(self.rs, &mut points);
+        }
+        points
+    }
+}
+
 /// Sides of the finer grids that look, in turn, for the surface in a texel whose every sample
 /// point its alpha cuts away. Their points are jittered in their cells, so that a thin strip
 /// of surface along a cell row is found too: the last, 32×32, finds a sliver of about a
@@ -278,8 +339,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
     let mesh = &scene.meshes[o.mesh as usize];
     let first_prim = rs.mesh_offsets[o.mesh as usize] as usize;
     let n = n as usize;
-    // Texel-space UVs of each triangle.
-    let uvs: Vec<[Vec2; 3]> = (0..mesh.indices.len()).map(|t| rs.tris[first_prim + t].lightmap_uv.map(|q| q * n as f32)).collect();
+    let uvs = texel_uvs(rs, first_prim, mesh.indices.len(), n);
     let bounds = o.uv_bounds.map(|b| b * n as f32);
     let (pairs, mut warnings) = texel_candidates(&uvs, n, bounds, &mesh.name);
     let charts = crate::lightmap::seams::charts(mesh, n as u32);
@@ -289,10 +349,13 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
     let object = ObjectTriangles { rs, first_prim, uvs: &uvs, charts: &charts, point_share: 1.0 / s as f32 };
     let mut samples = Vec::new();
     let mut texels = Vec::new();
+    let (mut texel_triangles, mut texel_triangles_first) = (Vec::with_capacity(pairs.len()), vec![0u32]);
     let mut overlapping = 0usize;
     for group in pairs.chunk_by(|p, q| p.0 == q.0) {
         let texel = group[0].0 as usize;
         let candidates: Vec<u32> = group.iter().map(|p| p.1).collect();
+        texel_triangles.extend_from_slice(&candidates);
+        texel_triangles_first.push(texel_triangles.len() as u32);
         let (x, y) = (texel % n, texel / n);
         let first = samples.len() as u32;
         let (covered, overlap) = object.texel_points(x, y, &candidates, s, &mut samples);
@@ -307,7 +370,14 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
             100.0 * overlapping as f64 / texels.len().max(1) as f64
         ));
     }
-    (ObjectLayout { object: o.mesh, image: o.image, name: mesh.name.clone(), resolution: n as u32, texels, charts }, samples, warnings)
+    let object = ObjectLayout { object: o.mesh, image: o.image, name: mesh.name.clone(), resolution: n as u32, texels, charts, texel_triangles, texel_triangles_first };
+    (object, samples, warnings)
+}
+
+/// Texel-space lightmap UVs of the `count` triangles from render-scene triangle `first_prim`
+/// on, in an `n × n` image.
+fn texel_uvs(rs: &RenderScene, first_prim: usize, count: usize, n: usize) -> Vec<[Vec2; 3]> {
+    (0..count).map(|t| rs.tris[first_prim + t].lightmap_uv.map(|q| q * n as f32)).collect()
 }
 
 /// Every (texel, triangle) pair whose triangle overlaps the texel, sorted by texel, within the
