@@ -78,10 +78,6 @@ impl Boundary for Unbounded {
     }
 }
 
-/// Photons a boundary's region needs for its own reading to count in full (Jensen's smallest
-/// estimate); see [`irradiance_within`].
-pub const MIN_REGION_PHOTONS: usize = 8;
-
 /// Tangent directions probed for a boundary around a density estimate (box filter only).
 pub const BOUNDARY_PROBES: usize = 6;
 /// Angle between neighbouring probes, radians.
@@ -197,32 +193,17 @@ pub fn irradiance_within(map: &PhotonMap, p: Vec3, n: Vec3, est: &Estimate, heap
         if !(region.area > 0.0) {
             return (Vec3::ZERO, r);
         }
-        let (mut disc_sum, mut inside) = (Vec3::ZERO, 0usize);
         for &(_, i) in heap.items() {
             if i == edge {
                 continue;
             }
-            let power = photons[i as usize].power();
-            disc_sum += power;
             let d = photons[i as usize].position() - p;
             let (x, y) = (d.dot(frame.t), d.dot(frame.b));
             if region.contains(x, y) {
-                sum += power;
-                inside += 1;
+                sum += photons[i as usize].power();
             }
         }
-        let own = sum / region.area;
-        // A region holding a photon or two (a pocket behind a moulding, a sliver between
-        // walls) reads each over its own small area: from a single photon, far above anything
-        // around it. Jensen's estimate takes none from fewer than 8 photons; here the region's
-        // own reading earns its weight photon by photon up to those 8, the rest going to the
-        // whole disc's density, where that is darker (a darker region keeps its own reading).
-        let disc = disc_sum / (PI * r2);
-        if inside < MIN_REGION_PHOTONS && disc.element_sum() < own.element_sum() {
-            let trust = inside as f32 / MIN_REGION_PHOTONS as f32;
-            return (own * trust + disc * (1.0 - trust), r);
-        }
-        (own, r)
+        (sum / region.area, r)
     }
 }
 
@@ -380,43 +361,6 @@ mod tests {
         // The floor itself still reads its own photons.
         let floor = irradiance_within(&map, Vec3::new(0.2, 0.2, 0.0), Vec3::Z, &Estimate { k: 400, ..est }, &mut heap, &Unbounded).0.x;
         assert!((floor - 1.0).abs() < 0.15, "floor reads {floor}, want 1");
-    }
-
-    /// A pocket 2 cm square in a dim floor (0.1 W/m², a photon per 5 cm cell): one photon in
-    /// it, over its own 4 cm², read 6× the floor around it; weighed as one of the 8 photons an
-    /// estimate needs, it reads under twice the floor. A pocket lit densely (5 W/m², a photon
-    /// per 2 mm cell) still reads its own light, and an empty one none.
-    #[test]
-    fn a_pocket_of_one_photon_reads_little_more_than_the_disc_around_it() {
-        struct Pocket;
-        impl Boundary for Pocket {
-            fn distance(&self, p: Vec3, _: Vec3, dir: Vec3, reach: f32) -> f32 {
-                let to = |x: f32, d: f32| if d > 0.0 { (0.01 - x) / d } else if d < 0.0 { (-0.01 - x) / d } else { f32::INFINITY };
-                to(p.x, dir.x).min(to(p.y - 0.5, dir.y)).clamp(0.0, reach)
-            }
-        }
-        let floor = |pocket: &[Photon]| {
-            let mut rng = Rng::new(9, 9);
-            let mut photons = Vec::new();
-            sheet(&mut photons, &mut rng, (-0.5, 0.5), 0.0, 0.05, 0.1);
-            // None of the floor's own in the pocket.
-            photons.retain(|ph| ph.position().x.abs() > 0.01 || (ph.position().y - 0.5).abs() > 0.01);
-            photons.extend_from_slice(pocket);
-            PhotonMap::build(photons)
-        };
-        let est = Estimate { k: 50, max_dist: 1.0, kinds: KindMask::ALL, cone_filter: false };
-        let mut heap = NearestHeap::new();
-        let centre = Vec3::new(0.0, 0.5, 0.0);
-        let lone = [Photon::new(Vec3::new(0.004, 0.503, 0.0), Vec3::splat(0.1 * 0.05 * 0.05), Vec3::Z, PathKind::Indirect, 0)];
-        let e = irradiance_within(&floor(&lone), centre, Vec3::Z, &est, &mut heap, &Pocket).0.x;
-        assert!(e > 0.05 && e < 0.2, "a pocket with one photon reads {e}, the floor around it 0.1");
-        let mut dense = Vec::new();
-        sheet(&mut dense, &mut Rng::new(4, 4), (-0.01, 0.01), 0.0, 0.002, 5.0);
-        let dense: Vec<Photon> = dense.into_iter().filter(|ph| (ph.position().y - 0.5).abs() < 0.01).collect();
-        let e = irradiance_within(&floor(&dense), centre, Vec3::Z, &Estimate { k: 200, ..est }, &mut heap, &Pocket).0.x;
-        assert!((e / 5.0 - 1.0).abs() < 0.05, "a densely lit pocket reads {e}, want 5");
-        let e = irradiance_within(&floor(&[]), centre, Vec3::Z, &est, &mut heap, &Pocket).0.x;
-        assert_eq!(e, 0.0, "an empty pocket reads {e}");
     }
 
     /// Photons on a cylinder (radius 0.15 m, 1 W/m²) lie off the tangent plane by as much as
