@@ -3,7 +3,8 @@
 //! shadow. The floor's only light is the sun's, so each texel holds the sun's irradiance times
 //! the lit share of its footprint (Cycles' bake: the central half of the texel). A texel the
 //! edge crosses is measured over finer points than its own; with only the texel's 3 × 3 points,
-//! a share between two of them is read as the share of points lit.
+//! a share between two of them is read as the share of points lit, and with `draft`'s one
+//! point a texel is lit or dark.
 
 use glam::{Vec2, Vec3};
 use photonbake::progress::Progress;
@@ -81,14 +82,21 @@ fn edge_errors(angle: f32, preset: &str) -> (f32, f32, usize) {
 }
 
 /// A hard sun (a delta light, one shadow ray per point) and a soft one (drawn over its disc):
-/// each texel on the edge reads its lit share within 1/50 RMS at `production` (with the
-/// texel's own 3 × 3 points: 0.032 hard, 0.022 soft, and a texel 0.062 off), and within 0.065
-/// at `preview` (its 2 × 2 points: 0.082), whose points miss more of the texels an edge only
-/// grazes. (`draft`'s one point per texel cannot tell a texel on an edge: all its rays leave
-/// from one place.)
+/// each texel on the edge reads its lit share within 1/100 RMS at `production` (with the
+/// texel's own 3 × 3 points: 0.032 hard, 0.022 soft, and a texel 0.062 off; refined only where
+/// a texel's own points disagree: 0.016), within 1/50 at `preview` (its 2 × 2 points: 0.082)
+/// and within 1/25 at `draft` (its single point: 0.23). A texel whose own points agree is
+/// sampled again where a neighbour's found the other side of the edge, which catches the edges
+/// that pass between its points, and all of them at `draft`.
 #[test]
 fn a_texel_on_a_shadow_edge_reads_the_lit_share_of_its_footprint() {
-    for (angle, preset, rms_limit, max_limit) in [(0.0, "production", 0.02, 0.06), (0.2, "production", 0.02, 0.06), (0.0, "preview", 0.065, 0.15)] {
+    for (angle, preset, rms_limit, max_limit) in [
+        (0.0, "production", 0.01, 0.02),
+        (0.2, "production", 0.01, 0.02),
+        (0.0, "preview", 0.02, 0.04),
+        (0.0, "draft", 0.04, 0.08),
+        (0.2, "draft", 0.04, 0.08),
+    ] {
         let (rms, max, count) = edge_errors(angle, preset);
         assert!(count >= 10, "only {count} texels on the edge");
         assert!(rms < rms_limit && max < max_limit, "sun {angle}°, {preset}: {count} edge texels, RMS error {rms}, largest {max}");

@@ -10,7 +10,7 @@ pub use report::{indexmap_like, AtlasReport, CacheReport, MemoryReport, ObjectRe
 
 use crate::error::Result;
 use crate::gather::cache::CacheParams;
-use crate::gather::direct::{direct_irradiance, BroadSky, DirectLight, DirectScope, PENUMBRA_POINTS_SIDE};
+use crate::gather::direct::{direct_irradiance, BroadSky, DirectLight, DirectScope, Refinement, PENUMBRA_POINTS_SIDE};
 use crate::gather::hit_light::HitLights;
 use crate::gather::final_gather::{GatherContext, GatherParams};
 use crate::gather::irradiance_points::IrradianceMap;
@@ -289,7 +289,10 @@ fn texel_stage(scene: &Scene, rs: &RenderScene, plan: &MapPlan, settings: &BakeS
 /// Direct light per texel (its sample points share the strata). With the final gather, only
 /// the bright part of an image world is sampled (the gather sees the rest); the
 /// photon-density presets sample the broad sky too, or leave it to its photons where their
-/// rays see little of it (see [`crate::gather::direct::SkyChoice`]).
+/// rays see little of it (see [`crate::gather::direct::SkyChoice`]). A light's penumbrae are
+/// sampled again over finer points: where a texel's own first rays disagree, and then where a
+/// neighbouring texel's found the other side of the shadow's edge (an edge that grazes a
+/// texel's footprint can pass between its points).
 fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, settings: &BakeSettings, progress: &Progress) -> Result<Vec<DirectLight>> {
     let gather = settings.indirect == IndirectMethod::FinalGather;
     let scope = DirectScope {
@@ -297,25 +300,53 @@ fn direct_stage(rs: &RenderScene, lights: &LightSet, layout: &LightmapLayout, se
         world: if gather { WorldPart::Bright } else { WorldPart::Whole },
         sky_photons: (!gather).then_some(settings.num_nearest),
     };
-    // (object, texel) of every texel, in layout order.
+    // (object, texel) of every texel, in layout order, and each object's first.
     let texels: Vec<(usize, usize)> = layout.objects.iter().enumerate().flat_map(|(o, ob)| (0..ob.texels.len()).map(move |t| (o, t))).collect();
+    let object_first: Vec<usize> = layout.objects.iter().scan(0, |n, o| Some(std::mem::replace(n, *n + o.texels.len()))).collect();
     let fine = FineTexels::new(rs, layout, settings.leak_guard);
     let fine_side = (settings.supersampling * PENUMBRA_POINTS_SIDE) as usize;
-    for_items(texels.len(), progress, "direct", |i| {
+    // The same texel's stream in both passes: a second pass repeats the first's draws up to
+    // the first source it samples again.
+    let texel_light = |i: usize, also: u64| {
         let (object, texel) = texels[i];
         let t = &layout.objects[object].texels[texel];
         let mut rng = Rng::for_item(settings.seed, DOMAIN_DIRECT, i as u64);
         let points = &layout.samples[t.first as usize..(t.first + t.count) as usize];
         let open: Vec<_> = points.iter().filter(|s| !s.sealed).copied().collect();
         if open.is_empty() {
-            return DirectLight { sources: Vec3::ZERO, broad_sky: BroadSky::Rays(Vec3::ZERO) };
+            return DirectLight::DARK;
         }
         // Sealed points are dark: the texel's mean counts them as zero.
         let share = open.len() as f32 / points.len() as f32;
         let penumbra_points = || fine.points(object, texel, fine_side);
-        let light = direct_irradiance(rs, lights, &open, Some(&penumbra_points), settings.direct_samples, scope, &mut rng);
-        DirectLight { sources: light.sources * share, broad_sky: light.broad_sky.scaled(share) }
-    })
+        let refine = Refinement { fine: &penumbra_points, also };
+        let light = direct_irradiance(rs, lights, &open, Some(&refine), settings.direct_samples, scope, &mut rng);
+        DirectLight { sources: light.sources * share, broad_sky: light.broad_sky.scaled(share), shadowing: light.shadowing }
+    };
+    let mut direct = for_items(texels.len(), progress, "direct", |i| texel_light(i, 0))?;
+    // Sources whose first rays a texel's four neighbours (in its image) found otherwise.
+    let edges: Vec<u64> = (0..texels.len())
+        .into_par_iter()
+        .map(|i| {
+            let (object, texel) = texels[i];
+            let o = &layout.objects[object];
+            let t = &o.texels[texel];
+            let own = &direct[i].shadowing;
+            let neighbours = [(-1i64, 0i64), (1, 0), (0, -1), (0, 1)].into_iter().filter_map(|(dx, dy)| {
+                let (x, y) = (t.x as i64 + dx, t.y as i64 + dy);
+                let inside = (0..o.resolution as i64).contains(&x) && (0..o.resolution as i64).contains(&y);
+                inside.then(|| o.texel_at(x as u32, y as u32)).flatten()
+            });
+            neighbours.fold(0, |bits, n| bits | own.edges_towards(&direct[object_first[object] + n].shadowing))
+        })
+        .collect();
+    let again: Vec<usize> = (0..texels.len()).filter(|&i| edges[i] != 0).collect();
+    let refined: Vec<DirectLight> = again.par_iter().map(|&i| texel_light(i, edges[i])).collect();
+    for (&i, light) in again.iter().zip(refined) {
+        direct[i] = light;
+    }
+    progress.update("direct", 1.0)?;
+    Ok(direct)
 }
 
 /// Indirect irradiance per sample point from the density of the global map, with the broad

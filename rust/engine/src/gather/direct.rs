@@ -34,6 +34,44 @@ pub struct DirectLight {
     /// From every source but the broad sky, W/m².
     pub sources: Vec3,
     pub broad_sky: BroadSky,
+    /// What the first shadow rays to each source found.
+    pub shadowing: Shadowing,
+}
+
+impl DirectLight {
+    /// No light, no rays.
+    pub const DARK: DirectLight = DirectLight { sources: Vec3::ZERO, broad_sky: BroadSky::Rays(Vec3::ZERO), shadowing: Shadowing::NONE };
+}
+
+/// Per source of [`direct_irradiance`] (bit `i` for the `i`-th, the first 64 but the broad
+/// sky), whether some of a texel's first shadow rays reached it (`lit`) and whether some were
+/// blocked (`dark`): both in a penumbra, neither where the texel faces away from it.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Shadowing {
+    pub lit: u64,
+    pub dark: u64,
+}
+
+impl Shadowing {
+    pub const NONE: Shadowing = Shadowing { lit: 0, dark: 0 };
+
+    /// The sources this texel's first rays found wholly lit or wholly blocked where those of
+    /// `neighbour` found the other (some of them, at least): a shadow's edge passes between
+    /// the two texels' points, maybe through this texel.
+    pub fn edges_towards(&self, neighbour: &Shadowing) -> u64 {
+        let (lit_only, dark_only) = (self.lit & !self.dark, self.dark & !self.lit);
+        (lit_only & neighbour.dark) | (dark_only & neighbour.lit)
+    }
+}
+
+/// Where a texel's penumbrae are sampled again.
+pub struct Refinement<'a> {
+    /// The texel's sample points on a finer grid ([`PENUMBRA_POINTS_SIDE`]), made when a light
+    /// first needs them.
+    pub fine: &'a dyn Fn() -> Vec<SamplePoint>,
+    /// Sources (by their [`Shadowing`] bit) sampled again though the texel's own first rays
+    /// agreed: a neighbouring texel's found the other side of a shadow's edge.
+    pub also: u64,
 }
 
 /// A texel's light from the broad sky, as the direct stage leaves it.
@@ -182,17 +220,17 @@ pub const PENUMBRA_POINTS_SIDE: u32 = 3;
 /// The strata of each light are shared by the texel's points in a shuffled order: the texel's
 /// mean is stratified as a whole (the mesh-light triangle chosen by the first coordinate
 /// included), however few samples each point gets. A light whose shadow rays were partly
-/// blocked is sampled again, over the texel's `fine` points where given (made once, when a
-/// light first needs them; sealed ones are left out) and [`PENUMBRA_REFINE`] times as densely
-/// for a light with area (once per fine point for a delta light), and that second estimate
-/// alone is kept: it is independent of the first, which only chose to take it, so the mean
+/// blocked is sampled again (and so is each source in `refine.also`), over the texel's finer
+/// points where `refine` gives them (sealed ones left out) and [`PENUMBRA_REFINE`] times as
+/// densely for a light with area (once per fine point for a delta light), and that second
+/// estimate alone is kept: it is independent of the first, which only chose to take it, so the mean
 /// stays unbiased. The broad sky is kept apart, and chosen between rays and photons by
 /// [`SkyChoice`] where the scope has photons for it.
 pub fn direct_irradiance(
     rs: &RenderScene,
     lights: &LightSet,
     points: &[SamplePoint],
-    fine: Option<&dyn Fn() -> Vec<SamplePoint>>,
+    refine: Option<&Refinement>,
     samples: u32,
     scope: DirectScope,
     rng: &mut Rng,
@@ -202,12 +240,12 @@ pub fn direct_irradiance(
     // The finer points of a penumbra, made once for the texel, when a light first needs them.
     let fine_points = std::cell::OnceCell::new();
     let penumbra_points = || -> &[SamplePoint] {
-        let fine = fine_points.get_or_init(|| fine.map_or(Vec::new(), |f| f().into_iter().filter(|s| !s.sealed).map(facing_mapped_point).collect()));
+        let fine = fine_points.get_or_init(|| refine.map_or(Vec::new(), |r| (r.fine)().into_iter().filter(|s| !s.sealed).map(facing_mapped_point).collect()));
         if fine.is_empty() { points } else { fine }
     };
     let k = points.len().max(1) as u32;
     let mut buffers = SourceBuffers::default();
-    let mut light = DirectLight { sources: Vec3::ZERO, broad_sky: BroadSky::Rays(Vec3::ZERO) };
+    let mut light = DirectLight::DARK;
     // Each emitter once; an image world split in its bright part and the rest, each sampled
     // by what suits it (by its brightness; by the cosine), when direct light covers both.
     let sources = lights.emitters.iter().flat_map(|e| {
@@ -218,7 +256,7 @@ pub fn direct_irradiance(
         };
         parts.iter().map(move |&part| (e, part))
     });
-    for (e, part) in sources {
+    for (index, (e, part)) in sources.enumerate() {
         let plan = SourcePlan::new(rs, e, part, points, &mut buffers.cdf);
         let broad_sky = is_broad_sky(matches!(e.kind, EmitterKind::World { .. }), part);
         let n = if e.is_delta() { k } else { samples.max(k).div_ceil(k) * k };
@@ -243,9 +281,13 @@ pub fn direct_irradiance(
             light.broad_sky = BroadSky::Rays(first.irradiance);
             continue;
         }
-        let fine = if first.penumbra { penumbra_points() } else { points };
+        let bit = if index < 64 { 1u64 << index } else { 0 };
+        light.shadowing.lit |= if first.any_lit { bit } else { 0 };
+        light.shadowing.dark |= if first.any_dark { bit } else { 0 };
+        let again = first.penumbra() || refine.is_some_and(|r| r.also & bit != 0);
+        let fine = if again { penumbra_points() } else { points };
         // A delta light's rays at the same points would find the same.
-        light.sources += if !first.penumbra || (e.is_delta() && std::ptr::eq(fine, points)) {
+        light.sources += if !again || (e.is_delta() && std::ptr::eq(fine, points)) {
             first.irradiance
         } else {
             let plan = SourcePlan::new(rs, e, part, fine, &mut buffers.cdf);
@@ -318,12 +360,21 @@ impl<'a> SourcePlan<'a> {
 struct SourceEstimate {
     /// Mean irradiance, W/m².
     irradiance: Vec3,
-    /// Some of its shadow rays were blocked and some were not.
-    penumbra: bool,
+    /// Some of its shadow rays were not blocked (or needed none).
+    any_lit: bool,
+    /// Some of its shadow rays were blocked.
+    any_dark: bool,
     /// The share of the samples' weight whose shadow rays were not blocked (1 without samples).
     visible: f32,
     /// The irradiance were nothing in the way (exact where known), W/m².
     unoccluded: Vec3,
+}
+
+impl SourceEstimate {
+    /// Some of its shadow rays were blocked and some were not.
+    fn penumbra(&self) -> bool {
+        self.any_lit && self.any_dark
+    }
 }
 
 /// Scratch space that the sources of one texel reuse.
@@ -414,7 +465,7 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
     };
     let visible = if total_weight > 0.0 { (unblocked_weight / total_weight) as f32 } else { 1.0 };
     let unoccluded = exact.unwrap_or(drawn_sum / n as f32);
-    SourceEstimate { irradiance, penumbra: unblocked > 0 && unblocked < drawn.len(), visible, unoccluded }
+    SourceEstimate { irradiance, any_lit: unblocked > 0, any_dark: unblocked < drawn.len(), visible, unoccluded }
 }
 
 #[cfg(test)]
@@ -479,7 +530,7 @@ mod tests {
         let lit_points = texel(2.0);
         let lit_plan = SourcePlan::new(&rs, sun, WorldPart::Whole, &lit_points, &mut buffers.cdf);
         let lit = sample_source(&rs, &lit_plan, &lit_points, 72, &mut Rng::new(1, 0), &mut buffers);
-        assert!(!lit.penumbra && (lit.irradiance.x / 3.0 - 1.0).abs() < 0.01, "{:?}", lit.irradiance);
+        assert!(!lit.penumbra() && (lit.irradiance.x / 3.0 - 1.0).abs() < 0.01, "{:?}", lit.irradiance);
         let exact = lit.irradiance.x;
         let points = texel(0.0);
         let plan = SourcePlan::new(&rs, sun, WorldPart::Whole, &points, &mut buffers.cdf);
@@ -487,7 +538,7 @@ mod tests {
         for seed in 0..64 {
             refined.push(direct_irradiance(&rs, &ls, &points, None, 64, SCOPE, &mut Rng::new(seed, 0)).sources.x / exact);
             let first = sample_source(&rs, &plan, &points, 72, &mut Rng::new(seed, 0), &mut buffers);
-            assert!(first.penumbra);
+            assert!(first.penumbra());
             single.push(first.irradiance.x / exact);
         }
         let (m, s) = mean_and_spread(&refined);
