@@ -102,3 +102,19 @@ fn a_texel_on_a_shadow_edge_reads_the_lit_share_of_its_footprint() {
         assert!(rms < rms_limit && max < max_limit, "sun {angle}°, {preset}: {count} edge texels, RMS error {rms}, largest {max}");
     }
 }
+
+/// The second pass (texels whose neighbours saw the other side of the edge) gives the same
+/// bytes on one thread and two: it repeats each texel's own random stream.
+#[test]
+fn the_edges_are_the_same_bytes_on_one_and_two_threads() {
+    for (angle, preset) in [(0.0, "draft"), (0.2, "production")] {
+        let run = |threads: usize| {
+            let mut settings = BakeSettings::preset(preset).unwrap();
+            settings.apply_pairs(["photons=2000", "caustic_photons=0"]).unwrap();
+            let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
+            let out = pool.install(|| bake(&mut scene(angle), &settings, &Progress::none()).unwrap());
+            out.images[out.objects[0].image].lightmap.iter().flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<u32>>()
+        };
+        assert_eq!(run(1), run(2), "sun {angle}°, {preset}");
+    }
+}

@@ -520,6 +520,20 @@ mod tests {
         (m, (v.iter().map(|x| (x - m).powi(2)).sum::<f32>() / (v.len() - 1) as f32).sqrt())
     }
 
+    /// A texel wholly lit or wholly dark for a source meets an edge towards a neighbour that saw
+    /// the other side (or both); one in a penumbra, or facing away (neither), has none.
+    #[test]
+    fn an_edge_lies_towards_a_neighbour_that_saw_the_other_side() {
+        let state = |lit: u64, dark: u64| Shadowing { lit, dark };
+        // Sources 0–3: lit only, dark only, both, neither.
+        let own = state(0b0101, 0b0110);
+        assert_eq!(own.edges_towards(&state(0b1111, 0)), 0b0010, "a lit neighbour: the dark source");
+        assert_eq!(own.edges_towards(&state(0, 0b1111)), 0b0001, "a dark neighbour: the lit source");
+        assert_eq!(own.edges_towards(&state(0b1111, 0b1111)), 0b0011, "a neighbour in every penumbra");
+        assert_eq!(own.edges_towards(&own), 0, "the same states");
+        assert_eq!(own.edges_towards(&Shadowing::NONE), 0, "a neighbour facing away");
+    }
+
     #[test]
     fn a_penumbra_is_sampled_again_more_densely() {
         let (rs, ls) = half_roofed();
