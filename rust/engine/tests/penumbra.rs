@@ -43,6 +43,13 @@ fn scene(angle: f32) -> Scene {
     s
 }
 
+/// `preset` with few photons (the floor's light is all direct) and no caustics.
+fn settings(preset: &str) -> BakeSettings {
+    let mut settings = BakeSettings::preset(preset).unwrap();
+    settings.apply_pairs(["photons=2000", "caustic_photons=0"]).unwrap();
+    settings
+}
+
 /// The lit share of the square of half-side `h` metres around `(x, y)`, by a fine grid.
 fn lit_share(x: f32, y: f32, h: f32) -> f32 {
     let n = 400;
@@ -58,9 +65,7 @@ fn lit_share(x: f32, y: f32, h: f32) -> f32 {
 
 /// (RMS, largest) error of the texels the edge crosses, as a share of the sun, and how many.
 fn edge_errors(angle: f32, preset: &str) -> (f32, f32, usize) {
-    let mut settings = BakeSettings::preset(preset).unwrap();
-    settings.apply_pairs(["photons=2000", "caustic_photons=0"]).unwrap();
-    let out = bake(&mut scene(angle), &settings, &Progress::none()).unwrap();
+    let out = bake(&mut scene(angle), &settings(preset), &Progress::none()).unwrap();
     let image = &out.images[out.objects[0].image];
     let texel = 4.0 / RES as f32;
     let mut errors = Vec::new();
@@ -109,10 +114,8 @@ fn a_texel_on_a_shadow_edge_reads_the_lit_share_of_its_footprint() {
 fn the_edges_are_the_same_bytes_on_one_and_two_threads() {
     for (angle, preset) in [(0.0, "draft"), (0.2, "production")] {
         let run = |threads: usize| {
-            let mut settings = BakeSettings::preset(preset).unwrap();
-            settings.apply_pairs(["photons=2000", "caustic_photons=0"]).unwrap();
             let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().unwrap();
-            let out = pool.install(|| bake(&mut scene(angle), &settings, &Progress::none()).unwrap());
+            let out = pool.install(|| bake(&mut scene(angle), &settings(preset), &Progress::none()).unwrap());
             out.images[out.objects[0].image].lightmap.iter().flat_map(|v| v.to_array().map(f32::to_bits)).collect::<Vec<u32>>()
         };
         assert_eq!(run(1), run(2), "sun {angle}°, {preset}");

@@ -237,11 +237,12 @@ pub fn direct_irradiance(
 ) -> DirectLight {
     let mapped = facing_mapped(points);
     let points: &[SamplePoint] = &mapped;
-    // The finer points of a penumbra, made once for the texel, when a light first needs them.
+    // The finer points of a penumbra, made once for the texel, when a light first needs them;
+    // none where `refine` gives none, or only sealed ones.
     let fine_points = std::cell::OnceCell::new();
-    let penumbra_points = || -> &[SamplePoint] {
-        let fine = fine_points.get_or_init(|| refine.map_or(Vec::new(), |r| (r.fine)().into_iter().filter(|s| !s.sealed).map(facing_mapped_point).collect()));
-        if fine.is_empty() { points } else { fine }
+    let penumbra_points = || -> Option<&[SamplePoint]> {
+        let fine: &Vec<SamplePoint> = fine_points.get_or_init(|| refine.map_or(Vec::new(), |r| (r.fine)().into_iter().filter(|s| !s.sealed).map(facing_mapped_point).collect()));
+        (!fine.is_empty()).then_some(&fine[..])
     };
     let k = points.len().max(1) as u32;
     let mut buffers = SourceBuffers::default();
@@ -285,18 +286,26 @@ pub fn direct_irradiance(
         light.shadowing.lit |= if first.any_lit { bit } else { 0 };
         light.shadowing.dark |= if first.any_dark { bit } else { 0 };
         let again = first.penumbra() || refine.is_some_and(|r| r.also & bit != 0);
-        let fine = if again { penumbra_points() } else { points };
-        // A delta light's rays at the same points would find the same.
-        light.sources += if !again || (e.is_delta() && std::ptr::eq(fine, points)) {
-            first.irradiance
-        } else {
-            let plan = SourcePlan::new(rs, e, part, fine, &mut buffers.cdf);
-            let m = fine.len() as u32;
-            let refined = if e.is_delta() { m } else { (n * PENUMBRA_REFINE).max(m).div_ceil(m) * m };
-            sample_source(rs, &plan, fine, refined, rng, &mut buffers).irradiance
+        light.sources += match if again { penumbra_points() } else { None } {
+            Some(fine) => {
+                let plan = SourcePlan::new(rs, e, part, fine, &mut buffers.cdf);
+                sample_source(rs, &plan, fine, refined_samples(e, n, fine.len()), rng, &mut buffers).irradiance
+            }
+            // Without finer points a light with area is sampled again at the same ones; a
+            // delta light's rays there would find the same.
+            None if again && !e.is_delta() => sample_source(rs, &plan, points, refined_samples(e, n, points.len()), rng, &mut buffers).irradiance,
+            None => first.irradiance,
         };
     }
     light
+}
+
+/// Samples of a source's second pass over `points` sample points, after a first pass of `n`:
+/// one per point for a delta light, else [`PENUMBRA_REFINE`] times the first pass, at least
+/// one per point, a multiple of the points.
+fn refined_samples(e: &Emitter, n: u32, points: usize) -> u32 {
+    let m = points.max(1) as u32;
+    if e.is_delta() { m } else { (n * PENUMBRA_REFINE).max(m).div_ceil(m) * m }
 }
 
 /// `points` facing their normal map's mean direction: a normal-mapped point is lit as if its

@@ -297,11 +297,8 @@ impl<'a> FineTexels<'a> {
         };
         let (x, y, candidates) = (t.x as usize, t.y as usize, o.triangles_of(texel));
         let mut points = Vec::with_capacity(side * side);
-        tris.texel_points(x, y, candidates, side, &mut points);
-        tris.keep_surface_points(x, y, candidates, side, &mut points, 0);
-        for s in &mut points {
-            s.sealed = s.sealed || is_sealed(self.rs, s);
-        }
+        tris.texel_samples(x, y, candidates, side, &mut points);
+        mark_sealed(self.rs, &mut points);
         if self.leak_guard {
             super::leak::guard_texel(self.rs, &mut points);
         }
@@ -358,8 +355,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
         texel_triangles_first.push(texel_triangles.len() as u32);
         let (x, y) = (texel % n, texel / n);
         let first = samples.len() as u32;
-        let (covered, overlap) = object.texel_points(x, y, &candidates, s, &mut samples);
-        object.keep_surface_points(x, y, &candidates, s, &mut samples, first as usize);
+        let (covered, overlap) = object.texel_samples(x, y, &candidates, s, &mut samples);
         overlapping += overlap as usize;
         texels.push(Texel { x: x as u32, y: y as u32, first, count: samples.len() as u32 - first, covered });
     }
@@ -518,6 +514,17 @@ impl ObjectTriangles<'_> {
             }
         }
         // Nothing there: the texel's points stay, marked absent.
+    }
+
+    /// Appends the sample points of texel `(x, y)` on an `s × s` grid, given the triangles
+    /// that overlap it, with the points where alpha cuts the surface away dropped (see
+    /// [`Self::keep_surface_points`]). Returns whether a triangle covers its centre, and whether
+    /// two do (overlapping UVs).
+    fn texel_samples(&self, x: usize, y: usize, candidates: &[u32], s: usize, samples: &mut Vec<SamplePoint>) -> (bool, bool) {
+        let first = samples.len();
+        let found = self.texel_points(x, y, candidates, s, samples);
+        self.keep_surface_points(x, y, candidates, s, samples, first);
+        found
     }
 
     /// Appends the sample points of texel `(x, y)` given the triangles that overlap it.
