@@ -50,17 +50,24 @@ fn settings(preset: &str) -> BakeSettings {
     settings
 }
 
-/// The lit share of the square of half-side `h` metres around `(x, y)`, by a fine grid.
+/// The lit share of the square of half-side `h` metres around `(x, y)`, by a fine grid. A
+/// texel averages only the part of that square on the triangle under its centre (see
+/// `tests/footprint.rs`): the floor's triangles meet on its diagonal y = x, which runs through
+/// the centres of the texels on it, and those belong to the later triangle, above it.
 fn lit_share(x: f32, y: f32, h: f32) -> f32 {
     let n = 400;
-    let lit = (0..n * n)
-        .filter(|i| {
-            let (u, v) = ((i % n) as f32 + 0.5, (i / n) as f32 + 0.5);
-            let (px, py) = (x + h * (2.0 * u / n as f32 - 1.0), y + h * (2.0 * v / n as f32 - 1.0));
-            px * A.cos() + py * A.sin() > C
-        })
-        .count();
-    lit as f32 / (n * n) as f32
+    let on_diagonal = (x - y).abs() < 1e-4;
+    let (mut lit, mut count) = (0usize, 0usize);
+    for i in 0..n * n {
+        let (u, v) = ((i % n) as f32 + 0.5, (i / n) as f32 + 0.5);
+        let (px, py) = (x + h * (2.0 * u / n as f32 - 1.0), y + h * (2.0 * v / n as f32 - 1.0));
+        if on_diagonal && py < px {
+            continue;
+        }
+        count += 1;
+        lit += (px * A.cos() + py * A.sin() > C) as usize;
+    }
+    lit as f32 / count as f32
 }
 
 /// (RMS, largest) error of the texels the edge crosses, as a share of the sun, and how many.

@@ -1,7 +1,7 @@
 //! Rasterises each object's lightmap UVs: every texel whose centre a triangle covers gets
-//! sample points spread over the central half of the texel (the footprint Cycles' bake
-//! averages, measured: a square ±¼ texel around the centre), each on the triangle under it
-//! if that is in the chart of the triangle under the centre;
+//! sample points spread over the part of the texel's central half that lies on that triangle
+//! (the footprint Cycles' bake averages, measured: a square ±¼ texel around the centre, and
+//! of it only the part on the triangle under the centre, `scripts/cycles_footprint.py`);
 //! texels that triangles only partly cover (chart borders) get the sample points of a full-texel
 //! grid that land on a triangle, so bilinear filtering at chart edges reads light, not black.
 //! Points where alpha cuts the surface away are dropped; a texel that loses them all is searched
@@ -158,6 +158,17 @@ fn area_inside_square(tri: [Vec2; 3], n: f32) -> f32 {
     0.5 * twice.abs()
 }
 
+/// Largest refinement of a texel's grid where its owner holds only part of the footprint: the
+/// grid's side grows to at most this many times its own.
+const FOOTPRINT_REFINE_MAX: usize = 4;
+
+/// The share of the central half-texel square around `center` (texel units) that triangle
+/// `uv` covers.
+fn footprint_share(uv: &[Vec2; 3], center: Vec2) -> f32 {
+    let corner = center - Vec2::splat(0.25);
+    area_inside_square(uv.map(|q| q - corner), 0.5) / 0.25
+}
+
 /// The closest point of the triangle in barycentric terms: clamp and renormalise.
 fn clamp_barycentric(b: Vec3) -> Vec3 {
     let c = b.max(Vec3::ZERO);
@@ -171,8 +182,8 @@ fn clamp_barycentric(b: Vec3) -> Vec3 {
 
 /// How far inside its triangle every sample point is kept, in texels: a point on an edge may lie
 /// on the line where a floor meets a wall, and rays leaving it can pass the wall's edge to its
-/// far side (sunlight leaking in along the foot of a closed room's wall). Points of a texel
-/// that no triangle covers are clamped onto the owner's edge, and grid points can fall on one.
+/// far side (sunlight leaking in along the foot of a closed room's wall). Grid points can fall
+/// on an edge.
 const EDGE_MARGIN_TEXELS: f32 = 0.02;
 /// ... and at least this many ray offsets inside, so that a ray towards the wall meets it
 /// clear of the offset at any scale.
@@ -292,8 +303,6 @@ impl<'a> FineTexels<'a> {
             rs: self.rs,
             first_prim: self.rs.mesh_offsets[o.object as usize] as usize,
             uvs: &self.uvs[object],
-            charts: &o.charts,
-            point_share: 1.0 / side as f32,
         };
         let (x, y, candidates) = (t.x as usize, t.y as usize, o.triangles_of(texel));
         let mut points = Vec::with_capacity(side * side);
@@ -343,7 +352,7 @@ fn rasterize_object(scene: &Scene, rs: &RenderScene, o: &PlannedObject, n: u32, 
     if let Some(w) = small_charts_warning(&mesh.name, n, &uvs, &charts, |t| rs.tris[first_prim + t].area) {
         warnings.push(w);
     }
-    let object = ObjectTriangles { rs, first_prim, uvs: &uvs, charts: &charts, point_share: 1.0 / s as f32 };
+    let object = ObjectTriangles { rs, first_prim, uvs: &uvs };
     let mut samples = Vec::new();
     let mut texels = Vec::new();
     let (mut texel_triangles, mut texel_triangles_first) = (Vec::with_capacity(pairs.len()), vec![0u32]);
@@ -456,10 +465,19 @@ struct ObjectTriangles<'a> {
     rs: &'a RenderScene,
     first_prim: usize,
     uvs: &'a [[Vec2; 3]],
-    /// Each triangle's chart ([`crate::lightmap::seams::charts`]).
-    charts: &'a [u32],
-    /// The side of the square a point stands for, in texels: 1/s for an s × s grid.
-    point_share: f32,
+}
+
+/// A texel's points as [`ObjectTriangles::texel_grid`] places them.
+struct TexelGrid {
+    /// (triangle, barycentrics) of each point.
+    points: Vec<(u32, Vec3)>,
+    /// The side of the grid they were taken from: each point stands for a square 1/side of
+    /// the sampled square across.
+    side: usize,
+    /// Whether a triangle covers the texel's centre.
+    covered: bool,
+    /// Whether two do (overlapping UVs).
+    overlapping: bool,
 }
 
 impl ObjectTriangles<'_> {
@@ -481,8 +499,10 @@ impl ObjectTriangles<'_> {
         }
     }
 
-    fn place(&self, t: u32, bary: Vec3, samples: &mut Vec<SamplePoint>) {
-        samples.push(sample_point(self.rs, self.prim(t), self.inside(t, bary), &self.uvs[t as usize], self.point_share));
+    /// Appends the point at `bary` on triangle `t`, standing for a square of `1/side` of the
+    /// texel's sampled square across.
+    fn place(&self, t: u32, bary: Vec3, side: usize, samples: &mut Vec<SamplePoint>) {
+        samples.push(sample_point(self.rs, self.prim(t), self.inside(t, bary), &self.uvs[t as usize], 1.0 / side as f32));
     }
 
     /// Drops the points of texel `(x, y)` (from `first` on) where alpha cuts the surface away.
@@ -502,13 +522,13 @@ impl ObjectTriangles<'_> {
         let item = ((self.first_prim as u64) << 40) ^ ((y as u64) << 20) ^ x as u64;
         let mut jitter = Rng::for_item(0, DOMAIN_COVERAGE_PROBE, item);
         for side in COVERAGE_PROBE_GRIDS.into_iter().filter(|g| *g > s) {
-            let (grid, _, _) = self.texel_grid(x, y, candidates, side, Some(&mut jitter));
-            let present: Vec<(u32, Vec3)> = grid.into_iter().filter(|&(t, b)| !self.rs.absent(self.prim(t), self.inside(t, b))).collect();
+            let grid = self.texel_grid(x, y, candidates, side, Some(&mut jitter));
+            let present: Vec<(u32, Vec3)> = grid.points.into_iter().filter(|&(t, b)| !self.rs.absent(self.prim(t), self.inside(t, b))).collect();
             if !present.is_empty() {
                 samples.truncate(first);
                 let step = present.len().div_ceil(count.max(1));
                 for (t, b) in present.into_iter().step_by(step) {
-                    self.place(t, b, samples);
+                    self.place(t, b, grid.side, samples);
                 }
                 return;
             }
@@ -530,11 +550,11 @@ impl ObjectTriangles<'_> {
     /// Appends the sample points of texel `(x, y)` given the triangles that overlap it.
     /// Returns whether a triangle covers its centre, and whether two do (overlapping UVs).
     fn texel_points(&self, x: usize, y: usize, candidates: &[u32], s: usize, samples: &mut Vec<SamplePoint>) -> (bool, bool) {
-        let (grid, covered, overlap) = self.texel_grid(x, y, candidates, s, None);
-        for (t, b) in grid {
-            self.place(t, b, samples);
+        let grid = self.texel_grid(x, y, candidates, s, None);
+        for &(t, b) in &grid.points {
+            self.place(t, b, grid.side, samples);
         }
-        (covered, overlap)
+        (grid.covered, grid.overlapping)
     }
 
     /// The render-scene index of the object's triangle `t`.
@@ -547,19 +567,20 @@ impl ObjectTriangles<'_> {
         keep_inside(b, &self.uvs[t as usize], self.margin(t))
     }
 
-    /// Where texel `(x, y)`'s points go, as (triangle, barycentrics) on an s × s grid, given
-    /// the triangles that overlap it (at the cells' centres, or `jitter`ed in them); whether a
-    /// triangle covers its centre, and whether two do (overlapping UVs).
-    fn texel_grid(&self, x: usize, y: usize, candidates: &[u32], s: usize, mut jitter: Option<&mut Rng>) -> (Vec<(u32, Vec3)>, bool, bool) {
+    /// Where texel `(x, y)`'s points go, on an s × s grid or a finer one, given the triangles
+    /// that overlap it (at the cells' centres, or `jitter`ed in them).
+    fn texel_grid(&self, x: usize, y: usize, candidates: &[u32], s: usize, mut jitter: Option<&mut Rng>) -> TexelGrid {
         let mut cell = move || jitter.as_mut().map_or(Vec2::splat(0.5), |r| r.next_2d());
         let center = Vec2::new(x as f32 + 0.5, y as f32 + 0.5);
-        // The first triangle under the texel centre owns it; two strictly under it are
-        // overlapping UVs (a shared edge through the centre is not an overlap).
+        // The last triangle under the texel centre owns it, as in Blender's bake, where each
+        // triangle in turn overwrites the texels it covers: a centre on a shared edge belongs
+        // to the later one. Two strictly under it are overlapping UVs (a shared edge through
+        // the centre is not an overlap).
         let (mut owner, mut strictly_over) = (None, 0usize);
         for &t in candidates {
             let [a, b, c] = self.uvs[t as usize];
             if let Some(bary) = barycentric(center, a, b, c) {
-                if owner.is_none() && inside(bary) {
+                if inside(bary) {
                     owner = Some(t);
                 }
                 if bary.min_element() > 1e-4 {
@@ -568,25 +589,32 @@ impl ObjectTriangles<'_> {
             }
         }
         let mut grid = Vec::with_capacity(s * s);
+        let mut side = s;
         match owner {
             Some(owner) => {
-                // Grid over the central half-texel square, each point on the triangle under
-                // it (the owner first), else clamped onto the owner. Only triangles of the
-                // owner's chart count: another chart lying beside it in the image is another
-                // part of the object (Lightmap Pack gives each face its own), and a texel reads
-                // the surface under its centre.
-                let chart = self.charts[owner as usize];
-                let same_chart = candidates.iter().copied().filter(|&t| self.charts[t as usize] == chart);
-                for sy in 0..s {
-                    for sx in 0..s {
-                        let off = ((Vec2::new(sx as f32, sy as f32) + cell()) / s as f32 - Vec2::splat(0.5)) * 0.5;
-                        let q = center + off;
-                        let found = std::iter::once(owner).chain(same_chart.clone()).find_map(|t| self.under(t, q));
-                        grid.push(found.unwrap_or_else(|| {
-                            let [a, b, c] = self.uvs[owner as usize];
-                            (owner, barycentric(q, a, b, c).unwrap())
-                        }));
+                // Cycles' bake averages the owner's part of the central half-texel square, as
+                // if its jittered samples that leave the triangle were drawn again (measured by
+                // `scripts/cycles_footprint.py`; test `tests/footprint.rs`): no point goes to
+                // the triangle beside it, in the chart or not, nor onto the owner's edge. Where the owner holds only part of the square
+                // the grid is made finer, so that about s × s of its points lie on the owner.
+                let uv = self.uvs[owner as usize];
+                let share = footprint_share(&uv, center);
+                if share < 1.0 - 1e-4 && s > 1 {
+                    side = ((s as f32 / share.max(1e-3).sqrt()).ceil() as usize).min(FOOTPRINT_REFINE_MAX * s);
+                }
+                // The finer grid's rows are shifted a quarter cell each way in turn, so that no
+                // point lies on a diagonal through the centre (a quad's, in a square chart),
+                // where it would stand for a cell half off the owner.
+                for sy in 0..side {
+                    let brick = if side == s { 0.0 } else if sy % 2 == 0 { 0.25 } else { -0.25 };
+                    for sx in 0..side {
+                        let off = ((Vec2::new(sx as f32 + brick, sy as f32) + cell()) / side as f32 - Vec2::splat(0.5)) * 0.5;
+                        grid.extend(self.under(owner, center + off));
                     }
+                }
+                if grid.is_empty() {
+                    // A sliver of a triangle under the centre that no grid point meets.
+                    grid.push((owner, clamp_barycentric(barycentric(center, uv[0], uv[1], uv[2]).unwrap())));
                 }
             }
             None => {
@@ -605,7 +633,7 @@ impl ObjectTriangles<'_> {
                 }
             }
         }
-        (grid, owner.is_some(), strictly_over > 1)
+        TexelGrid { points: grid, side, covered: owner.is_some(), overlapping: strictly_over > 1 }
     }
 }
 
