@@ -5,8 +5,10 @@
 //! `(1−m)·(1−t)`. A rough dielectric's specular layer is a GGX reflection lobe over the base
 //! ([`GlossyLayer`]), which photon paths and gathers follow.
 
+mod bump_shadowing;
 mod glossy;
 
+pub use bump_shadowing::bump_shadowing;
 pub use glossy::GlossyLayer;
 
 use crate::scene::{AlphaMode, Material, NormalTexture, Scene, Texture};

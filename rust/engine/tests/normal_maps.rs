@@ -7,6 +7,7 @@ use glam::{Vec2, Vec3};
 use photonbake::progress::Progress;
 use photonbake::scene::{Light, LightKind, Material, NormalTexture, Scene, Texture, World};
 use photonbake::testing::soup_mesh;
+use photonbake::material::bump_shadowing;
 use photonbake::{bake, BakeSettings};
 use std::f32::consts::PI;
 
@@ -85,17 +86,51 @@ fn stripes_finer_than_a_point_average_to_their_mean_normal() {
     assert_near(floor_irradiance(&mut floor(Vec3::Z, stripes, 1.0)), SUN * 30f32.to_radians().cos(), "sun overhead");
 }
 
+/// The irradiance that a uniform sky of radiance 1 gives a floor whose map tilts its normal to
+/// `mapped`: the sky above the floor's plane seen by the tilted normal, each direction shadowed
+/// by the tilt (`bump_shadowing`), by a fine quadrature over the hemisphere.
+fn sky_over_tilt(mapped: Vec3) -> f32 {
+    let (nt, np) = (400, 800);
+    let mut sum = 0.0f64;
+    for i in 0..nt {
+        let theta = (i as f64 + 0.5) / nt as f64 * std::f64::consts::FRAC_PI_2;
+        for j in 0..np {
+            let phi = (j as f64 + 0.5) / np as f64 * std::f64::consts::TAU;
+            let wi = Vec3::new((theta.sin() * phi.cos()) as f32, (theta.sin() * phi.sin()) as f32, theta.cos() as f32);
+            let cos = mapped.dot(wi).max(0.0) * bump_shadowing(Vec3::Z, mapped, wi);
+            sum += cos as f64 * theta.sin();
+        }
+    }
+    (sum * (std::f64::consts::FRAC_PI_2 / nt as f64) * (std::f64::consts::TAU / np as f64)) as f32
+}
+
 /// A uniform sky over the floor, its map tilted 60° everywhere: the tilted normal sees the sky
-/// above the floor's plane, (1 + cos 60°)/2 of it. Drawn by the smooth normal and weighted by
-/// the map, a sample near that normal's horizon weighed without bound (texels of Sponza's
-/// draft at five times their neighbours); drawn by the map's direction, every texel is near
-/// the mean.
+/// above the floor's plane, (1 + cos 60°)/2 of it, less what the tilt shadows near the horizon
+/// (Cycles' bump shadowing: 0.75 of it here). Drawn by the smooth normal and weighted by the
+/// map, a sample near that normal's horizon weighed without bound (texels of Sponza's draft at
+/// five times their neighbours); drawn by the map's direction, every texel is near the mean.
 #[test]
 fn a_sky_over_a_tilted_map_is_what_the_tilted_normal_sees_without_outliers() {
     let mut scene = floor(Vec3::Z, |_| tilted(60.0, Vec3::X), 1.0);
     scene.lights.clear();
     scene.world = Some(World::uniform(Vec3::ONE));
     let (mean, lo, hi) = floor_irradiance(&mut scene);
-    let want = PI * 0.75;
+    let want = sky_over_tilt(tilted(60.0, Vec3::X));
+    assert!(want < 0.95 * PI * 0.75, "the tilt shadows the sky: {want}");
     assert!((mean - want).abs() < 0.02 * want && hi < 1.1 * mean && lo > 0.9 * mean, "mean {mean} ({lo}–{hi}), want {want}");
+}
+
+/// A sun grazing the floor at 80° from its normal, a map tilted 30° towards it: the tilted
+/// cosine alone (cos 50°) would give it 3.7 times what the floor's own slope allows, and
+/// Cycles shadows it by Smith's G1 of the tilt (Conty Estevez et al. 2019). Tilted away, the
+/// sun is below the tilted normal's horizon and brings nothing.
+#[test]
+fn a_map_tilted_towards_a_grazing_sun_is_shadowed_by_its_tilt() {
+    let from = tilted(80.0, Vec3::X);
+    let mapped = tilted(30.0, Vec3::X);
+    let want = SUN * mapped.dot(from) * bump_shadowing(Vec3::Z, mapped, from);
+    assert!(want < 0.85 * SUN * mapped.dot(from), "the term must matter here: {want}");
+    assert_near(floor_irradiance(&mut floor(from, |_| mapped, 1.0)), want, "towards a grazing sun");
+    let (mean, _, hi) = floor_irradiance(&mut floor(from, |_| tilted(30.0, Vec3::NEG_X), 1.0));
+    assert!(mean == 0.0 && hi == 0.0, "tilted away from a grazing sun: {mean}");
 }

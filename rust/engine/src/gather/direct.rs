@@ -2,6 +2,7 @@
 //! samples for area, mesh, soft and distant lights.
 
 use crate::lightmap::SamplePoint;
+use crate::material::bump_shadowing;
 use crate::lights::mesh_importance::{self, MAX_IMPORTANCE_TRIANGLES};
 use crate::lights::environment::{Environment, WorldPart};
 use crate::lights::{Emitter, EmitterKind, LightSample, LightSet};
@@ -236,13 +237,17 @@ pub fn direct_irradiance(
     rng: &mut Rng,
 ) -> DirectLight {
     let mapped = facing_mapped(points);
-    let points: &[SamplePoint] = &mapped;
+    let (points, smooth): (&[SamplePoint], &[Vec3]) = (&mapped.points, &mapped.smooth);
     // The finer points of a penumbra, made once for the texel, when a light first needs them;
     // none where `refine` gives none, or only sealed ones.
     let fine_points = std::cell::OnceCell::new();
-    let penumbra_points = || -> Option<&[SamplePoint]> {
-        let fine: &Vec<SamplePoint> = fine_points.get_or_init(|| refine.map_or(Vec::new(), |r| (r.fine)().into_iter().filter(|s| !s.sealed).map(facing_mapped_point).collect()));
-        (!fine.is_empty()).then_some(&fine[..])
+    let penumbra_points = || -> Option<(&[SamplePoint], &[Vec3])> {
+        let fine: &(Vec<SamplePoint>, Vec<Vec3>) = fine_points.get_or_init(|| {
+            let fine: Vec<SamplePoint> = refine.map_or(Vec::new(), |r| (r.fine)().into_iter().filter(|s| !s.sealed).collect());
+            let FacingMapped { points, smooth } = facing_mapped(&fine);
+            (points.into_owned(), smooth)
+        });
+        (!fine.0.is_empty()).then_some((&fine.0[..], &fine.1[..]))
     };
     let k = points.len().max(1) as u32;
     let mut buffers = SourceBuffers::default();
@@ -267,8 +272,8 @@ pub fn direct_irradiance(
         if let Some(num_nearest) = sky_photons {
             // A first pass of a quarter of the rays only chooses (and bounds the photons); the
             // chosen estimator then makes the estimate afresh.
-            let first = sample_source(rs, &plan, points, SkyChoice::first_pass(n, k), rng, &mut buffers);
-            let second = sample_source(rs, &plan, points, n, rng, &mut buffers).irradiance;
+            let first = sample_source(rs, &plan, points, smooth, SkyChoice::first_pass(n, k), rng, &mut buffers);
+            let second = sample_source(rs, &plan, points, smooth, n, rng, &mut buffers).irradiance;
             light.broad_sky = if SkyChoice::rays_win(first.visible, n, num_nearest) {
                 BroadSky::Rays(second)
             } else {
@@ -276,7 +281,7 @@ pub fn direct_irradiance(
             };
             continue;
         }
-        let first = sample_source(rs, &plan, points, n, rng, &mut buffers);
+        let first = sample_source(rs, &plan, points, smooth, n, rng, &mut buffers);
         if broad_sky {
             // Not refined as a penumbra: nearly every texel sees part of the broad sky.
             light.broad_sky = BroadSky::Rays(first.irradiance);
@@ -287,13 +292,13 @@ pub fn direct_irradiance(
         light.shadowing.dark |= if first.any_dark { bit } else { 0 };
         let again = first.penumbra() || refine.is_some_and(|r| r.also & bit != 0);
         light.sources += match if again { penumbra_points() } else { None } {
-            Some(fine) => {
+            Some((fine, fine_smooth)) => {
                 let plan = SourcePlan::new(rs, e, part, fine, &mut buffers.cdf);
-                sample_source(rs, &plan, fine, refined_samples(e, n, fine.len()), rng, &mut buffers).irradiance
+                sample_source(rs, &plan, fine, fine_smooth, refined_samples(e, n, fine.len()), rng, &mut buffers).irradiance
             }
             // Without finer points a light with area is sampled again at the same ones; a
             // delta light's rays there would find the same.
-            None if again && !e.is_delta() => sample_source(rs, &plan, points, refined_samples(e, n, points.len()), rng, &mut buffers).irradiance,
+            None if again && !e.is_delta() => sample_source(rs, &plan, points, smooth, refined_samples(e, n, points.len()), rng, &mut buffers).irradiance,
             None => first.irradiance,
         };
     }
@@ -308,14 +313,22 @@ fn refined_samples(e: &Emitter, n: u32, points: usize) -> u32 {
     if e.is_delta() { m } else { (n * PENUMBRA_REFINE).max(m).div_ceil(m) * m }
 }
 
+/// Sample points as direct light sees them: each facing its normal map's mean direction, with
+/// its smooth shading normal beside it for the map's shadowing term ([`bump_shadowing`]).
+struct FacingMapped<'a> {
+    points: std::borrow::Cow<'a, [SamplePoint]>,
+    /// Each point's smooth normal; empty where no point is mapped.
+    smooth: Vec<Vec3>,
+}
+
 /// `points` facing their normal map's mean direction: a normal-mapped point is lit as if its
 /// shading normal were that direction, and drawn by it (drawn by the smooth normal and turned,
 /// a sample near that normal's horizon would weigh without bound).
-fn facing_mapped(points: &[SamplePoint]) -> std::borrow::Cow<'_, [SamplePoint]> {
+fn facing_mapped(points: &[SamplePoint]) -> FacingMapped<'_> {
     if points.iter().any(|s| s.is_mapped()) {
-        std::borrow::Cow::Owned(points.iter().copied().map(facing_mapped_point).collect())
+        FacingMapped { points: std::borrow::Cow::Owned(points.iter().copied().map(facing_mapped_point).collect()), smooth: points.iter().map(|s| s.ns).collect() }
     } else {
-        std::borrow::Cow::Borrowed(points)
+        FacingMapped { points: std::borrow::Cow::Borrowed(points), smooth: Vec::new() }
     }
 }
 
@@ -398,8 +411,9 @@ struct SourceBuffers {
 }
 
 /// The mean irradiance from `plan`'s source over `points`, by `n` stratified samples (a
-/// multiple of the points; one per point for a delta light).
-fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n: u32, rng: &mut Rng, buf: &mut SourceBuffers) -> SourceEstimate {
+/// multiple of the points; one per point for a delta light). `smooth`: the points' smooth
+/// normals where a normal map turned them (see [`FacingMapped`]), else empty.
+fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], smooth: &[Vec3], n: u32, rng: &mut Rng, buf: &mut SourceBuffers) -> SourceEstimate {
     let SourceBuffers { order, cdf, drawn, shadow } = buf;
     let SourcePlan { emitter: e, world_part, exact, by_importance } = *plan;
     let (nx, ny) = strata_dims(n);
@@ -445,8 +459,12 @@ fn sample_source(rs: &RenderScene, plan: &SourcePlan, points: &[SamplePoint], n:
         }
         let ray = ls.shadow_ray(s.p, s.ng, s.offset);
         // The points face their normal map's mean direction (see `direct_irradiance`); the
-        // spread of the map's normals scales what each sample brings.
-        let length = s.mapped_length();
+        // spread of the map's normals scales what each sample brings, and light grazing the
+        // smooth surface is shadowed by the map's tilt.
+        let mut length = s.mapped_length();
+        if let Some(&n) = smooth.get(point).filter(|&&n| n != s.ns) {
+            length *= bump_shadowing(n, s.ns, ls.wi);
+        }
         let (irradiance, turned) = (ls.irradiance * length, w * length as f64);
         // A ray whose ends meet is not blocked.
         drawn.push((irradiance, w, turned, ray.map(|_| shadow.len())));
@@ -552,7 +570,7 @@ mod tests {
         let sun = &ls.emitters[0];
         let lit_points = texel(2.0);
         let lit_plan = SourcePlan::new(&rs, sun, WorldPart::Whole, &lit_points, &mut buffers.cdf);
-        let lit = sample_source(&rs, &lit_plan, &lit_points, 72, &mut Rng::new(1, 0), &mut buffers);
+        let lit = sample_source(&rs, &lit_plan, &lit_points, &[], 72, &mut Rng::new(1, 0), &mut buffers);
         assert!(!lit.penumbra() && (lit.irradiance.x / 3.0 - 1.0).abs() < 0.01, "{:?}", lit.irradiance);
         let exact = lit.irradiance.x;
         let points = texel(0.0);
@@ -560,7 +578,7 @@ mod tests {
         let (mut refined, mut single) = (Vec::new(), Vec::new());
         for seed in 0..64 {
             refined.push(direct_irradiance(&rs, &ls, &points, None, 64, SCOPE, &mut Rng::new(seed, 0)).sources.x / exact);
-            let first = sample_source(&rs, &plan, &points, 72, &mut Rng::new(seed, 0), &mut buffers);
+            let first = sample_source(&rs, &plan, &points, &[], 72, &mut Rng::new(seed, 0), &mut buffers);
             assert!(first.penumbra());
             single.push(first.irradiance.x / exact);
         }
