@@ -236,7 +236,7 @@ pub fn direct_irradiance(
     scope: DirectScope,
     rng: &mut Rng,
 ) -> DirectLight {
-    let mapped = facing_mapped(points);
+    let mapped = facing_mapped(std::borrow::Cow::Borrowed(points));
     let (points, smooth): (&[SamplePoint], &[Vec3]) = (&mapped.points, &mapped.smooth);
     // The finer points of a penumbra, made once for the texel, when a light first needs them;
     // none where `refine` gives none, or only sealed ones.
@@ -244,7 +244,7 @@ pub fn direct_irradiance(
     let penumbra_points = || -> Option<(&[SamplePoint], &[Vec3])> {
         let fine: &(Vec<SamplePoint>, Vec<Vec3>) = fine_points.get_or_init(|| {
             let fine: Vec<SamplePoint> = refine.map_or(Vec::new(), |r| (r.fine)().into_iter().filter(|s| !s.sealed).collect());
-            let FacingMapped { points, smooth } = facing_mapped(&fine);
+            let FacingMapped { points, smooth } = facing_mapped(std::borrow::Cow::Owned(fine));
             (points.into_owned(), smooth)
         });
         (!fine.0.is_empty()).then_some((&fine.0[..], &fine.1[..]))
@@ -324,11 +324,16 @@ struct FacingMapped<'a> {
 /// `points` facing their normal map's mean direction: a normal-mapped point is lit as if its
 /// shading normal were that direction, and drawn by it (drawn by the smooth normal and turned,
 /// a sample near that normal's horizon would weigh without bound).
-fn facing_mapped(points: &[SamplePoint]) -> FacingMapped<'_> {
+fn facing_mapped(points: std::borrow::Cow<'_, [SamplePoint]>) -> FacingMapped<'_> {
     if points.iter().any(|s| s.is_mapped()) {
-        FacingMapped { points: std::borrow::Cow::Owned(points.iter().copied().map(facing_mapped_point).collect()), smooth: points.iter().map(|s| s.ns).collect() }
+        let smooth = points.iter().map(|s| s.ns).collect();
+        let mut points = points.into_owned();
+        for s in &mut points {
+            *s = facing_mapped_point(*s);
+        }
+        FacingMapped { points: std::borrow::Cow::Owned(points), smooth }
     } else {
-        FacingMapped { points: std::borrow::Cow::Borrowed(points), smooth: Vec::new() }
+        FacingMapped { points, smooth: Vec::new() }
     }
 }
 

@@ -471,8 +471,9 @@ struct ObjectTriangles<'a> {
 struct TexelGrid {
     /// (triangle, barycentrics) of each point.
     points: Vec<(u32, Vec3)>,
-    /// The side of the grid they were taken from: each point stands for a square 1/side of
-    /// the sampled square across.
+    /// The side of the owner's grid they were taken from: each point stands for a square
+    /// 1/side of the sampled square across. A texel whose centre no triangle covers keeps
+    /// `s`, though its points come from a full-texel grid of max(s, 3) per side.
     side: usize,
     /// Whether a triangle covers the texel's centre.
     covered: bool,
@@ -595,8 +596,9 @@ impl ObjectTriangles<'_> {
                 // Cycles' bake averages the owner's part of the central half-texel square, as
                 // if its jittered samples that leave the triangle were drawn again (measured by
                 // `scripts/cycles_footprint.py`; test `tests/footprint.rs`): no point goes to
-                // the triangle beside it, in the chart or not, nor onto the owner's edge. Where the owner holds only part of the square
-                // the grid is made finer, so that about s × s of its points lie on the owner.
+                // the triangle beside it, in the chart or not, nor onto the owner's edge. Where
+                // the owner holds only part of the square the grid is made finer, so that about
+                // s × s of its points lie on the owner.
                 let uv = self.uvs[owner as usize];
                 let share = footprint_share(&uv, center);
                 if share < 1.0 - 1e-4 && s > 1 {
