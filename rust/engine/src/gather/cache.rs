@@ -8,8 +8,10 @@
 //! exceeds `1/a` (`a` = `max_cache_error`) and the record does not lie in front of `p`;
 //! `E(p) = Σ wᵢ (Eᵢ + (nᵢ × n)·∇ᵣEᵢ + (p − pᵢ)·∇ₜEᵢ) / Σ wᵢ`. `Rᵢ` is the harmonic mean hit
 //! distance, clamped between a minimum and a maximum in texel units (Tabellion and Lamorlette
-//! 2004), so corners neither blotch nor starve. Records live in an octree that grows as they
-//! are added.
+//! 2004), so corners neither blotch nor starve. The clamp lets a record reach past geometry
+//! near it, so a point uses a record only if it sees it ([`Record::check_visibility`]) and no
+//! overhang lies over one of them alone ([`overhung`]). Records live in an octree that grows as
+//! they are added.
 
 use crate::geometry::Aabb;
 use glam::Vec3;
@@ -31,6 +33,26 @@ pub struct Record {
     /// Geometry stands on the surface within this record's reach (a box on a floor): a point
     /// must see the record to use it, or light would be interpolated through the obstacle.
     pub check_visibility: bool,
+    /// What hangs over the record: the distance to the first surface straight off it along the
+    /// geometric normal, metres (infinite when nothing is there). See [`overhung`].
+    pub overhead: f32,
+}
+
+/// One overhead distance below this share of the other's: the nearer one is under something
+/// the other is not under.
+pub const OVERHANG_SHARE: f32 = 0.5;
+
+/// Whether a surface hangs over one of point `p` (`overhead` metres straight off it) and record
+/// `r` and not over the other: closer to it than the two are apart, and nearer than
+/// [`OVERHANG_SHARE`] of the other's overhead. A point under a shelf held off the floor sees
+/// the room through the slot under it, where a record beside the shelf sees the room whole,
+/// and the other way round; Ward's weight, which knows only the record's surroundings, would
+/// carry one's light to the other, and the segment between them, drawn just above the
+/// surface, runs through the slot unblocked.
+#[inline]
+pub fn overhung(r: &Record, p: Vec3, overhead: f32) -> bool {
+    let (near, far) = if overhead < r.overhead { (overhead, r.overhead) } else { (r.overhead, overhead) };
+    near < OVERHANG_SHARE * far && near * near < (p - r.p).length_squared()
 }
 
 /// How records are used.
@@ -220,9 +242,10 @@ impl IrradianceCache {
     /// Interpolated irradiance at `(p, n)` and the total weight, or `None` when no record is
     /// close enough. The records are chosen and weighted at `n`, and extrapolated to the unit
     /// normal `toward` (`n` itself, or where a normal map turns it: the map's normals must not
-    /// choose records, or a record would serve only its own texel). `visible(p, record)`
-    /// decides, for records that ask for it, whether the record is seen from `p`.
-    pub fn interpolate(&self, p: Vec3, n: Vec3, toward: Vec3, visible: impl Fn(Vec3, &Record) -> bool) -> Option<(Vec3, f32)> {
+    /// choose records, or a record would serve only its own texel). `usable(p, record)`
+    /// decides, for each record whose weight passes, whether `p` may use it (seen from `p`,
+    /// not across an overhang).
+    pub fn interpolate(&self, p: Vec3, n: Vec3, toward: Vec3, usable: impl Fn(Vec3, &Record) -> bool) -> Option<(Vec3, f32)> {
         let threshold = 1.0 / self.params.a;
         let mut sum = Vec3::ZERO;
         let mut wsum = 0.0f32;
@@ -241,7 +264,7 @@ impl IrradianceCache {
                 if self.params.in_front_test && in_front(r, p, n) {
                     continue;
                 }
-                if r.check_visibility && !visible(p, r) {
+                if !usable(p, r) {
                     continue;
                 }
                 // Weights are capped so a point on top of a record blends with its neighbours.
@@ -272,7 +295,7 @@ mod tests {
     use crate::sampling::Rng;
 
     fn record(p: Vec3, n: Vec3, r: f32) -> Record {
-        Record { p, n, e: Vec3::ONE, r, grad_t: [Vec3::ZERO; 3], grad_r: [Vec3::ZERO; 3], check_visibility: false }
+        Record { p, n, e: Vec3::ONE, r, grad_t: [Vec3::ZERO; 3], grad_r: [Vec3::ZERO; 3], check_visibility: false, overhead: f32::INFINITY }
     }
 
     #[test]
@@ -284,6 +307,22 @@ mod tests {
         // A record above a floor point (in front) is rejected; one beside it is not.
         assert!(in_front(&record(Vec3::new(0.0, 0.0, 0.5), Vec3::Z, 2.0), Vec3::ZERO, Vec3::Z));
         assert!(!in_front(&record(Vec3::new(0.5, 0.0, 0.0), Vec3::Z, 2.0), Vec3::ZERO, Vec3::Z));
+    }
+
+    #[test]
+    fn an_overhang_over_one_of_a_point_and_a_record_parts_them() {
+        // A record in the open and a point 0.2 m from it under a shelf 5 cm up, and the other
+        // way round; a shelf higher than their distance, or over both, parts nothing.
+        let open = record(Vec3::ZERO, Vec3::Z, 1.0);
+        let p = Vec3::new(0.2, 0.0, 0.0);
+        assert!(overhung(&open, p, 0.05));
+        assert!(!overhung(&open, p, 0.3), "the shelf is higher than the two are apart");
+        let mut under = open;
+        under.overhead = 0.05;
+        assert!(overhung(&under, p, f32::INFINITY));
+        assert!(!overhung(&under, p, 0.06), "both are under the shelf");
+        assert!(!overhung(&under, Vec3::new(0.04, 0.0, 0.0), f32::INFINITY), "closer than the shelf is high");
+        assert!(!overhung(&open, Vec3::ZERO, 0.05), "a record serves its own point");
     }
 
     #[test]

@@ -6,7 +6,7 @@
 //! cache cannot serve are gathered in parallel, in fixed batches, and their records inserted in
 //! point order: the cache, and the bake, are the same on any thread count.
 
-use super::cache::{CacheParams, IrradianceCache, Record, MAX_RADIUS_TEXELS, MIN_RADIUS_TEXELS};
+use super::cache::{overhung, CacheParams, IrradianceCache, Record, MAX_RADIUS_TEXELS, MIN_RADIUS_TEXELS};
 use super::final_gather::{gather, GatherContext, GatherParams};
 use crate::error::Result;
 use crate::lightmap::{LightmapLayout, SamplePoint};
@@ -106,7 +106,17 @@ impl GatherEta {
     }
 }
 
-fn record_from(s: &SamplePoint, g: &super::final_gather::Gather) -> Record {
+/// The second segment between a point and a record it may use rises off the surface by this
+/// share of their distance.
+const SEGMENT_LIFT_SHARE: f32 = 0.5;
+
+/// What hangs over a sample point: the distance to the first surface straight off it along
+/// its geometric normal, metres (infinite when the ray escapes).
+fn overhead(rs: &RenderScene, s: &SamplePoint) -> f32 {
+    rs.trace(&RenderScene::spawn(s.p, s.ng, s.offset, s.ng)).map_or(f32::INFINITY, |h| h.t)
+}
+
+fn record_from(s: &SamplePoint, g: &super::final_gather::Gather, overhead: f32) -> Record {
     let lo = MIN_RADIUS_TEXELS * s.texel_world;
     let hi = MAX_RADIUS_TEXELS * s.texel_world;
     let mut r = if g.r_harmonic.is_finite() { g.r_harmonic } else { hi };
@@ -129,21 +139,33 @@ fn record_from(s: &SamplePoint, g: &super::final_gather::Gather) -> Record {
         }
     }
     let check_visibility = g.r_tangent < r;
-    Record { p: s.p, n: s.ns, e: g.e, r, grad_t, grad_r: g.grad_r, check_visibility }
+    Record { p: s.p, n: s.ns, e: g.e, r, grad_t, grad_r: g.grad_r, check_visibility, overhead }
 }
 
 /// The cache's irradiance at a sample point (turned to its normal map's mean normal), records
-/// behind obstacles left out.
+/// behind obstacles or beyond an overhang over the point left out.
 fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<Vec3> {
     let (toward, length) = s.mapped_direction();
+    // What hangs over the point, traced once, when a record first needs it.
+    let over = std::cell::OnceCell::new();
     cache
         .interpolate(s.p, s.ns, toward, |p, r| {
-            // A segment between the two points, both lifted off the surface by its offset. A
-            // record made within that lift of the point is its own: the segment could only meet
-            // another layer of the surface (a floor laid twice), and a centre its own record
-            // did not serve would be gathered again in every round, forever.
+            // A record made within the surface's lift of the point is its own: a segment to it
+            // could only meet another layer of the surface (a floor laid twice), and a centre
+            // its own record did not serve would be gathered again in every round, forever.
             let lift = s.ng * (s.offset * 4.0);
-            r.p.distance_squared(p) <= lift.length_squared() || !rs.occluded_segment(p + lift, s.ng, s.offset, r.p + lift, None)
+            if r.p.distance_squared(p) <= lift.length_squared() {
+                return true;
+            }
+            if overhung(r, p, *over.get_or_init(|| overhead(rs, s))) {
+                return false;
+            }
+            // Segments between the two points: lifted just off the surface (a box standing on
+            // it between them), and lifted by a share of their distance (a pillar beside the
+            // wall whose foot the record sits in, a sill over the point).
+            let high = s.ng * (SEGMENT_LIFT_SHARE * r.p.distance(p)).max(s.offset * 4.0);
+            !r.check_visibility
+                || !(rs.occluded_segment(p + lift, s.ng, s.offset, r.p + lift, None) || rs.occluded_segment(p + high, s.ng, s.offset, r.p + high, None))
         })
         .map(|(e, _)| e * length)
 }
@@ -228,7 +250,7 @@ fn cover(
             .map(|(key, s)| {
                 let mut rng = Rng::for_item(seed, DOMAIN_GATHER, *key);
                 let g = gather(ctx, s, params, &mut rng);
-                (record_from(s, &g), g.rays, MIN_RADIUS_TEXELS * s.texel_world)
+                (record_from(s, &g, overhead(ctx.rs, s)), g.rays, MIN_RADIUS_TEXELS * s.texel_world)
             })
             .collect();
         let gathers = made.len();
@@ -349,7 +371,7 @@ pub fn indirect_cached(
 /// normal map (as a cache record is, [`crate::gather::cache::extrapolate`]).
 fn turned(e: Vec3, grad_r: &[Vec3; 3], n: Vec3, s: &SamplePoint) -> Vec3 {
     let (toward, length) = s.mapped_direction();
-    let record = Record { p: s.p, n, e, r: 1.0, grad_t: [Vec3::ZERO; 3], grad_r: *grad_r, check_visibility: false };
+    let record = Record { p: s.p, n, e, r: 1.0, grad_t: [Vec3::ZERO; 3], grad_r: *grad_r, check_visibility: false, overhead: f32::INFINITY };
     super::cache::extrapolate(&record, s.p, toward, true) * length
 }
 
@@ -444,7 +466,7 @@ mod tests {
         assert!(rs.occluded_segment(s.p + lift, s.ng, offset, s.p + lift, None), "the test's layers do not block the segment");
         let params = CacheParams { a: 0.3, in_front_test: true, gradients: true };
         let mut cache = IrradianceCache::new(&Aabb::new(Vec3::splat(-2.0), Vec3::splat(2.0)), params);
-        let rec = Record { p: s.p, n: s.ns, e: Vec3::ONE, r: 0.2, grad_t: [Vec3::ZERO; 3], grad_r: [Vec3::ZERO; 3], check_visibility: true };
+        let rec = Record { p: s.p, n: s.ns, e: Vec3::ONE, r: 0.2, grad_t: [Vec3::ZERO; 3], grad_r: [Vec3::ZERO; 3], check_visibility: true, overhead: f32::INFINITY };
         cache.insert(rec);
         assert_eq!(lookup(&rs, &cache, &s), Some(Vec3::ONE));
         // A record farther than the lift is still tested, and the upper layer hides it.
