@@ -153,8 +153,9 @@ fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<
             // A record made within the surface's lift of the point is its own: a segment to it
             // could only meet another layer of the surface (a floor laid twice), and a centre
             // its own record did not serve would be gathered again in every round, forever.
-            let lift = s.ng * (s.offset * 4.0);
-            if r.p.distance_squared(p) <= lift.length_squared() {
+            let lift = s.offset * 4.0;
+            let distance = r.p.distance(p);
+            if distance <= lift {
                 return true;
             }
             if overhung(r, p, *over.get_or_init(|| overhead(rs, s))) {
@@ -162,10 +163,10 @@ fn lookup(rs: &RenderScene, cache: &IrradianceCache, s: &SamplePoint) -> Option<
             }
             // Segments between the two points: lifted just off the surface (a box standing on
             // it between them), and lifted by a share of their distance (a pillar beside the
-            // wall whose foot the record sits in, a sill over the point).
-            let high = s.ng * (SEGMENT_LIFT_SHARE * r.p.distance(p)).max(s.offset * 4.0);
-            !r.check_visibility
-                || !(rs.occluded_segment(p + lift, s.ng, s.offset, r.p + lift, None) || rs.occluded_segment(p + high, s.ng, s.offset, r.p + high, None))
+            // wall whose foot the record sits in, a sill over the point), where that is higher.
+            let blocked_at = |height: f32| rs.occluded_segment(p + s.ng * height, s.ng, s.offset, r.p + s.ng * height, None);
+            let high = SEGMENT_LIFT_SHARE * distance;
+            !r.check_visibility || !(blocked_at(lift) || (high > lift && blocked_at(high)))
         })
         .map(|(e, _)| e * length)
 }
