@@ -28,7 +28,7 @@ EXTRA = os.path.join(ROOT, "scripts", "heldout_scenes.py")
 SUN = ["--sun-angle", "1"]
 GLTF_FAITHFUL = {
     "spot_sphere": [], "glass_point": [], "glow_room": [], "glass_monkey": [], "glossy_room": [],
-    "glossy_court": ["--sky", "0.45,0.6,0.95,0.5", *SUN],
+    "glossy_court": ["--sky", "0.45,0.6,0.95,0.5", *SUN], "speckled_court": ["--sky", "0.45,0.6,0.95,0.5", *SUN],
     "courtyard": ["--sky", "0.45,0.6,0.95,0.8", *SUN], "window_room": ["--sky", "0.5,0.65,0.95,1.0", *SUN],
     "leaf_shadow": ["--sky", "0.45,0.6,0.95,0.4", *SUN],
     # Its world's image, written beside the scene by `sky_image` below.

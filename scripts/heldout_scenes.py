@@ -300,4 +300,51 @@ def glossy_court():
     sun_and_sky((55, 250), 3.0, (0.45, 0.6, 0.95), 0.5)
 
 
-SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow, hdr_court, glow_room, glass_monkey, glossy_room, glossy_court)}
+def speckle_texture(name="speckles", side=64, seed=5):
+    """A glTF metallic-roughness image (roughness in G, metallic in B): rough 0.75 with round
+    spots of roughness 0.12–0.2, half of them metallic 0.9, as worn stone and metal trim are.
+    (Not 1: where a point has no diffuse part at all, Cycles' Diffuse bake reads 0, and a
+    lightmap texel there means nothing to a renderer either.)"""
+    import numpy as np
+    rng = np.random.default_rng(seed)
+    y, x = np.mgrid[0:side, 0:side] + 0.5
+    rgba = np.zeros((side, side, 4), np.float32)
+    rgba[..., 1], rgba[..., 3] = 0.75, 1.0
+    for k in range(40):
+        cx, cy, r = rng.random() * side, rng.random() * side, 1.5 + 3.0 * rng.random()
+        inside = (x - cx) ** 2 + (y - cy) ** 2 < r * r
+        rgba[inside, 1] = 0.12 + 0.08 * rng.random()
+        rgba[inside, 2] = 0.9 if k % 2 else 0.0
+    img = bpy.data.images.new(name, side, side, alpha=True)
+    img.colorspace_settings.name = "Non-Color"
+    img.pixels.foreach_set(rgba.ravel())
+    img.file_format = "PNG"
+    img.pack()
+    return img
+
+
+def speckled(name, color, img):
+    """A glossy material whose roughness and metallic come from `img` by the graph Blender's
+    glTF importer builds (Separate Color: green to Roughness, blue to Metallic)."""
+    m = glossy(name, color, 0.75)
+    nt = m.node_tree
+    p = nt.nodes["Principled BSDF"]
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    sep = nt.nodes.new("ShaderNodeSeparateColor")
+    nt.links.new(tex.outputs["Color"], sep.inputs["Color"])
+    nt.links.new(sep.outputs["Green"], p.inputs["Roughness"])
+    nt.links.new(sep.outputs["Blue"], p.inputs["Metallic"])
+    return m
+
+
+def speckled_court():
+    """glossy_court with a metallic-roughness texture: smooth and metal spots in rough stone,
+    read by Cycles at each shading point, under the same low sun and sky."""
+    img = speckle_texture()
+    open_top(room((7, 5, 3), speckled("court", (0.45, 0.42, 0.38), img)))
+    box("Pillar", 0.7, (-0.8, 0.4, 1.0), 20, speckled("pillar", (0.55, 0.35, 0.3), img), height=2.0)
+    sun_and_sky((55, 250), 3.0, (0.45, 0.6, 0.95), 0.5)
+
+
+SCENES = {f.__name__: f for f in (room_points, spot_sphere, courtyard, glass_point, area_shapes, window_room, leaf_shadow, hdr_court, glow_room, glass_monkey, glossy_room, glossy_court, speckled_court)}
