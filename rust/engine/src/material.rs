@@ -2,28 +2,51 @@
 //! lobe, a perfect mirror (smooth metal, or the Fresnel reflection of a smooth dielectric's
 //! specular layer) and smooth glass (Fresnel reflection and refraction). A Principled-style
 //! material is split into these by its weights: metal `m`, glass `(1−m)·t`, dielectric base
-//! `(1−m)·(1−t)`. A rough dielectric's specular layer is a GGX reflection lobe over the base
-//! ([`GlossyLayer`]), which photon paths and gathers follow.
+//! `(1−m)·(1−t)`. A rough dielectric's specular layer and rough metal are GGX reflection lobes
+//! ([`GlossyLobe`]), which photon paths and gathers follow. Metallic and roughness may come from
+//! textures: they are read at each hit ([`MaterialModel::surface`]).
 
 mod bump_shadowing;
 mod glossy;
 
 pub use bump_shadowing::bump_shadowing;
-pub use glossy::GlossyLayer;
+pub use glossy::{GlossyLayer, GlossyLobe};
 
-use crate::scene::{AlphaMode, Material, NormalTexture, Scene, Texture};
+use crate::scene::{AlphaMode, Material, NormalTexture, ScalarMap, Scene, Texture, TexturedScalar};
+use std::sync::Arc;
 use glam::{Vec2, Vec3};
 
 /// Roughness up to which a specular lobe is treated as a perfect mirror.
 pub const SMOOTH_ROUGHNESS: f32 = 0.1;
 
-/// A lobe weight below which its approximation is not worth a warning: it moves the result by
-/// less than that share (a metallic texture meant to be 0 averages a few thousandths in JPEG).
-const NEGLIGIBLE_WEIGHT: f32 = 0.02;
+/// A scalar material input: one value, or a texture channel read at each hit, and the range
+/// of its values.
+#[derive(Clone, Debug)]
+pub struct ScalarInput {
+    value: f32,
+    map: Option<Arc<ScalarMap>>,
+    pub min: f32,
+    pub max: f32,
+}
 
-/// A spread of a metallic texture's values below which its mean stands for it (8-bit codes and
-/// JPEG noise span a few hundredths on a texture meant to be uniform).
-const METALLIC_SPREAD: f32 = 0.1;
+impl ScalarInput {
+    /// `value`, or `texture`'s channel where there is one; values clamped to `[lo, hi]`.
+    fn of(value: f32, texture: Option<&TexturedScalar>, lo: f32, hi: f32) -> ScalarInput {
+        match texture {
+            Some(t) if t.max > t.min => ScalarInput { value: value.clamp(lo, hi), map: Some(t.map.clone()), min: t.min.clamp(lo, hi), max: t.max.clamp(lo, hi) },
+            _ => ScalarInput { value: value.clamp(lo, hi), map: None, min: value.clamp(lo, hi), max: value.clamp(lo, hi) },
+        }
+    }
+
+    /// The value at texture coordinates `uv`.
+    #[inline]
+    pub fn at(&self, uv: Vec2) -> f32 {
+        match &self.map {
+            Some(map) => map.sample(uv).clamp(self.min, self.max),
+            None => self.value,
+        }
+    }
+}
 
 /// A material reduced to the lobes photonbake models.
 #[derive(Clone, Debug)]
@@ -32,25 +55,44 @@ pub struct MaterialModel {
     /// Base colour before the texture.
     pub base_color: Vec3,
     pub texture: Option<usize>,
-    /// Weight of the metal lobe (a mirror with Schlick reflectance `base_color` when smooth,
-    /// folded into the diffuse lobe when rough).
-    pub metal: f32,
-    /// Weight of the glass lobe.
-    pub glass: f32,
-    /// Weight of the dielectric base (diffuse + optional specular layer).
-    pub base: f32,
+    /// Metallic, in [0, 1]: the weight of the metal lobe (a mirror with Schlick reflectance of
+    /// the base colour where smooth, a GGX lobe where rough).
+    pub metallic: ScalarInput,
+    /// Roughness, in [0, 1]; at most [`SMOOTH_ROUGHNESS`] is smooth.
+    pub roughness: ScalarInput,
+    /// Transmission, in [0, 1]: glass takes `(1 − metallic)·transmission`.
+    pub transmission: f32,
     pub ior: f32,
-    /// Weight of the smooth specular layer over the dielectric base (0 when rough or off).
-    pub coat: f32,
-    /// The rough specular layer over the dielectric base (`None` when smooth or off).
-    pub glossy: Option<GlossyLayer>,
-    pub smooth_metal: bool,
+    /// Weight of the dielectric specular layer over the base (0 when off).
+    pub specular: f32,
+    /// The rough specular layer's albedo over the material's roughness (`None` when it is
+    /// always smooth, off or without a dielectric base).
+    pub layer: Option<GlossyLayer>,
     /// Emitted radiance, W/(m²·sr), both faces.
     pub emission: Vec3,
     /// Where light passes through the surface.
     pub coverage: Coverage,
     /// The tangent-space normal map that turns the baked texels' normals.
     pub normal_map: Option<NormalTexture>,
+}
+
+/// A material at one hit: the lobes' weights there and its rough specular lobe.
+#[derive(Clone, Copy, Debug)]
+pub struct Surface<'a> {
+    /// Weight of the metal lobe.
+    pub metal: f32,
+    /// Weight of the glass lobe.
+    pub glass: f32,
+    /// Weight of the dielectric base (diffuse + optional specular layer).
+    pub base: f32,
+    /// Weight of the smooth specular layer over the base (0 where rough or off).
+    coat: f32,
+    smooth: bool,
+    ior: f32,
+    /// The (textured) base colour.
+    color: Vec3,
+    /// The rough specular lobe (`None` where smooth or off).
+    pub glossy: Option<GlossyLobe<'a>>,
 }
 
 /// A surface's coverage (alpha): where light passes as if the surface were not there.
@@ -161,60 +203,49 @@ pub fn reflect(wi: Vec3, n: Vec3) -> Vec3 {
 impl MaterialModel {
     /// Reduces `m`; approximations made are reported as warnings naming the material.
     pub fn from_material(m: &Material, warnings: &mut Vec<String>) -> Self {
-        let metallic = m.metallic.clamp(0.0, 1.0);
+        let metallic = ScalarInput::of(m.metallic, m.metallic_texture.as_ref(), 0.0, 1.0);
+        let roughness = ScalarInput::of(m.roughness, m.roughness_texture.as_ref(), 0.0, 1.0);
         let transmission = m.transmission.clamp(0.0, 1.0);
-        let smooth = m.roughness <= SMOOTH_ROUGHNESS;
-        let metal = metallic;
-        let glass = (1.0 - metallic) * transmission;
-        let base = (1.0 - metallic) * (1.0 - transmission);
-        if metal >= NEGLIGIBLE_WEIGHT && !smooth {
-            warnings.push(format!(
-                "material '{}': rough metal (roughness {:.2}) is approximated as diffuse",
-                m.name, m.roughness
-            ));
+        let specular = m.specular.clamp(0.0, 1.0);
+        let ior = m.ior.max(1.0 + 1e-4);
+        let has_base = metallic.min < 1.0 && transmission < 1.0;
+        if transmission > 0.0 && metallic.min < 1.0 && roughness.max > SMOOTH_ROUGHNESS {
+            let rough = if roughness.min < roughness.max { format!("{:.2}–{:.2}", roughness.min, roughness.max) } else { format!("{:.2}", roughness.max) };
+            warnings.push(format!("material '{}': rough glass (roughness {rough}) is approximated as smooth glass", m.name));
         }
-        if glass > 0.0 && !smooth {
-            warnings.push(format!(
-                "material '{}': rough glass (roughness {:.2}) is approximated as smooth glass",
-                m.name, m.roughness
-            ));
-        }
-        if let Some(r) = &m.roughness_texture {
-            if r.min <= SMOOTH_ROUGHNESS && r.max > SMOOTH_ROUGHNESS {
-                warnings.push(format!(
-                    "material '{}': roughness varies over texture '{}' ({:.2}–{:.2}) across the mirror threshold {SMOOTH_ROUGHNESS}; the material is baked with its mean {:.2}",
-                    m.name, r.texture, r.min, r.max, m.roughness
-                ));
-            }
-        }
-        if let Some(t) = &m.metallic_texture {
-            // Rough metal and a rough base are both diffuse here: the metallic mix matters only
-            // to a mirror or to glass.
-            let matters = smooth || transmission > 0.0;
-            if matters && t.max - t.min > METALLIC_SPREAD {
-                warnings.push(format!(
-                    "material '{}': metallic varies over texture '{}' ({:.2}–{:.2}); the material is baked with its mean {:.2}",
-                    m.name, t.texture, t.min, t.max, metallic
-                ));
-            }
-        }
-        let coat = if smooth && base > 0.0 { m.specular.clamp(0.0, 1.0) } else { 0.0 };
-        let glossy = if !smooth && base > 0.0 { GlossyLayer::new(m.specular, m.ior, m.roughness) } else { None };
+        let layer = (has_base && roughness.max > SMOOTH_ROUGHNESS).then(|| GlossyLayer::new(m.specular, m.ior, roughness.min.max(SMOOTH_ROUGHNESS), roughness.max)).flatten();
         Self {
             name: m.name.clone(),
             base_color: m.base_color.min(Vec3::ONE),
             texture: m.base_color_texture,
-            metal,
-            glass,
-            base,
-            ior: m.ior.max(1.0 + 1e-4),
-            coat,
-            glossy,
-            smooth_metal: smooth,
+            metallic,
+            roughness,
+            transmission,
+            ior,
+            specular,
+            layer,
             emission: m.emission,
             coverage: Coverage::of(m),
             normal_map: m.normal_texture,
         }
+    }
+
+    /// The material at a hit with texture coordinates `uv` and (textured) base colour `color`.
+    #[inline]
+    pub fn surface(&self, uv: Vec2, color: Vec3) -> Surface<'_> {
+        let metal = self.metallic.at(uv);
+        let roughness = self.roughness.at(uv);
+        let smooth = roughness <= SMOOTH_ROUGHNESS;
+        let glass = (1.0 - metal) * self.transmission;
+        let base = (1.0 - metal) * (1.0 - self.transmission);
+        let coat = if smooth && base > 0.0 { self.specular } else { 0.0 };
+        let glossy = if smooth {
+            None
+        } else {
+            let layer = self.layer.as_ref().filter(|_| base > 0.0).map(|l| (l, base));
+            GlossyLobe::new(roughness, layer, Some((color, metal)))
+        };
+        Surface { metal, glass, base, coat, smooth, ior: self.ior, color, glossy }
     }
 
     pub fn color(&self, scene_textures: &[Texture], uv: Vec2) -> Vec3 {
@@ -224,32 +255,41 @@ impl MaterialModel {
         }
     }
 
-    /// Whether any lobe is a perfect mirror or glass: the scene then needs a caustic map.
+    /// Whether any lobe is a perfect mirror or glass somewhere: the scene then needs a caustic
+    /// map.
     pub fn is_specular(&self) -> bool {
-        (self.metal > 0.0 && self.smooth_metal && self.base_color.max_element() > 0.0)
-            || self.glass > 0.0
-            || self.coat > 0.0
+        let can_be_smooth = self.roughness.min <= SMOOTH_ROUGHNESS;
+        let has_base = self.metallic.min < 1.0 && self.transmission < 1.0;
+        (self.metallic.max > 0.0 && can_be_smooth && self.base_color.max_element() > 0.0)
+            || (self.transmission > 0.0 && self.metallic.min < 1.0)
+            || (can_be_smooth && has_base && self.specular > 0.0)
     }
 
     /// Whether a surface of this material has anything diffuse to light (else: no lightmap).
     pub fn is_diffuse(&self) -> bool {
-        let diffuse_weight = self.base + if self.smooth_metal { 0.0 } else { self.metal };
-        diffuse_weight > 0.0 && self.base_color.max_element() > 0.0
+        let has_base = self.metallic.min < 1.0 && self.transmission < 1.0;
+        let rough_metal = self.metallic.max > 0.0 && self.roughness.max > SMOOTH_ROUGHNESS;
+        (has_base || rough_metal) && self.base_color.max_element() > 0.0
     }
 
     pub fn is_emissive(&self) -> bool {
         self.emission.max_element() > 0.0
     }
 
+}
+
+impl Surface<'_> {
     /// The reflectances for light arriving at angle `cos_i` (> 0) on the outside (`entering`)
-    /// or inside of the surface, with `color` the (textured) base colour.
-    pub fn lobes(&self, color: Vec3, cos_i: f32, entering: bool) -> Lobes {
+    /// or inside of the surface.
+    pub fn lobes(&self, cos_i: f32, entering: bool) -> Lobes {
         let mut l = Lobes::default();
+        let color = self.color;
         if self.metal > 0.0 {
-            if self.smooth_metal {
+            if self.smooth {
                 l.mirror += fresnel_schlick(color, cos_i) * self.metal;
-            } else {
-                l.diffuse += color * self.metal;
+            } else if let Some(g) = &self.glossy {
+                l.glossy += g.metal_albedo(cos_i);
+                l.diffuse += g.multiple_scattering(cos_i);
             }
         }
         if self.glass > 0.0 {
@@ -260,7 +300,7 @@ impl MaterialModel {
         }
         if self.base > 0.0 {
             let f = if self.coat > 0.0 { self.coat * fresnel_dielectric(cos_i, 1.0 / self.ior) } else { 0.0 };
-            let g = self.glossy.as_ref().map_or(0.0, |g| g.albedo(cos_i));
+            let g = self.glossy.as_ref().map_or(0.0, |g| g.layer_albedo(cos_i));
             l.mirror += Vec3::splat(f * self.base);
             l.glossy += Vec3::splat(g * self.base);
             l.diffuse += color * ((1.0 - f) * (1.0 - g) * self.base);
@@ -304,46 +344,49 @@ mod tests {
     #[test]
     fn a_rough_dielectrics_specular_layer_reflects_its_ggx_albedo_over_the_base() {
         // Nearly smooth, the layer's albedo is the Fresnel reflectance at the incident angle.
-        let near_mirror = GlossyLayer::new(1.0, 1.5, 0.02).unwrap();
+        let near_mirror = GlossyLayer::new(1.0, 1.5, 0.02, 0.02).unwrap();
         for cos in [0.96875f32, 0.53125, 0.21875] {
             let want = fresnel_dielectric(cos, 1.0 / 1.5);
-            assert!((near_mirror.albedo(cos) - want).abs() < 0.01 * want + 2e-3, "{cos}: {} against {want}", near_mirror.albedo(cos));
+            assert!((near_mirror.albedo(0.02, cos) - want).abs() < 0.01 * want + 2e-3, "{cos}: {} against {want}", near_mirror.albedo(0.02, cos));
         }
         // Rough, it is lower at normal incidence (masking), rises towards grazing and falls
         // with roughness; weight 0 (Specular IOR Level 0) is no layer at all.
-        let (a, b) = (GlossyLayer::new(1.0, 1.45, 0.5).unwrap(), GlossyLayer::new(1.0, 1.45, 0.9).unwrap());
-        assert!(a.albedo(1.0) < 0.034 && a.albedo(1.0) > 0.02 && a.albedo(0.25) > 2.0 * a.albedo(1.0), "{a:?}");
-        assert!(b.albedo(1.0) < a.albedo(1.0) && b.albedo(0.25) < a.albedo(0.25));
-        assert!(GlossyLayer::new(0.0, 1.5, 0.7).is_none());
+        let (a, b) = (GlossyLayer::new(1.0, 1.45, 0.5, 0.5).unwrap(), GlossyLayer::new(1.0, 1.45, 0.9, 0.9).unwrap());
+        assert!(a.albedo(0.5, 1.0) < 0.034 && a.albedo(0.5, 1.0) > 0.02 && a.albedo(0.5, 0.25) > 2.0 * a.albedo(0.5, 1.0), "{a:?}");
+        assert!(b.albedo(0.9, 1.0) < a.albedo(0.5, 1.0) && b.albedo(0.9, 0.25) < a.albedo(0.5, 0.25));
+        assert!(GlossyLayer::new(0.0, 1.5, 0.7, 0.7).is_none());
         // The base gets what the layer does not reflect.
         let rough = Material { base_color: Vec3::splat(0.3), roughness: 0.7, specular: 1.0, ior: 1.45, ..Default::default() };
         let model = MaterialModel::from_material(&rough, &mut vec![]);
-        let g = GlossyLayer::new(1.0, 1.45, 0.7).unwrap();
+        let g = GlossyLayer::new(1.0, 1.45, 0.7, 0.7).unwrap();
+        let surface = model.surface(Vec2::ZERO, Vec3::splat(0.3));
         for cos in [0.1f32, 0.5, 1.0] {
-            let l = model.lobes(Vec3::splat(0.3), cos, true);
-            assert!((l.glossy.x - g.albedo(cos)).abs() < 1e-6 && (l.diffuse.x - 0.3 * (1.0 - g.albedo(cos))).abs() < 1e-6, "{l:?}");
+            let l = surface.lobes(cos, true);
+            assert!((l.glossy.x - g.albedo(0.7, cos)).abs() < 1e-6 && (l.diffuse.x - 0.3 * (1.0 - g.albedo(0.7, cos))).abs() < 1e-6, "{l:?}");
         }
         // Its samples leave near the mirror direction at low roughness, and their weights
         // average to the albedo (the rule the table used, here with random points).
+        let lobe = GlossyLobe::new(0.5, Some((&a, 1.0)), None).unwrap();
         let wo = Vec3::new(0.6, 0.0, 0.8);
         let mut rng = crate::sampling::Rng::new(5, 0);
         let (mut sum, mut near) = (0.0, 0);
         for _ in 0..20_000 {
-            if let Some((wi, w)) = a.sample(wo, Vec3::Z, rng.next_2d()) {
-                sum += w;
+            if let Some((wi, w)) = lobe.sample(wo, Vec3::Z, rng.next_2d()) {
+                sum += w.x;
                 near += (wi.dot(Vec3::new(-0.6, 0.0, 0.8)) > 0.9) as u32;
             }
         }
-        assert!((sum / 20_000.0 - a.albedo(0.8)).abs() < 0.03 * a.albedo(0.8), "{} against {}", sum / 20_000.0, a.albedo(0.8));
+        assert!((sum / 20_000.0 - a.albedo(0.5, 0.8)).abs() < 0.03 * a.albedo(0.5, 0.8), "{} against {}", sum / 20_000.0, a.albedo(0.5, 0.8));
         assert!(near > 10_000, "{near} of 20 000 within 26° of the mirror direction");
         // Drawn from the visible normals, no sample weighs more than 1 (F·G₂/G₁), not even
         // for light arriving at 89.9°, where drawing by D(h)·cos θ_h gave up to 150 times
         // the mean.
+        let lobe = GlossyLobe::new(0.9, Some((&b, 1.0)), None).unwrap();
         for cos in [0.002f32, 0.03, 0.5] {
             let wo = Vec3::new((1.0 - cos * cos).sqrt(), 0.0, cos);
             let (mut sum, mut most) = (0.0f32, 0.0f32);
             for _ in 0..20_000 {
-                let w = b.sample(wo, Vec3::Z, rng.next_2d()).map_or(0.0, |(_, w)| w);
+                let w = lobe.sample(wo, Vec3::Z, rng.next_2d()).map_or(0.0, |(_, w)| w.x);
                 (sum, most) = (sum + w, most.max(w));
             }
             assert!(most <= 1.0 && most < 12.0 * sum / 20_000.0, "at cos {cos}: largest {most}, mean {}", sum / 20_000.0);
@@ -353,18 +396,75 @@ mod tests {
     #[test]
     fn lobes_conserve_energy_and_split_by_weight() {
         let m = Material { name: "m".into(), base_color: Vec3::splat(0.8), metallic: 0.3, transmission: 0.5, roughness: 0.0, specular: 0.5, ior: 1.5, ..Default::default() };
-        let model = MaterialModel::from_material(&m, &mut vec![]);
-        for cos in [0.05f32, 0.3, 0.7, 1.0] {
-            for entering in [true, false] {
-                let l = model.lobes(Vec3::ONE, cos, entering);
-                let total = l.diffuse + l.mirror + l.transmit + l.glossy;
-                assert!(total.max_element() <= 1.0 + 1e-5, "{cos} {entering} {total:?}");
+        let rough = Material { roughness: 0.6, transmission: 0.0, ..m.clone() };
+        for m in [m, rough] {
+            let model = MaterialModel::from_material(&m, &mut vec![]);
+            let surface = model.surface(Vec2::ZERO, Vec3::ONE);
+            for cos in [0.05f32, 0.3, 0.7, 1.0] {
+                for entering in [true, false] {
+                    let l = surface.lobes(cos, entering);
+                    let total = l.diffuse + l.mirror + l.transmit + l.glossy;
+                    assert!(total.max_element() <= 1.0 + 1e-5, "{cos} {entering} {total:?}");
+                }
             }
+            assert!(model.is_diffuse());
         }
-        assert!(model.is_specular() && model.is_diffuse());
+        let smooth = MaterialModel::from_material(&Material { metallic: 0.3, transmission: 0.5, roughness: 0.0, specular: 0.5, ..Default::default() }, &mut vec![]);
+        assert!(smooth.is_specular());
         let diffuse = MaterialModel::from_material(&Material::default(), &mut vec![]);
         assert!(!diffuse.is_specular() && diffuse.is_diffuse());
         let black = MaterialModel::from_material(&Material { base_color: Vec3::ZERO, ..Default::default() }, &mut vec![]);
         assert!(!black.is_diffuse());
+    }
+
+    /// A material whose metallic-roughness texture is a smooth metal on its left half and a
+    /// rough dielectric on its right half, as glTF's importer makes it.
+    fn half_metal() -> MaterialModel {
+        let (w, h) = (8u32, 2u32);
+        let left = |i: usize| (i % w as usize) < 4;
+        let roughness: Vec<f32> = (0..(w * h) as usize).map(|i| if left(i) { 0.05 } else { 0.8 }).collect();
+        let metallic: Vec<f32> = (0..(w * h) as usize).map(|i| if left(i) { 1.0 } else { 0.0 }).collect();
+        let (r_mean, r_map) = TexturedScalar::summarise("mr", 1.0, w, h, &roughness).unwrap();
+        let (m_mean, m_map) = TexturedScalar::summarise("mr", 1.0, w, h, &metallic).unwrap();
+        let m = Material { base_color: Vec3::splat(0.9), roughness: r_mean, metallic: m_mean, specular: 1.0, roughness_texture: Some(r_map), metallic_texture: Some(m_map), ..Default::default() };
+        MaterialModel::from_material(&m, &mut vec![])
+    }
+
+    #[test]
+    fn a_metallic_roughness_texture_is_read_at_each_hit() {
+        let model = half_metal();
+        assert!(model.is_specular() && model.is_diffuse());
+        let color = Vec3::splat(0.9);
+        // The left half's texel centres: a mirror of the base colour, nothing diffuse.
+        let mirror = model.surface(Vec2::new(0.25, 0.5), color);
+        assert!(mirror.glossy.is_none());
+        let l = mirror.lobes(1.0, true);
+        assert!((l.mirror - color).abs().max_element() < 1e-3 && l.diffuse.max_element() < 1e-3, "{l:?}");
+        // The right half's: a rough layer over a diffuse base of nearly all the colour.
+        let rough = model.surface(Vec2::new(0.75, 0.5), color);
+        let l = rough.lobes(1.0, true);
+        let layer = GlossyLayer::new(1.0, 1.45, 0.8, 0.8).unwrap();
+        assert!(rough.glossy.is_some() && l.mirror == Vec3::ZERO, "{l:?}");
+        assert!((l.glossy.x - layer.albedo(0.8, 1.0)).abs() < 1e-3 && (l.diffuse.x - 0.9 * (1.0 - layer.albedo(0.8, 1.0))).abs() < 2e-3, "{l:?}");
+        // Halfway between (the edge's bilinear mix): rough, half metal.
+        let mid = model.surface(Vec2::new(0.5, 0.5), color);
+        assert!((mid.metal - 0.5).abs() < 1e-3 && mid.glossy.is_some());
+    }
+
+    #[test]
+    fn rough_metal_is_a_glossy_lobe_that_keeps_its_light() {
+        let m = Material { base_color: Vec3::new(0.9, 0.7, 0.4), metallic: 1.0, roughness: 0.5, ..Default::default() };
+        let mut warnings = vec![];
+        let model = MaterialModel::from_material(&m, &mut warnings);
+        assert!(warnings.is_empty() && model.is_diffuse() && !model.is_specular(), "{warnings:?}");
+        let surface = model.surface(Vec2::ZERO, m.base_color);
+        for cos in [0.1f32, 0.5, 1.0] {
+            let l = surface.lobes(cos, true);
+            // Most of it is the lobe; with the multiple-scattering share it reflects about
+            // its colour, as Cycles' multiple-scattering GGX does.
+            assert!(l.glossy.x > 2.0 * l.diffuse.x, "{l:?}");
+            let total = l.glossy + l.diffuse;
+            assert!((total - m.base_color).abs().max_element() < 0.08 && total.max_element() <= 1.0, "at cos {cos}: {total}");
+        }
     }
 }

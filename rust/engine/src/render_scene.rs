@@ -52,6 +52,8 @@ pub struct SurfaceHit {
     pub t: f32,
     /// The vertex colour there (white where the mesh has none).
     pub tint: Vec3,
+    /// Barycentric coordinates of `p` on triangle `prim`.
+    pub b: Vec3,
 }
 
 /// Immutable, shared by all stages of a bake.
@@ -306,6 +308,19 @@ impl RenderScene {
         if turned.is_finite() { turned } else { ns }
     }
 
+    /// The normal that a hit's specular lobes (rough and mirror) reflect about: its material's
+    /// normal map at the hit, read over a footprint `width` metres across, as Cycles shades a
+    /// hit; the shading normal where there is no map. Facing the ray, unit length.
+    pub fn lobe_normal(&self, hit: &SurfaceHit, width: f32) -> Vec3 {
+        if self.materials[hit.material as usize].normal_map.is_none() {
+            return hit.ns;
+        }
+        // The map's frame is the front face's: turned on the front, then flipped.
+        let front = if hit.backface { -hit.ns } else { hit.ns };
+        let mapped = self.mapped_normal(hit.prim, hit.b, front, width).normalize_or(front);
+        if hit.backface { -mapped } else { mapped }
+    }
+
     /// Surface data at a hit point, normals facing the ray's origin.
     pub fn surface(&self, ray: &Ray, hit: &RayHit) -> SurfaceHit {
         let a = &self.tris[hit.prim as usize];
@@ -320,7 +335,7 @@ impl RenderScene {
         let backface = a.ng.dot(ray.dir) > 0.0;
         let (ng, ns) = if backface { (-a.ng, -ns) } else { (a.ng, ns) };
         let tint = self.tri_colors.get(hit.prim as usize).map_or(Vec3::ONE, |c| c[0] * w + c[1] * hit.u + c[2] * hit.v);
-        SurfaceHit { p, ng, ns, uv, prim: hit.prim, material: a.material, offset: a.offset, backface, t: hit.t, tint }
+        SurfaceHit { p, ng, ns, uv, prim: hit.prim, material: a.material, offset: a.offset, backface, t: hit.t, tint, b: Vec3::new(w, hit.u, hit.v) }
     }
 
     /// Closest hit along `ray` with its surface data.

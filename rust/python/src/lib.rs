@@ -108,8 +108,8 @@ impl Scene {
         let mut roughness = finite(&owner, "roughness", roughness)?;
         let summarise = |what: &str, t: Option<&Bound<'_, PyAny>>, value: &mut f32| -> PyResult<Option<TexturedScalar>> {
             let Some(t) = t.filter(|t| !t.is_none()) else { return Ok(None) };
-            let (_, _, values) = scalar_image(&owner, what, t)?;
-            Ok(TexturedScalar::summarise(&format!("its {}", what.replace('_', " ")), *value, &values).map(|(mean, range)| {
+            let (width, height, values) = scalar_image(&owner, what, t)?;
+            Ok(TexturedScalar::summarise(&format!("its {}", what.replace('_', " ")), *value, width, height, &values).map(|(mean, range)| {
                 *value = mean;
                 range
             }))

@@ -135,20 +135,32 @@ fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, 
         let color = if depth == 0 { ctx.rs.color_in_cone(&hit, ray.dir, spread) } else { ctx.rs.color(&hit) };
         let wo = -ray.dir;
         let cos_i = wo.dot(hit.ns).max(1e-4);
-        let lobes = mat.lobes(color, cos_i, !hit.backface);
+        let mut surface = mat.surface(hit.uv, color);
+        if depth == 0 {
+            // The ray stands for its stratum's cone: a lobe narrower than that is read as wide
+            // as it, as the texture is, so that a glint the cone holds is not one ray's spike.
+            surface.glossy = surface.glossy.map(|g| g.widened(0.5 * spread));
+        }
+        let lobes = surface.lobes(cos_i, !hit.backface);
+        // The normal map turns the specular lobes (the first hit's read over the cone).
+        let lobe_n = if surface.glossy.is_some() || lobes.mirror.max_element() > 0.0 {
+            ctx.rs.lobe_normal(&hit, if depth == 0 { hit.t * spread } else { 0.0 })
+        } else {
+            hit.ns
+        };
         if (lobes.diffuse + lobes.glossy).max_element() > 0.0 {
             // No precomputed point near: every photon has one within half of max_dist, so no
             // photon reached this side of the surface.
             let e = ctx.irradiance.lookup(hit.p, hit.ns, hint).unwrap_or(Vec3::ZERO);
-            let direct = ctx.hit_lights.as_ref().and_then(|lights| lights.direct_at(ctx.rs, &hit, mat.glossy.is_some(), rng, occluder));
+            let direct = ctx.hit_lights.as_ref().and_then(|lights| lights.direct_at(ctx.rs, &hit, surface.glossy.is_some(), rng, occluder));
             let e_direct = direct.map_or(Vec3::ZERO, |d| d.irradiance);
-            // A rough specular layer sends its albedo's share of the photons' light towards
+            // A rough specular lobe sends its albedo's share of the photons' light towards
             // the gather, as a diffuse base would: exact for light of one radiance from every
             // side, which the many paths behind the photons approach. A light's direct light
-            // comes from one side, and the layer's BRDF says how much of it goes this way.
+            // comes from one side, and the lobe's BRDF says how much of it goes this way.
             radiance += weight * (lobes.diffuse * (e + e_direct) + lobes.glossy * e) / PI;
-            if let (Some(d), Some(layer)) = (direct, &mat.glossy) {
-                radiance += weight * d.sample_irradiance * (mat.base * layer.eval(wo, d.wi, hit.ns));
+            if let (Some(d), Some(lobe)) = (direct, &surface.glossy) {
+                radiance += weight * d.sample_irradiance * lobe.eval(wo, d.wi, lobe_n);
             }
         }
         // Mirror and glass: follow one of them, picked by its share of the reflectance, and
@@ -160,7 +172,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, 
             break;
         }
         let (dir, lobe, p_lobe, transmits) = if rng.next_f32() * total < pm {
-            (reflect(wo, hit.ns), lobes.mirror, pm, false)
+            (reflect(wo, lobe_n), lobes.mirror, pm, false)
         } else {
             let eta = if hit.backface { mat.ior } else { 1.0 / mat.ior };
             match refract(wo, hit.ns, eta) {

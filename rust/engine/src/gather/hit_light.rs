@@ -279,7 +279,8 @@ mod tests {
         let rs = RenderScene::build(&s, &KdTreeParams::default(), &mut vec![]);
         let ls = LightSet::build(&s, &rs);
         let lights = HitLights::new(&ls, &rs);
-        let layer = crate::material::GlossyLayer::new(1.0, 1.5, 0.5).unwrap();
+        let layer = crate::material::GlossyLayer::new(1.0, 1.5, 0.5, 0.5).unwrap();
+        let layer = crate::material::GlossyLobe::new(0.5, Some((&layer, 1.0)), None).unwrap();
         let hit = rs.trace(&Ray::new(Vec3::new(-0.3, 0.05, 0.1), Vec3::NEG_Y)).unwrap();
         assert!(hit.p.y.abs() < 1e-5);
         let wo = Vec3::new(0.98, 0.2, 0.0).normalize();
@@ -291,7 +292,7 @@ mod tests {
                 let y = Vec3::new(x0 + (x1 - x0) * (i as f32 + 0.5) / N as f32, h, z0 + (z1 - z0) * (j as f32 + 0.5) / N as f32);
                 let d = y - hit.p;
                 let (d2, wi) = (d.length_squared(), d.normalize());
-                want += (layer.eval(wo, wi, Vec3::Y) * radiance * wi.y * wi.y / d2 * cell) as f64;
+                want += (layer.eval(wo, wi, Vec3::Y).x * radiance * wi.y * wi.y / d2 * cell) as f64;
             }
         }
         let want = want as f32;
@@ -300,10 +301,10 @@ mod tests {
         let (mut got, mut by_area) = (0.0f32, 0.0f32);
         for _ in 0..draws {
             if let Some(d) = lights.direct_at(&rs, &hit, true, &mut rng, &mut Occluder::default()) {
-                got += layer.eval(wo, d.wi, hit.ns) * d.sample_irradiance.x;
+                got += layer.eval(wo, d.wi, hit.ns).x * d.sample_irradiance.x;
             }
             if let Some(d) = lights.direct_at(&rs, &hit, false, &mut rng, &mut Occluder::default()) {
-                by_area += layer.eval(wo, d.wi, hit.ns) * d.irradiance.x;
+                by_area += layer.eval(wo, d.wi, hit.ns).x * d.irradiance.x;
             }
         }
         let (got, by_area) = (got / draws as f32, by_area / draws as f32);

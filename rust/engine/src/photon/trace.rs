@@ -437,7 +437,8 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
         let color = rs.color(&hit);
         let wo = -ray.dir;
         let cos_i = wo.dot(hit.ns).max(1e-4);
-        let lobes = mat.lobes(color, cos_i, !hit.backface);
+        let surface = mat.surface(hit.uv, color);
+        let lobes = surface.lobes(cos_i, !hit.backface);
         if lobes.diffuse.max_element() > 0.0 {
             let kind = if !specular_only {
                 PathKind::Indirect
@@ -479,6 +480,8 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
         }
         // Russian roulette between the lobes and absorption.
         let (pd, pg, ps, pt) = (avg(lobes.diffuse), avg(lobes.glossy), avg(lobes.mirror), avg(lobes.transmit));
+        // The normal map turns the specular lobes.
+        let lobe_n = if pg + ps > 0.0 { rs.lobe_normal(&hit, 0.0) } else { hit.ns };
         let u = rng.next_f32();
         let (dir, scale, transmits) = if u < pd + pg {
             if pass == Pass::Caustic {
@@ -488,14 +491,14 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
             if u < pd {
                 (Frame::from_normal(hit.ns).to_world(cosine_hemisphere(rng.next_2d())), lobes.diffuse / pd, false)
             } else {
-                // The rough specular layer: its lobe's weight over its share of the roulette.
-                let Some((dir, w)) = mat.glossy.as_ref().and_then(|layer| layer.sample(wo, hit.ns, rng.next_2d())) else { break };
-                (dir, Vec3::splat(w * mat.base / pg), false)
+                // The rough specular lobe: its weight over its share of the roulette.
+                let Some((dir, w)) = surface.glossy.as_ref().and_then(|lobe| lobe.sample(wo, lobe_n, rng.next_2d())) else { break };
+                (dir, w / pg, false)
             }
         } else if delta && specular_only {
             break;
         } else if u < pd + pg + ps {
-            (reflect(wo, hit.ns), lobes.mirror / ps, false)
+            (reflect(wo, lobe_n), lobes.mirror / ps, false)
         } else if u < pd + pg + ps + pt {
             let eta = if hit.backface { mat.ior } else { 1.0 / mat.ior };
             match refract(wo, hit.ns, eta) {

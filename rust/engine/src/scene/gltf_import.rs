@@ -205,12 +205,12 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
             let img = info.texture().source().index();
             let label = images_name(doc, img);
             // glTF: roughness in G, metallic in B, linear.
-            match images.get(img).and_then(|d| Some((image_channel(d, 1)?, image_channel(d, 2)?))) {
-                Some((g, b)) => {
-                    if let Some((mean, range)) = TexturedScalar::summarise(&label, roughness, &g) {
+            match images.get(img).and_then(|d| Some((image_channel(d, 1)?, image_channel(d, 2)?, d.width, d.height))) {
+                Some((g, b, width, height)) => {
+                    if let Some((mean, range)) = TexturedScalar::summarise(&label, roughness, width, height, &g) {
                         (roughness, roughness_texture) = (mean, Some(range));
                     }
-                    if let Some((mean, range)) = TexturedScalar::summarise(&label, metallic, &b) {
+                    if let Some((mean, range)) = TexturedScalar::summarise(&label, metallic, width, height, &b) {
                         (metallic, metallic_texture) = (mean, Some(range));
                     }
                 }

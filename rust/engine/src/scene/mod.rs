@@ -238,28 +238,68 @@ pub struct NormalTexture {
     pub strength: f32,
 }
 
-/// A scalar material input read from a texture channel. The engine models one value per
-/// material (the channel's mean, which the material holds); this keeps the range, so that the
-/// reduction can say when the texture's variation would change the model.
+/// A scalar material input read from a texture channel (× the material's factor), which the
+/// engine reads at every hit. The material's own value holds the channel's mean, for messages
+/// and for callers that want one number.
 #[derive(Clone, Debug, PartialEq)]
 pub struct TexturedScalar {
     /// The texture's name, for messages.
     pub texture: String,
     pub min: f32,
     pub max: f32,
+    /// The values, shared by the clones a bake makes of the scene.
+    pub map: std::sync::Arc<ScalarMap>,
 }
 
 impl TexturedScalar {
-    /// `(mean, range)` of `factor × values`; `None` for no values or a non-finite one.
-    pub fn summarise(texture: &str, factor: f32, values: &[f32]) -> Option<(f32, TexturedScalar)> {
-        if values.is_empty() || !factor.is_finite() || values.iter().any(|v| !v.is_finite()) {
+    /// `(mean, input)` of `factor × values`, a `width × height` channel (row 0 at the top);
+    /// `None` for no values, a count that is not `width × height` or a non-finite value.
+    pub fn summarise(texture: &str, factor: f32, width: u32, height: u32, values: &[f32]) -> Option<(f32, TexturedScalar)> {
+        if values.is_empty() || values.len() != width as usize * height as usize || !factor.is_finite() || values.iter().any(|v| !v.is_finite()) {
             return None;
         }
         let sum: f64 = values.iter().map(|&v| v as f64).sum();
         let (min, max) = values.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
         let mean = (sum / values.len() as f64) as f32 * factor;
         let (lo, hi) = if factor >= 0.0 { (min * factor, max * factor) } else { (max * factor, min * factor) };
-        Some((mean, TexturedScalar { texture: texture.to_string(), min: lo, max: hi }))
+        let map = ScalarMap::new(width, height, lo, hi, values.iter().map(|&v| v * factor));
+        Some((mean, TexturedScalar { texture: texture.to_string(), min: lo, max: hi, map: std::sync::Arc::new(map) }))
+    }
+}
+
+/// One channel of a texture, quantised to 16 bits over its own range `[lo, hi]` (an 8-bit
+/// source loses nothing, and a 1024² channel takes 2 MiB), row 0 at the top.
+#[derive(Clone, PartialEq)]
+pub struct ScalarMap {
+    width: u32,
+    height: u32,
+    lo: f32,
+    /// `(hi − lo) / 65535`: one code step.
+    step: f32,
+    codes: Vec<u16>,
+}
+
+impl std::fmt::Debug for ScalarMap {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "ScalarMap({}×{}, {}–{})", self.width, self.height, self.lo, self.lo + self.step * 65535.0)
+    }
+}
+
+impl ScalarMap {
+    /// The `width × height` values (each within `[lo, hi]`), quantised.
+    pub fn new(width: u32, height: u32, lo: f32, hi: f32, values: impl Iterator<Item = f32>) -> ScalarMap {
+        let step = (hi - lo).max(0.0) / 65535.0;
+        let codes = values.map(|v| if step > 0.0 { ((v - lo) / step).round().clamp(0.0, 65535.0) as u16 } else { 0 }).collect();
+        ScalarMap { width, height, lo, step, codes }
+    }
+
+    /// Bilinear value at image-convention `uv`, repeat wrapping; `lo` at a non-finite `uv`.
+    #[inline]
+    pub fn sample(&self, uv: Vec2) -> f32 {
+        let Some(([a, b, c, d], fx, fy)) = bilinear_taps(self.width, self.height, uv, false) else { return self.lo };
+        let v = |i: usize| self.codes[i] as f32;
+        let lerp = |p: f32, q: f32, f: f32| p + (q - p) * f;
+        self.lo + self.step * lerp(lerp(v(a), v(b), fx), lerp(v(c), v(d), fx), fy)
     }
 }
 
