@@ -160,7 +160,11 @@ fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, 
             // comes from one side, and the lobe's BRDF says how much of it goes this way.
             radiance += weight * (lobes.diffuse * (e + e_direct) + lobes.glossy * e) / PI;
             if let (Some(d), Some(lobe)) = (direct, &surface.glossy) {
-                radiance += weight * d.sample_irradiance * lobe.eval(wo, d.wi, lobe_n);
+                // The sample's irradiance is on the shading normal; the lobe takes the light's
+                // cosine on its own (normal-mapped) one.
+                let cos_ns = d.wi.dot(hit.ns);
+                let tilt = if lobe_n == hit.ns { 1.0 } else if cos_ns > 0.0 { d.wi.dot(lobe_n).max(0.0) / cos_ns } else { 0.0 };
+                radiance += weight * d.sample_irradiance * lobe.eval(wo, d.wi, lobe_n) * tilt;
             }
         }
         // Mirror and glass: follow one of them, picked by its share of the reflectance, and
