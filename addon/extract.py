@@ -81,7 +81,7 @@ class MaterialRecord:
     @property
     def samples_uv(self) -> bool:
         """Whether the engine samples a texture of this material at the mesh's UVs."""
-        return self.texture is not None or "alpha_texture" in self.channels or "normal_texture" in self.channels
+        return self.texture is not None or any(k in self.channels for k in ("alpha_texture", "normal_texture", "metallic_texture", "roughness_texture"))
 
 
 @dataclass

@@ -84,7 +84,7 @@ def main():
     ap.add_argument("--out", required=True)
     ap.add_argument("--samples", type=int, default=1024, help="Cycles samples per reference seed")
     ap.add_argument("--preset", default="production")
-    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard,glass_point,area_shapes,window_room,leaf_shadow,hdr_court,glow_room,glass_monkey,glossy_room,glossy_court")
+    ap.add_argument("--scenes", default="room_points,spot_sphere,courtyard,glass_point,area_shapes,window_room,leaf_shadow,hdr_court,glow_room,glass_monkey,glossy_room,glossy_court,speckled_court")
     args = ap.parse_args()
     sys.path.insert(0, REFERENCE)
     import compare

@@ -5,7 +5,8 @@ subdivided geometry (Suzanne), coloured point lights with and without a radius, 
 a soft edge, a curved two-sided mesh light, sun and sky entering an open-topped courtyard and a
 window, caustics from a point light, disk and ellipse area lights, a room lit only by a
 glowing mesh (whose own lightmap is the light the room sends back), caustics through a glass
-model onto a receiver just under it, and rough glossy surfaces in a room and under a low sun.
+model onto a receiver just under it, rough glossy surfaces in a room and under a low sun, and
+smooth and metallic spots of a metallic-roughness texture.
 
     python scripts/heldout_check.py --out DIR     # builds them, bakes Cycles and photonbake, compares
 """

@@ -157,6 +157,28 @@ def test_base_color_texture_is_linear_top_down(mod):
     assert not ex.warnings
 
 
+def test_a_metallic_roughness_texture_alone_sends_the_uvs_it_is_read_with(mod):
+    # The engine reads metallic and roughness at every hit, at the mesh's UVs: a material with
+    # no base colour texture needs them too.
+    img = bpy.data.images.new("mr", 4, 4)
+    img.colorspace_settings.name = "Non-Color"
+    img.pixels.foreach_set(np.tile(np.array([0, 0.2, 1, 1], np.float32), 16))
+    mat = h.principled("Speckled")
+    nt = mat.node_tree
+    tex = nt.nodes.new("ShaderNodeTexImage")
+    tex.image = img
+    sep = nt.nodes.new("ShaderNodeSeparateColor")
+    nt.links.new(tex.outputs["Color"], sep.inputs["Color"])
+    nt.links.new(sep.outputs["Green"], nt.nodes["Principled BSDF"].inputs["Roughness"])
+    nt.links.new(sep.outputs["Blue"], nt.nodes["Principled BSDF"].inputs["Metallic"])
+    h.plane("MR", material=mat)
+    ex = _extract(mod)
+    rec = next(r for r in ex.materials if r.surface.name == "Speckled")
+    assert rec.texture is None and {"metallic_texture", "roughness_texture"} <= set(rec.channels)
+    m = ex.mesh("MR")
+    assert m.uv is not None and m.uv.shape == (len(m.positions), 2)
+
+
 def test_unsupported_links_and_shaders_warn_with_the_fallback(mod):
     rough = h.principled("RoughTex", Roughness=0.7)
     nt = rough.node_tree

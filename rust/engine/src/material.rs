@@ -24,7 +24,7 @@ pub const SMOOTH_ROUGHNESS: f32 = 0.1;
 #[derive(Clone, Debug)]
 pub struct ScalarInput {
     value: f32,
-    map: Option<Arc<ScalarMap>>,
+    map: Option<(Arc<ScalarMap>, usize)>,
     pub min: f32,
     pub max: f32,
 }
@@ -33,7 +33,7 @@ impl ScalarInput {
     /// `value`, or `texture`'s channel where there is one; values clamped to `[lo, hi]`.
     fn of(value: f32, texture: Option<&TexturedScalar>, lo: f32, hi: f32) -> ScalarInput {
         match texture {
-            Some(t) if t.max > t.min => ScalarInput { value: value.clamp(lo, hi), map: Some(t.map.clone()), min: t.min.clamp(lo, hi), max: t.max.clamp(lo, hi) },
+            Some(t) if t.max > t.min => ScalarInput { value: value.clamp(lo, hi), map: Some((t.map.clone(), t.channel)), min: t.min.clamp(lo, hi), max: t.max.clamp(lo, hi) },
             _ => ScalarInput { value: value.clamp(lo, hi), map: None, min: value.clamp(lo, hi), max: value.clamp(lo, hi) },
         }
     }
@@ -42,8 +42,20 @@ impl ScalarInput {
     #[inline]
     pub fn at(&self, uv: Vec2) -> f32 {
         match &self.map {
-            Some(map) => map.sample(uv).clamp(self.min, self.max),
+            Some((map, channel)) => map.sample(uv, *channel).clamp(self.min, self.max),
             None => self.value,
+        }
+    }
+
+    /// This input and `other` at `uv`, read once where they are channels of one map.
+    #[inline]
+    fn pair_at(&self, other: &ScalarInput, uv: Vec2) -> (f32, f32) {
+        match (&self.map, &other.map) {
+            (Some((a, i)), Some((b, j))) if Arc::ptr_eq(a, b) => {
+                let v = a.sample_all(uv);
+                (v[*i].clamp(self.min, self.max), v[*j].clamp(other.min, other.max))
+            }
+            _ => (self.at(uv), other.at(uv)),
         }
     }
 }
@@ -67,7 +79,7 @@ pub struct MaterialModel {
     pub specular: f32,
     /// The rough specular layer's albedo over the material's roughness (`None` when it is
     /// always smooth, off or without a dielectric base).
-    pub layer: Option<GlossyLayer>,
+    pub layer: Option<Arc<GlossyLayer>>,
     /// Emitted radiance, W/(m²·sr), both faces.
     pub emission: Vec3,
     /// Where light passes through the surface.
@@ -213,7 +225,13 @@ impl MaterialModel {
             let rough = if roughness.min < roughness.max { format!("{:.2}–{:.2}", roughness.min, roughness.max) } else { format!("{:.2}", roughness.max) };
             warnings.push(format!("material '{}': rough glass (roughness {rough}) is approximated as smooth glass", m.name));
         }
-        let layer = (has_base && roughness.max > SMOOTH_ROUGHNESS).then(|| GlossyLayer::new(m.specular, m.ior, roughness.min.max(SMOOTH_ROUGHNESS), roughness.max)).flatten();
+        let layer = if !(has_base && roughness.max > SMOOTH_ROUGHNESS) {
+            None
+        } else if roughness.min < roughness.max {
+            GlossyLayer::shared(m.specular, m.ior)
+        } else {
+            GlossyLayer::new(m.specular, m.ior, roughness.max, roughness.max).map(Arc::new)
+        };
         Self {
             name: m.name.clone(),
             base_color: m.base_color.min(Vec3::ONE),
@@ -233,8 +251,7 @@ impl MaterialModel {
     /// The material at a hit with texture coordinates `uv` and (textured) base colour `color`.
     #[inline]
     pub fn surface(&self, uv: Vec2, color: Vec3) -> Surface<'_> {
-        let metal = self.metallic.at(uv);
-        let roughness = self.roughness.at(uv);
+        let (metal, roughness) = self.metallic.pair_at(&self.roughness, uv);
         let smooth = roughness <= SMOOTH_ROUGHNESS;
         let glass = (1.0 - metal) * self.transmission;
         let base = (1.0 - metal) * (1.0 - self.transmission);
@@ -242,7 +259,7 @@ impl MaterialModel {
         let glossy = if smooth {
             None
         } else {
-            let layer = self.layer.as_ref().filter(|_| base > 0.0).map(|l| (l, base));
+            let layer = self.layer.as_deref().filter(|_| base > 0.0).map(|l| (l, base));
             GlossyLobe::new(roughness, layer, Some((color, metal)))
         };
         Surface { metal, glass, base, coat, smooth, ior: self.ior, color, glossy }
@@ -424,8 +441,14 @@ mod tests {
         let left = |i: usize| (i % w as usize) < 4;
         let roughness: Vec<f32> = (0..(w * h) as usize).map(|i| if left(i) { 0.05 } else { 0.8 }).collect();
         let metallic: Vec<f32> = (0..(w * h) as usize).map(|i| if left(i) { 1.0 } else { 0.0 }).collect();
-        let (r_mean, r_map) = TexturedScalar::summarise("mr", 1.0, w, h, &roughness).unwrap();
-        let (m_mean, m_map) = TexturedScalar::summarise("mr", 1.0, w, h, &metallic).unwrap();
+        // One map of two channels, as the glTF importer makes it.
+        let [(r_mean, r_map), (m_mean, m_map)] = TexturedScalar::summarise_channels("mr", [1.0, 1.0], w, h, [&roughness, &metallic]).unwrap();
+        assert!(Arc::ptr_eq(&r_map.map, &m_map.map) && (r_map.channel, m_map.channel) == (0, 1));
+        // Read alone, a channel gives what it gives read with the other.
+        let (_, one) = TexturedScalar::summarise("r", 1.0, w, h, &roughness).unwrap();
+        for uv in [Vec2::new(0.1, 0.3), Vec2::new(0.5, 0.5), Vec2::new(0.93, 0.8)] {
+            assert!((one.map.sample(uv, 0) - r_map.map.sample(uv, 0)).abs() < 1e-6);
+        }
         let m = Material { base_color: Vec3::splat(0.9), roughness: r_mean, metallic: m_mean, specular: 1.0, roughness_texture: Some(r_map), metallic_texture: Some(m_map), ..Default::default() };
         MaterialModel::from_material(&m, &mut vec![])
     }

@@ -84,7 +84,7 @@ mod tests {
     #[test]
     fn many_alike_warnings_become_one_line_and_the_rest_stay() {
         let mut w: Vec<String> = (0..103).map(|i| format!("mesh 'm{i:03}': no lightmap UVs; unwrapped with xatlas into {} chart(s), {i}×{i} texels", i + 1)).collect();
-        w.insert(1, "material 'stone': rough metal (roughness 0.5) is approximated as diffuse".into());
+        w.insert(1, "material 'stone': rough glass (roughness 0.5) is approximated as smooth glass".into());
         w.push("mesh 'm007': dropped 2 degenerate triangle(s) of 90".into());
         w.push("the scene has no lights".into());
         let f = fold(w);
@@ -93,7 +93,7 @@ mod tests {
             f[0],
             "mesh 'm000': no lightmap UVs; unwrapped with xatlas into 1 chart(s), 0×0 texels (and 102 more meshes alike: m001, m002, m003, m004, …)"
         );
-        assert_eq!(f[1], "material 'stone': rough metal (roughness 0.5) is approximated as diffuse");
+        assert_eq!(f[1], "material 'stone': rough glass (roughness 0.5) is approximated as smooth glass");
         assert!(f[2].starts_with("mesh 'm007': dropped 2"));
         assert_eq!(f[3], "the scene has no lights");
     }

@@ -142,12 +142,9 @@ fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, 
             surface.glossy = surface.glossy.map(|g| g.widened(0.5 * spread));
         }
         let lobes = surface.lobes(cos_i, !hit.backface);
-        // The normal map turns the specular lobes (the first hit's read over the cone).
-        let lobe_n = if surface.glossy.is_some() || lobes.mirror.max_element() > 0.0 {
-            ctx.rs.lobe_normal(&hit, if depth == 0 { hit.t * spread } else { 0.0 })
-        } else {
-            hit.ns
-        };
+        // The normal map turns the specular lobes (the first hit's read over the cone); read
+        // only where a lobe is followed or lit.
+        let lobe_normal = || ctx.rs.lobe_normal(&hit, if depth == 0 { hit.t * spread } else { 0.0 });
         if (lobes.diffuse + lobes.glossy).max_element() > 0.0 {
             // No precomputed point near: every photon has one within half of max_dist, so no
             // photon reached this side of the surface.
@@ -162,6 +159,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, 
             if let (Some(d), Some(lobe)) = (direct, &surface.glossy) {
                 // The sample's irradiance is on the shading normal; the lobe takes the light's
                 // cosine on its own (normal-mapped) one.
+                let lobe_n = lobe_normal();
                 let cos_ns = d.wi.dot(hit.ns);
                 let tilt = if lobe_n == hit.ns { 1.0 } else if cos_ns > 0.0 { d.wi.dot(lobe_n).max(0.0) / cos_ns } else { 0.0 };
                 radiance += weight * d.sample_irradiance * lobe.eval(wo, d.wi, lobe_n) * tilt;
@@ -176,7 +174,7 @@ fn incoming(ctx: &GatherContext, ray: &Ray, spread: f32, first: Option<RayHit>, 
             break;
         }
         let (dir, lobe, p_lobe, transmits) = if rng.next_f32() * total < pm {
-            (reflect(wo, lobe_n), lobes.mirror, pm, false)
+            (reflect(wo, lobe_normal()), lobes.mirror, pm, false)
         } else {
             let eta = if hit.backface { mat.ior } else { 1.0 / mat.ior };
             match refract(wo, hit.ns, eta) {

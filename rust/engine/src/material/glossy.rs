@@ -3,7 +3,8 @@
 
 use super::{fresnel_dielectric, fresnel_schlick, SMOOTH_ROUGHNESS};
 use glam::{Vec2, Vec3};
-use std::sync::OnceLock;
+use std::collections::HashMap;
+use std::sync::{Arc, Mutex, OnceLock};
 
 /// Incident angles (cosines, midpoints of equal steps) at which an albedo is tabulated.
 const GLOSSY_STEPS: usize = 16;
@@ -104,6 +105,9 @@ struct AlbedoTable {
     roughness: f32,
     step: f32,
     rows: Vec<[f32; GLOSSY_STEPS]>,
+    /// Per row, the albedo averaged over incident directions, 2∫ albedo(μ) μ dμ (Kulla and
+    /// Conty's E_avg) by the midpoint rule over the row's cosines.
+    averages: Vec<f32>,
 }
 
 impl AlbedoTable {
@@ -112,8 +116,10 @@ impl AlbedoTable {
     fn new(lo: f32, hi: f32, fresnel: impl Fn(f32) -> f32) -> AlbedoTable {
         let count = ((hi - lo) / ROUGHNESS_STEP).ceil().max(0.0) as usize + 1;
         let step = if count > 1 { (hi - lo) / (count - 1) as f32 } else { 0.0 };
-        let rows = (0..count).map(|k| Self::row(Ggx::new(lo + step * k as f32), &fresnel)).collect();
-        AlbedoTable { roughness: lo, step, rows }
+        let rows: Vec<[f32; GLOSSY_STEPS]> = (0..count).map(|k| Self::row(Ggx::new(lo + step * k as f32), &fresnel)).collect();
+        let mu = |i: usize| (i as f32 + 0.5) / GLOSSY_STEPS as f32;
+        let averages = rows.iter().map(|row| row.iter().enumerate().map(|(i, a)| 2.0 * a * mu(i) / GLOSSY_STEPS as f32).sum()).collect();
+        AlbedoTable { roughness: lo, step, rows, averages }
     }
 
     fn row(ggx: Ggx, fresnel: &impl Fn(f32) -> f32) -> [f32; GLOSSY_STEPS] {
@@ -147,14 +153,16 @@ impl AlbedoTable {
         along(&self.rows[k]) * (1.0 - s) + along(&self.rows[k + 1]) * s
     }
 
-    /// The albedo averaged over incident directions, 2∫ albedo(μ) μ dμ (Kulla and Conty's E_avg).
+    /// The albedo averaged over incident directions at `roughness` (the rows' averages
+    /// interpolated as [`Self::at`] interpolates the rows).
     fn average(&self, roughness: f32) -> f32 {
-        (0..GLOSSY_STEPS)
-            .map(|i| {
-                let mu = (i as f32 + 0.5) / GLOSSY_STEPS as f32;
-                2.0 * self.at(roughness, mu) * mu / GLOSSY_STEPS as f32
-            })
-            .sum()
+        if self.averages.len() == 1 {
+            return self.averages[0];
+        }
+        let y = ((roughness - self.roughness) / self.step).clamp(0.0, (self.averages.len() - 1) as f32);
+        let k = (y as usize).min(self.averages.len() - 2);
+        let s = y - k as f32;
+        self.averages[k] * (1.0 - s) + self.averages[k + 1] * s
     }
 }
 
@@ -180,6 +188,16 @@ impl GlossyLayer {
         let eta = (1.0 + f0.sqrt()) / (1.0 - f0.sqrt());
         let table = AlbedoTable::new(lo, hi.max(lo), |oh| fresnel_dielectric(oh, 1.0 / eta));
         Some(GlossyLayer { eta, table })
+    }
+
+    /// The layer for every rough roughness, from [`SMOOTH_ROUGHNESS`] to 1, made once per
+    /// normal-incidence reflectance and shared: a level's materials mostly share one index and
+    /// level (Sponza's 103 took 4 s to tabulate one by one).
+    pub fn shared(specular: f32, ior: f32) -> Option<Arc<GlossyLayer>> {
+        static LAYERS: OnceLock<Mutex<HashMap<(u32, u32), Option<Arc<GlossyLayer>>>>> = OnceLock::new();
+        let key = (specular.to_bits(), ior.to_bits());
+        let mut layers = LAYERS.get_or_init(Default::default).lock().unwrap_or_else(|e| e.into_inner());
+        layers.entry(key).or_insert_with(|| GlossyLayer::new(specular, ior, SMOOTH_ROUGHNESS, 1.0).map(Arc::new)).clone()
     }
 
     /// The share of the light arriving at `cos_i` that the layer reflects at `roughness`.

@@ -480,8 +480,6 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
         }
         // Russian roulette between the lobes and absorption.
         let (pd, pg, ps, pt) = (avg(lobes.diffuse), avg(lobes.glossy), avg(lobes.mirror), avg(lobes.transmit));
-        // The normal map turns the specular lobes.
-        let lobe_n = if pg + ps > 0.0 { rs.lobe_normal(&hit, 0.0) } else { hit.ns };
         let u = rng.next_f32();
         let (dir, scale, transmits) = if u < pd + pg {
             if pass == Pass::Caustic {
@@ -491,14 +489,16 @@ fn trace_path(rs: &RenderScene, params: &TraceParams, pass: Pass, source: Source
             if u < pd {
                 (Frame::from_normal(hit.ns).to_world(cosine_hemisphere(rng.next_2d())), lobes.diffuse / pd, false)
             } else {
-                // The rough specular lobe: its weight over its share of the roulette.
-                let Some((dir, w)) = surface.glossy.as_ref().and_then(|lobe| lobe.sample(wo, lobe_n, rng.next_2d())) else { break };
+                // The rough specular lobe (turned by the normal map): its weight over its share
+                // of the roulette.
+                let Some((dir, w)) = surface.glossy.as_ref().and_then(|lobe| lobe.sample(wo, rs.lobe_normal(&hit, 0.0), rng.next_2d())) else { break };
                 (dir, w / pg, false)
             }
         } else if delta && specular_only {
             break;
         } else if u < pd + pg + ps {
-            (reflect(wo, lobe_n), lobes.mirror / ps, false)
+            // The normal map turns the specular lobes.
+            (reflect(wo, rs.lobe_normal(&hit, 0.0)), lobes.mirror / ps, false)
         } else if u < pd + pg + ps + pt {
             let eta = if hit.backface { mat.ior } else { 1.0 / mat.ior };
             match refract(wo, hit.ns, eta) {

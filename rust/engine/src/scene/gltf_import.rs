@@ -207,11 +207,9 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
             // glTF: roughness in G, metallic in B, linear.
             match images.get(img).and_then(|d| Some((image_channel(d, 1)?, image_channel(d, 2)?, d.width, d.height))) {
                 Some((g, b, width, height)) => {
-                    if let Some((mean, range)) = TexturedScalar::summarise(&label, roughness, width, height, &g) {
-                        (roughness, roughness_texture) = (mean, Some(range));
-                    }
-                    if let Some((mean, range)) = TexturedScalar::summarise(&label, metallic, width, height, &b) {
-                        (metallic, metallic_texture) = (mean, Some(range));
+                    if let Some([(r_mean, r), (m_mean, m)]) = TexturedScalar::summarise_channels(&label, [roughness, metallic], width, height, [&g, &b]) {
+                        (roughness, roughness_texture) = (r_mean, Some(r));
+                        (metallic, metallic_texture) = (m_mean, Some(m));
                     }
                 }
                 None => report.warnings.push(format!("material '{name}': metallic-roughness image {label} could not be read; using the factors only")),

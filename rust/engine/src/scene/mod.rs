@@ -247,59 +247,108 @@ pub struct TexturedScalar {
     pub texture: String,
     pub min: f32,
     pub max: f32,
-    /// The values, shared by the clones a bake makes of the scene.
+    /// The values, shared by the clones a bake makes of the scene (and by the two inputs that
+    /// one glTF metallic-roughness image holds).
     pub map: std::sync::Arc<ScalarMap>,
+    /// Which of the map's channels.
+    pub channel: usize,
 }
 
 impl TexturedScalar {
     /// `(mean, input)` of `factor × values`, a `width × height` channel (row 0 at the top);
     /// `None` for no values, a count that is not `width × height` or a non-finite value.
     pub fn summarise(texture: &str, factor: f32, width: u32, height: u32, values: &[f32]) -> Option<(f32, TexturedScalar)> {
-        if values.is_empty() || values.len() != width as usize * height as usize || !factor.is_finite() || values.iter().any(|v| !v.is_finite()) {
-            return None;
+        let [one] = Self::summarise_channels(texture, [factor], width, height, [values])?;
+        Some(one)
+    }
+
+    /// [`Self::summarise`] of channels of one image, kept in one map: a hit reads them from
+    /// the same memory.
+    pub fn summarise_channels<const N: usize>(texture: &str, factors: [f32; N], width: u32, height: u32, values: [&[f32]; N]) -> Option<[(f32, TexturedScalar); N]> {
+        let count = width as usize * height as usize;
+        let mut ranges = [(0.0f32, 0.0f32, 0.0f32); N];
+        for (c, (&factor, v)) in factors.iter().zip(values).enumerate() {
+            if count == 0 || v.len() != count || !factor.is_finite() || v.iter().any(|x| !x.is_finite()) {
+                return None;
+            }
+            let sum: f64 = v.iter().map(|&x| x as f64).sum();
+            let (min, max) = v.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &x| (a.min(x), b.max(x)));
+            let (lo, hi) = if factor >= 0.0 { (min * factor, max * factor) } else { (max * factor, min * factor) };
+            ranges[c] = ((sum / count as f64) as f32 * factor, lo, hi);
         }
-        let sum: f64 = values.iter().map(|&v| v as f64).sum();
-        let (min, max) = values.iter().fold((f32::INFINITY, f32::NEG_INFINITY), |(a, b), &v| (a.min(v), b.max(v)));
-        let mean = (sum / values.len() as f64) as f32 * factor;
-        let (lo, hi) = if factor >= 0.0 { (min * factor, max * factor) } else { (max * factor, min * factor) };
-        let map = ScalarMap::new(width, height, lo, hi, values.iter().map(|&v| v * factor));
-        Some((mean, TexturedScalar { texture: texture.to_string(), min: lo, max: hi, map: std::sync::Arc::new(map) }))
+        let interleaved = (0..count).flat_map(|i| (0..N).map(move |c| values[c][i] * factors[c]));
+        let map = std::sync::Arc::new(ScalarMap::new(width, height, &ranges.map(|r| (r.1, r.2)), interleaved));
+        Some(std::array::from_fn(|c| (ranges[c].0, TexturedScalar { texture: texture.to_string(), min: ranges[c].1, max: ranges[c].2, map: map.clone(), channel: c })))
     }
 }
 
-/// One channel of a texture, quantised to 16 bits over its own range `[lo, hi]` (an 8-bit
-/// source loses nothing, and a 1024² channel takes 2 MiB), row 0 at the top.
+/// Up to [`ScalarMap::CHANNELS`] channels of a texture, interleaved, each quantised to 8 bits
+/// over its own range `[lo, hi]` (within (hi − lo)/510 of an 8-bit source's values; a 1024²
+/// channel takes 1 MiB), row 0 at the top.
 #[derive(Clone, PartialEq)]
 pub struct ScalarMap {
     width: u32,
     height: u32,
-    lo: f32,
-    /// `(hi − lo) / 65535`: one code step.
-    step: f32,
-    codes: Vec<u16>,
+    channels: usize,
+    lo: [f32; ScalarMap::CHANNELS],
+    /// `(hi − lo) / 255`: one code step, per channel.
+    step: [f32; ScalarMap::CHANNELS],
+    codes: Vec<u8>,
 }
 
 impl std::fmt::Debug for ScalarMap {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        write!(f, "ScalarMap({}×{}, {}–{})", self.width, self.height, self.lo, self.lo + self.step * 65535.0)
+        write!(f, "ScalarMap({}×{}×{})", self.width, self.height, self.channels)
     }
 }
 
 impl ScalarMap {
-    /// The `width × height` values (each within `[lo, hi]`), quantised.
-    pub fn new(width: u32, height: u32, lo: f32, hi: f32, values: impl Iterator<Item = f32>) -> ScalarMap {
-        let step = (hi - lo).max(0.0) / 65535.0;
-        let codes = values.map(|v| if step > 0.0 { ((v - lo) / step).round().clamp(0.0, 65535.0) as u16 } else { 0 }).collect();
-        ScalarMap { width, height, lo, step, codes }
+    pub const CHANNELS: usize = 2;
+
+    /// The `width × height` texels of `ranges.len()` channels (`values` interleaved, each
+    /// within its `(lo, hi)`), quantised.
+    pub fn new(width: u32, height: u32, ranges: &[(f32, f32)], values: impl Iterator<Item = f32>) -> ScalarMap {
+        let channels = ranges.len().clamp(1, Self::CHANNELS);
+        let (mut lo, mut step) = ([0.0; Self::CHANNELS], [0.0; Self::CHANNELS]);
+        for (c, &(l, h)) in ranges.iter().take(channels).enumerate() {
+            (lo[c], step[c]) = (l, (h - l).max(0.0) / 255.0);
+        }
+        let codes = values
+            .enumerate()
+            .map(|(i, v)| {
+                let c = i % channels;
+                // `as` truncates: + 0.5 rounds the non-negative codes.
+                if step[c] > 0.0 { ((v - lo[c]) / step[c] + 0.5).clamp(0.0, 255.0) as u8 } else { 0 }
+            })
+            .collect();
+        ScalarMap { width, height, channels, lo, step, codes }
     }
 
-    /// Bilinear value at image-convention `uv`, repeat wrapping; `lo` at a non-finite `uv`.
+    /// Bytes the values take.
+    pub fn bytes(&self) -> usize {
+        self.codes.len()
+    }
+
+    /// Bilinear values of every channel at image-convention `uv`, repeat wrapping; each
+    /// channel's `lo` at a non-finite `uv`.
     #[inline]
-    pub fn sample(&self, uv: Vec2) -> f32 {
-        let Some(([a, b, c, d], fx, fy)) = bilinear_taps(self.width, self.height, uv, false) else { return self.lo };
-        let v = |i: usize| self.codes[i] as f32;
-        let lerp = |p: f32, q: f32, f: f32| p + (q - p) * f;
-        self.lo + self.step * lerp(lerp(v(a), v(b), fx), lerp(v(c), v(d), fx), fy)
+    pub fn sample_all(&self, uv: Vec2) -> [f32; Self::CHANNELS] {
+        let Some((taps, fx, fy)) = bilinear_taps(self.width, self.height, uv, false) else { return self.lo };
+        let k = self.channels;
+        std::array::from_fn(|c| {
+            if c >= k {
+                return 0.0;
+            }
+            let v = |t: usize| self.codes[taps[t] * k + c] as f32;
+            let lerp = |p: f32, q: f32, f: f32| p + (q - p) * f;
+            self.lo[c] + self.step[c] * lerp(lerp(v(0), v(1), fx), lerp(v(2), v(3), fx), fy)
+        })
+    }
+
+    /// Bilinear value of `channel` at image-convention `uv` (see [`Self::sample_all`]).
+    #[inline]
+    pub fn sample(&self, uv: Vec2, channel: usize) -> f32 {
+        self.sample_all(uv)[channel.min(Self::CHANNELS - 1)]
     }
 }
 
