@@ -220,11 +220,11 @@ impl MaterialModel {
         let transmission = m.transmission.clamp(0.0, 1.0);
         let specular = m.specular.clamp(0.0, 1.0);
         let ior = m.ior.max(1.0 + 1e-4);
-        let has_base = metallic.min < 1.0 && transmission < 1.0;
         if transmission > 0.0 && metallic.min < 1.0 && roughness.max > SMOOTH_ROUGHNESS {
             let rough = if roughness.min < roughness.max { format!("{:.2}–{:.2}", roughness.min, roughness.max) } else { format!("{:.2}", roughness.max) };
             warnings.push(format!("material '{}': rough glass (roughness {rough}) is approximated as smooth glass", m.name));
         }
+        let has_base = metallic.min < 1.0 && transmission < 1.0;
         let layer = if !(has_base && roughness.max > SMOOTH_ROUGHNESS) {
             None
         } else if roughness.min < roughness.max {
@@ -276,23 +276,25 @@ impl MaterialModel {
     /// map.
     pub fn is_specular(&self) -> bool {
         let can_be_smooth = self.roughness.min <= SMOOTH_ROUGHNESS;
-        let has_base = self.metallic.min < 1.0 && self.transmission < 1.0;
         (self.metallic.max > 0.0 && can_be_smooth && self.base_color.max_element() > 0.0)
             || (self.transmission > 0.0 && self.metallic.min < 1.0)
-            || (can_be_smooth && has_base && self.specular > 0.0)
+            || (can_be_smooth && self.has_base() && self.specular > 0.0)
     }
 
     /// Whether a surface of this material has anything diffuse to light (else: no lightmap).
     pub fn is_diffuse(&self) -> bool {
-        let has_base = self.metallic.min < 1.0 && self.transmission < 1.0;
         let rough_metal = self.metallic.max > 0.0 && self.roughness.max > SMOOTH_ROUGHNESS;
-        (has_base || rough_metal) && self.base_color.max_element() > 0.0
+        (self.has_base() || rough_metal) && self.base_color.max_element() > 0.0
+    }
+
+    /// Whether some point of the surface has a dielectric base (it is not all metal or glass).
+    fn has_base(&self) -> bool {
+        self.metallic.min < 1.0 && self.transmission < 1.0
     }
 
     pub fn is_emissive(&self) -> bool {
         self.emission.max_element() > 0.0
     }
-
 }
 
 impl Surface<'_> {

@@ -68,8 +68,17 @@ impl MemoryEstimate {
         // more).
         let texel_bytes: usize = scene.textures.iter().map(|t| t.texels.len() * size_of::<Vec3>()).sum();
         let render_texture_bytes = texel_bytes + texel_bytes / 3;
-        // Metallic and roughness channels, read at every hit.
-        let scalar_bytes: usize = scene.materials.iter().flat_map(|m| [&m.metallic_texture, &m.roughness_texture]).flatten().map(|t| t.map.bytes()).sum();
+        // Metallic and roughness channels, read at every hit: each map once, however many
+        // inputs share it (one image's two channels, one image's materials).
+        let mut maps = std::collections::HashSet::new();
+        let scalar_bytes: usize = scene
+            .materials
+            .iter()
+            .flat_map(|m| [&m.metallic_texture, &m.roughness_texture])
+            .flatten()
+            .filter(|t| maps.insert(std::sync::Arc::as_ptr(&t.map)))
+            .map(|t| t.map.bytes())
+            .sum();
         e.scene = (verts * vertex_bytes + tris * (12 + 4) + texture_bytes + render_texture_bytes + scalar_bytes) as u64;
         // Vertex colours: per vertex in the scene, per triangle corner in the render scene.
         let colored = scene.meshes.iter().any(|m| m.colors.is_some());

@@ -155,8 +155,8 @@ fn convert(
 
 /// Materials (PBR metallic-roughness with the transmission, IOR, specular and emissive-strength
 /// extensions, and `alphaMode`), with the base colour textures they use decoded to linear RGB
-/// once per image (with the alpha channel where a material's alpha mode reads it), and the
-/// metallic-roughness textures reduced to their channels' means.
+/// once per image (with the alpha channel where a material's alpha mode reads it), and each
+/// metallic-roughness image's two channels kept once per image and pair of factors.
 fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::image::Data>, gltf::Error>, scene: &mut Scene, report: &mut ImportReport, source: &str) {
     let images = match images {
         Ok(i) => i,
@@ -174,6 +174,9 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
         .collect();
     let mut texture_of_image: Vec<Option<usize>> = vec![None; images.len()];
     let mut normal_of_image: Vec<Option<usize>> = vec![None; images.len()];
+    // Per (image, roughness factor, metallic factor): its channels, `None` where the image
+    // cannot be read. Sponza's 102 metallic-roughness materials share 20 images.
+    let mut channels_of_image: std::collections::HashMap<(usize, u32, u32), Option<Option<[(f32, TexturedScalar); 2]>>> = Default::default();
     for m in doc.materials() {
         let name = m.name().map(str::to_string).unwrap_or_else(|| format!("material_{}", m.index().unwrap_or(0)));
         let pbr = m.pbr_metallic_roughness();
@@ -204,14 +207,17 @@ fn import_materials(doc: &gltf::Document, images: std::result::Result<Vec<gltf::
         if let Some(info) = pbr.metallic_roughness_texture() {
             let img = info.texture().source().index();
             let label = images_name(doc, img);
-            // glTF: roughness in G, metallic in B, linear.
-            match images.get(img).and_then(|d| Some((image_channel(d, 1)?, image_channel(d, 2)?, d.width, d.height))) {
-                Some((g, b, width, height)) => {
-                    if let Some([(r_mean, r), (m_mean, m)]) = TexturedScalar::summarise_channels(&label, [roughness, metallic], width, height, [&g, &b]) {
-                        (roughness, roughness_texture) = (r_mean, Some(r));
-                        (metallic, metallic_texture) = (m_mean, Some(m));
-                    }
+            let channels = channels_of_image.entry((img, roughness.to_bits(), metallic.to_bits())).or_insert_with(|| {
+                // glTF: roughness in G, metallic in B, linear.
+                let (g, b, width, height) = images.get(img).and_then(|d| Some((image_channel(d, 1)?, image_channel(d, 2)?, d.width, d.height)))?;
+                Some(TexturedScalar::summarise_channels(&label, [roughness, metallic], width, height, [&g, &b]))
+            });
+            match channels {
+                Some(Some([(r_mean, r), (m_mean, m)])) => {
+                    (roughness, roughness_texture) = (*r_mean, Some(r.clone()));
+                    (metallic, metallic_texture) = (*m_mean, Some(m.clone()));
                 }
+                Some(None) => {}
                 None => report.warnings.push(format!("material '{name}': metallic-roughness image {label} could not be read; using the factors only")),
             }
         }
