@@ -144,25 +144,31 @@ impl AlbedoTable {
         let i = (x as usize).min(GLOSSY_STEPS - 2);
         let t = x - i as f32;
         let along = |row: &[f32; GLOSSY_STEPS]| row[i] * (1.0 - t) + row[i + 1] * t;
-        if self.rows.len() == 1 {
-            return along(&self.rows[0]);
+        match self.between_rows(roughness) {
+            None => along(&self.rows[0]),
+            Some((k, s)) => along(&self.rows[k]) * (1.0 - s) + along(&self.rows[k + 1]) * s,
         }
-        let y = ((roughness - self.roughness) / self.step).clamp(0.0, (self.rows.len() - 1) as f32);
-        let k = (y as usize).min(self.rows.len() - 2);
-        let s = y - k as f32;
-        along(&self.rows[k]) * (1.0 - s) + along(&self.rows[k + 1]) * s
+    }
+
+    /// The row below `roughness` (clamped to the table's range) and the share of the next
+    /// one; `None` for a table of one row.
+    fn between_rows(&self, roughness: f32) -> Option<(usize, f32)> {
+        let last = self.rows.len() - 1;
+        if last == 0 {
+            return None;
+        }
+        let y = ((roughness - self.roughness) / self.step).clamp(0.0, last as f32);
+        let k = (y as usize).min(last - 1);
+        Some((k, y - k as f32))
     }
 
     /// The albedo averaged over incident directions at `roughness` (the rows' averages
     /// interpolated as [`Self::at`] interpolates the rows).
     fn average(&self, roughness: f32) -> f32 {
-        if self.averages.len() == 1 {
-            return self.averages[0];
+        match self.between_rows(roughness) {
+            None => self.averages[0],
+            Some((k, s)) => self.averages[k] * (1.0 - s) + self.averages[k + 1] * s,
         }
-        let y = ((roughness - self.roughness) / self.step).clamp(0.0, (self.averages.len() - 1) as f32);
-        let k = (y as usize).min(self.averages.len() - 2);
-        let s = y - k as f32;
-        self.averages[k] * (1.0 - s) + self.averages[k + 1] * s
     }
 }
 
@@ -170,7 +176,7 @@ impl AlbedoTable {
 /// diffuse base, as Cycles' Principled BSDF lays it: the base gets what the layer does not
 /// reflect. Its weight is Blender's Specular IOR Level × 2 (glTF's `KHR_materials_specular`, 1
 /// without it), which scales the normal-incidence reflectance; the index is the one that gives
-/// the scaled reflectance. Its albedo is tabulated over the material's roughness range.
+/// the scaled reflectance. Its albedo is tabulated over a range of roughness.
 #[derive(Clone, Debug, PartialEq)]
 pub struct GlossyLayer {
     eta: f32,
